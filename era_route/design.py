@@ -1,0 +1,595 @@
+"""Load and validate design files (JSON format v1) into the frozen `model.Design`.
+
+`load_design` accepts a file path or an already-parsed dict. Validation is strict: any
+problem raises `DesignError(path, message)`, where `path` is the JSON path of the offending
+field (``nets[3].pins[1].rect``, ``rules.spacing``, ``layers[1].gds``; ``""`` for the file
+itself) and `message` says in one line what is wrong and what is expected. The format is
+documented in ``docs/design-format.md``.
+
+Validation runs on the numbers as written (so messages quote the user's own values and
+units); lengths are converted to micrometres only when the model is built. The input dict is
+only read, never modified.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import numbers
+import os
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from shapely.geometry import Polygon, box
+from shapely.validation import explain_validity
+
+from .errors import DesignError
+from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+
+__all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
+
+FORMAT_VERSION = 1
+DEFAULT_VIA_COST = 3.0
+DEFAULT_LAYERS: tuple[dict[str, Any], ...] = ({"name": "M1", "gds": [10, 0]},)
+UNITS = {"um": 1.0, "nm": 1.0 / 1000.0}
+
+_DESIGN_NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+_DESIGN_NAME_MAX = 128
+_BAD_NAME_CHARS = re.compile(r'[\s;"\x00-\x1f\x7f]')
+
+_TOP_REQUIRED = ("name", "die", "grid", "rules", "nets")
+_TOP_OPTIONAL = ("description", "units", "layers", "vias", "obstacles")
+
+
+# --------------------------------------------------------------------------- JSON reading
+
+
+class _JsonObject(dict):
+    """A parsed JSON object that remembers keys given more than once."""
+
+    duplicates: tuple[str, ...] = ()
+
+
+def _object_pairs(pairs: list[tuple[str, Any]]) -> _JsonObject:
+    obj = _JsonObject()
+    dups: list[str] = []
+    for key, value in pairs:
+        if key in obj and key not in dups:
+            dups.append(key)
+        obj[key] = value
+    obj.duplicates = tuple(dups)
+    return obj
+
+
+def _read_json(path: str) -> Any:
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        raise DesignError("", f"design file not found: {path!r}") from None
+    except IsADirectoryError:
+        raise DesignError("", f"{path!r} is a directory, expected a JSON design file") from None
+    except UnicodeDecodeError as exc:
+        raise DesignError(
+            "", f"{path!r} is not UTF-8 text (byte {exc.start}); expected a JSON design file"
+        ) from None
+    except OSError as exc:
+        raise DesignError("", f"cannot read design file {path!r}: {exc.strerror or exc}") from None
+    try:
+        return json.loads(text, object_pairs_hook=_object_pairs)
+    except json.JSONDecodeError as exc:
+        raise DesignError(
+            "",
+            f"{path!r} is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
+        ) from None
+    except RecursionError:
+        raise DesignError("", f"{path!r} is nested too deeply to be a design file") from None
+
+
+# --------------------------------------------------------------------------- small checkers
+
+
+def _key_path(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _describe(value: Any) -> str:
+    """How a value looks in JSON terms, for error messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean (" + ("true" if value else "false") + ")"
+    if isinstance(value, numbers.Number):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        shown = value if len(value) <= 40 else value[:37] + "..."
+        return f"the string {shown!r}"
+    if isinstance(value, Mapping):
+        return "an object"
+    if isinstance(value, (list, tuple)):
+        return f"an array of {len(value)}"
+    return f"a Python {type(value).__name__}"
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+def _obj(
+    value: Any, path: str, required: Sequence[str], optional: Sequence[str], what: str
+) -> Mapping[str, Any]:
+    """Check `value` is an object with exactly the allowed keys, all required ones present."""
+    if not isinstance(value, Mapping):
+        raise DesignError(path, f"expected {what} (a JSON object), got {_describe(value)}")
+    allowed = tuple(required) + tuple(optional)
+    allowed_text = ", ".join(sorted(allowed))
+    for key in value:
+        if not isinstance(key, str):
+            raise DesignError(path, f"object keys must be strings, got {_describe(key)}")
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise DesignError(
+                _key_path(path, key), f"unknown key {key!r}{hint}; allowed keys: {allowed_text}"
+            )
+    for key in getattr(value, "duplicates", ()):
+        raise DesignError(_key_path(path, key), f"key {key!r} is given more than once")
+    for key in required:
+        if key not in value:
+            raise DesignError(_key_path(path, key), f"required field {key!r} is missing")
+    return value
+
+
+def _array(value: Any, path: str, what: str) -> Sequence[Any]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+        raise DesignError(path, f"expected {what} (a JSON array), got {_describe(value)}")
+    return value
+
+
+def _num(value: Any, path: str, what: str = "a number") -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise DesignError(path, f"expected {what}, got {_describe(value)}")
+    try:
+        f = float(value)
+    except (OverflowError, ValueError):
+        f = math.inf
+    if not math.isfinite(f):
+        raise DesignError(path, f"expected {what}, got the non-finite value {value!r}")
+    return f
+
+
+def _positive(value: Any, path: str, what: str) -> float:
+    f = _num(value, path, f"{what} (a number > 0)")
+    if f <= 0:
+        raise DesignError(path, f"{what} must be > 0, got {_fmt(f)}")
+    return f
+
+
+def _non_negative(value: Any, path: str, what: str) -> float:
+    f = _num(value, path, f"{what} (a number >= 0)")
+    if f < 0:
+        raise DesignError(path, f"{what} must be >= 0, got {_fmt(f)}")
+    return f
+
+
+def _string(value: Any, path: str, what: str) -> str:
+    if not isinstance(value, str):
+        raise DesignError(path, f"expected {what} (a string), got {_describe(value)}")
+    return value
+
+
+def _name(value: Any, path: str, what: str) -> str:
+    """A net/layer/via name: it goes into DEF/LEF, so no whitespace, quotes or semicolons."""
+    s = _string(value, path, what)
+    if not s:
+        raise DesignError(path, f"{what} must be a non-empty string")
+    bad = _BAD_NAME_CHARS.search(s)
+    if bad:
+        raise DesignError(
+            path,
+            f"{what} {s!r} contains {bad.group()!r}; names may not contain whitespace, "
+            "control characters, '\"' or ';'",
+        )
+    return s
+
+
+def _design_name(value: Any, path: str) -> str:
+    s = _string(value, path, "the design name")
+    if not _DESIGN_NAME_RE.fullmatch(s) or len(s) > _DESIGN_NAME_MAX:
+        raise DesignError(
+            path,
+            f"design name {s!r} is not usable as a file name; expected 1-{_DESIGN_NAME_MAX} "
+            "characters of A-Z a-z 0-9 _ . - not starting with '.' or '-'",
+        )
+    return s
+
+
+def _point(value: Any, path: str) -> tuple[float, float]:
+    arr = _array(value, path, "a point [x, y]")
+    if len(arr) != 2:
+        raise DesignError(path, f"expected a point [x, y] of 2 numbers, got {len(arr)} value(s)")
+    return (_num(arr[0], f"{path}[0]", "a number (x)"), _num(arr[1], f"{path}[1]", "a number (y)"))
+
+
+def _rect(value: Any, path: str, what: str = "a rectangle") -> tuple[float, float, float, float]:
+    arr = _array(value, path, f"{what} [x0, y0, x1, y1]")
+    if len(arr) != 4:
+        raise DesignError(
+            path, f"expected {what} [x0, y0, x1, y1] of 4 numbers, got {len(arr)} value(s)"
+        )
+    names = ("x0", "y0", "x1", "y1")
+    x0, y0, x1, y1 = (_num(v, f"{path}[{i}]", f"a number ({names[i]})") for i, v in enumerate(arr))
+    if x0 >= x1:
+        raise DesignError(path, f"x0 must be < x1 in [x0, y0, x1, y1], got x0={_fmt(x0)} x1={_fmt(x1)}")
+    if y0 >= y1:
+        raise DesignError(path, f"y0 must be < y1 in [x0, y0, x1, y1], got y0={_fmt(y0)} y1={_fmt(y1)}")
+    return (x0, y0, x1, y1)
+
+
+def _gds(value: Any, path: str) -> tuple[int, int]:
+    expected = "a GDS [layer, datatype] pair of two integers in 0..65535"
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise DesignError(path, f"expected {expected}, got {_describe(value)}")
+    out = []
+    for i, v in enumerate(value):
+        part = ("layer", "datatype")[i]
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            raise DesignError(path, f"expected {expected}; the {part} is {_describe(v)}")
+        if not 0 <= int(v) <= 65535:
+            raise DesignError(path, f"expected {expected}; the {part} {int(v)} is out of range")
+        out.append(int(v))
+    return (out[0], out[1])
+
+
+def _inside(x0: float, y0: float, x1: float, y1: float, die: tuple[float, ...]) -> bool:
+    return die[0] <= x0 and die[1] <= y0 and x1 <= die[2] and y1 <= die[3]
+
+
+def _die_text(die: tuple[float, ...]) -> str:
+    return "[" + ", ".join(_fmt(v) for v in die) + "]"
+
+
+# --------------------------------------------------------------------------- the loader
+
+
+def load_design(source: str | os.PathLike | Mapping[str, Any]) -> Design:
+    """Read a design (a JSON file path, or a dict in the same shape) and validate it.
+
+    Returns the frozen `Design`, with every length in micrometres. Raises `DesignError`
+    naming the JSON path of the first problem found.
+    """
+    if isinstance(source, Mapping):
+        return _build(source, None)
+    if isinstance(source, (str, os.PathLike)):
+        path = os.fspath(source)
+        if isinstance(path, bytes):
+            path = os.fsdecode(path)
+        return _build(_read_json(path), path)
+    raise DesignError(
+        "", f"load_design expects a file path or a dict, got a {type(source).__name__}"
+    )
+
+
+def _build(data: Any, source: str | None) -> Design:
+    if not isinstance(data, Mapping):
+        raise DesignError("", f"a design must be a JSON object at the top level, got {_describe(data)}")
+    _obj(data, "", _TOP_REQUIRED, _TOP_OPTIONAL, "a design")
+
+    if "description" in data:
+        _string(data["description"], "description", "a free-text description")
+
+    units = data.get("units", "um")
+    if not isinstance(units, str) or units not in UNITS:
+        raise DesignError("units", f"expected \"um\" or \"nm\", got {_describe(units)}")
+    scale = UNITS[units]
+
+    def s(v: float) -> float:
+        return v * 1.0 if scale == 1.0 else v / 1000.0
+
+    name = _design_name(data["name"], "name")
+
+    # die ------------------------------------------------------------------
+    die = _die(data["die"])
+
+    # grid -----------------------------------------------------------------
+    grid = _obj(data["grid"], "grid", ("pitch",), ("origin",), "the grid")
+    pitch = _positive(grid["pitch"], "grid.pitch", "the grid pitch")
+    if "origin" in grid:
+        ox, oy = _point(grid["origin"], "grid.origin")
+        if not _inside(ox, oy, ox, oy, die):
+            raise DesignError(
+                "grid.origin",
+                f"origin ({_fmt(ox)}, {_fmt(oy)}) is outside the die {_die_text(die)}; "
+                "expected a point inside it",
+            )
+        origin = (s(ox), s(oy))
+    else:
+        ox, oy = die[0] + pitch / 2.0, die[1] + pitch / 2.0
+        if not _inside(ox, oy, ox, oy, die):
+            raise DesignError(
+                "grid.pitch",
+                f"pitch {_fmt(pitch)} is too large for the die {_die_text(die)}: not even one "
+                "node fits (the default origin is the die lower-left corner + pitch/2)",
+            )
+        origin = (s(die[0]) + s(pitch) / 2.0, s(die[1]) + s(pitch) / 2.0)
+
+    # rules ----------------------------------------------------------------
+    r = _obj(data["rules"], "rules", ("wire_width", "spacing"), ("via_cost",), "the rules")
+    wire_width = _positive(r["wire_width"], "rules.wire_width", "wire_width")
+    spacing = _non_negative(r["spacing"], "rules.spacing", "spacing")
+    via_cost = DEFAULT_VIA_COST
+    if "via_cost" in r:
+        via_cost = _non_negative(r["via_cost"], "rules.via_cost", "via_cost")
+    rules = Rules(wire_width=s(wire_width), spacing=s(spacing), via_cost=via_cost)
+
+    # layers ---------------------------------------------------------------
+    gds_used: dict[tuple[int, int], str] = {}
+    layers = _layers(data.get("layers", DEFAULT_LAYERS), "layers" in data, gds_used)
+    layer_names = {layer.name for layer in layers}
+    names_text = ", ".join(layer.name for layer in layers)
+
+    # vias -----------------------------------------------------------------
+    vias = _vias(data, layers, wire_width, s, gds_used)
+
+    # obstacles ------------------------------------------------------------
+    obstacles: list[Obstacle] = []
+    raw_obs = _array(data.get("obstacles", []), "obstacles", "a list of obstacles")
+    for i, item in enumerate(raw_obs):
+        obstacles.append(_obstacle(item, f"obstacles[{i}]", layer_names, names_text, s))
+
+    # nets -----------------------------------------------------------------
+    raw_nets = _array(data["nets"], "nets", "a list of nets")
+    nets: list[Net] = []
+    seen_nets: dict[str, str] = {}
+    raw_pin_boxes: list[tuple[str, tuple[float, float, float, float], int, str]] = []
+    net_of_pin: dict[str, str] = {}
+    for i, item in enumerate(raw_nets):
+        npath = f"nets[{i}]"
+        n = _obj(item, npath, ("name", "pins"), (), "a net")
+        net_name = _name(n["name"], f"{npath}.name", "the net name")
+        if net_name in seen_nets:
+            raise DesignError(
+                f"{npath}.name", f"duplicate net name {net_name!r} (also {seen_nets[net_name]})"
+            )
+        seen_nets[net_name] = npath
+        raw_pins = _array(n["pins"], f"{npath}.pins", "a list of pins")
+        if len(raw_pins) < 2:
+            raise DesignError(
+                f"{npath}.pins",
+                f"net {net_name!r} has {len(raw_pins)} pin(s); a net needs at least 2 pins",
+            )
+        pins = []
+        for j, p in enumerate(raw_pins):
+            ppath = f"{npath}.pins[{j}]"
+            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s)
+            pins.append(pin)
+            raw_pin_boxes.append((pin.layer, raw_box, i, ppath))
+            net_of_pin[ppath] = net_name
+        nets.append(Net(name=net_name, pins=tuple(pins), path=npath))
+
+    _check_pin_collisions(raw_pin_boxes, net_of_pin)
+
+    return Design(
+        name=name,
+        units=units,
+        die=tuple(s(v) for v in die),  # type: ignore[arg-type]
+        grid=GridSpec(pitch=s(pitch), origin=origin),
+        rules=rules,
+        layers=layers,
+        vias=vias,
+        obstacles=tuple(obstacles),
+        nets=tuple(nets),
+        source=source,
+    )
+
+
+def _die(value: Any) -> tuple[float, float, float, float]:
+    arr = _array(value, "die", "the die [x0, y0, x1, y1]")
+    if len(arr) != 4:
+        raise DesignError("die", f"expected the die [x0, y0, x1, y1] of 4 numbers, got {len(arr)} value(s)")
+    names = ("x0", "y0", "x1", "y1")
+    x0, y0, x1, y1 = (_num(v, f"die[{i}]", f"a number ({names[i]})") for i, v in enumerate(arr))
+    if x1 <= x0:
+        raise DesignError("die", f"die x1 must be > x0, got x0={_fmt(x0)} x1={_fmt(x1)}")
+    if y1 <= y0:
+        raise DesignError("die", f"die y1 must be > y0, got y0={_fmt(y0)} y1={_fmt(y1)}")
+    return (x0, y0, x1, y1)
+
+
+def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tuple[Layer, ...]:
+    arr = _array(value, "layers", "a list of layers")
+    if not arr:
+        raise DesignError("layers", "at least one layer is needed (omit 'layers' for one layer M1 at GDS 10/0)")
+    out: list[Layer] = []
+    seen: dict[str, str] = {}
+    for i, item in enumerate(arr):
+        path = f"layers[{i}]"
+        d = _obj(item, path, ("name", "gds"), (), "a layer")
+        lname = _name(d["name"], f"{path}.name", "the layer name")
+        if lname in seen:
+            raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
+        seen[lname] = path
+        gds = _gds(d["gds"], f"{path}.gds")
+        if gds in gds_used:
+            raise DesignError(
+                f"{path}.gds", f"GDS {gds[0]}/{gds[1]} is already used by {gds_used[gds]}; each layer needs its own"
+            )
+        gds_used[gds] = path
+        out.append(Layer(name=lname, gds=gds))
+    return tuple(out)
+
+
+def _vias(
+    data: Mapping[str, Any],
+    layers: tuple[Layer, ...],
+    wire_width: float,
+    s: Any,
+    gds_used: dict[tuple[int, int], str],
+) -> tuple[ViaDef, ...]:
+    pairs = [(layers[i], layers[i + 1]) for i in range(len(layers) - 1)]
+    layer_paths = {layer.name: f"layers[{i}]" for i, layer in enumerate(layers)}
+    if "vias" not in data:
+        out = []
+        for i, (lo, up) in enumerate(pairs):
+            gds = (lo.gds[0] + 5, 0)
+            vname = f"V{i + 1}"
+            if gds[0] > 65535 or gds in gds_used:
+                why = "is out of range" if gds[0] > 65535 else f"is used by {gds_used[gds]}"
+                raise DesignError(
+                    "vias",
+                    f"the default via {vname} between {lo.name} and {up.name} would use GDS "
+                    f"{gds[0]}/{gds[1]}, which {why}; give 'vias' explicitly",
+                )
+            if vname in layer_paths:
+                raise DesignError(
+                    "vias",
+                    f"the default via name {vname!r} is also a layer name ({layer_paths[vname]}); "
+                    "give 'vias' explicitly",
+                )
+            gds_used[gds] = f"default via {vname}"
+            out.append(ViaDef(name=vname, gds=gds, size=s(wire_width), lower=lo.name, upper=up.name))
+        return tuple(out)
+
+    arr = _array(data["vias"], "vias", "a list of vias")
+    if len(arr) != len(pairs):
+        between = ", ".join(f"{lo.name}/{up.name}" for lo, up in pairs) or "none: there is one layer"
+        raise DesignError(
+            "vias",
+            f"expected {len(pairs)} via(s), one per adjacent layer pair bottom to top "
+            f"({between}), got {len(arr)}",
+        )
+    out = []
+    seen: dict[str, str] = {}
+    for i, item in enumerate(arr):
+        path = f"vias[{i}]"
+        d = _obj(item, path, ("name", "gds"), ("size",), "a via")
+        vname = _name(d["name"], f"{path}.name", "the via name")
+        if vname in seen:
+            raise DesignError(f"{path}.name", f"duplicate via name {vname!r} (also {seen[vname]})")
+        if vname in layer_paths:
+            raise DesignError(
+                f"{path}.name", f"via name {vname!r} is also a layer name ({layer_paths[vname]}); names must differ"
+            )
+        seen[vname] = path
+        gds = _gds(d["gds"], f"{path}.gds")
+        if gds in gds_used:
+            raise DesignError(
+                f"{path}.gds", f"GDS {gds[0]}/{gds[1]} is already used by {gds_used[gds]}; each via needs its own"
+            )
+        gds_used[gds] = path
+        size = _positive(d["size"], f"{path}.size", "the via size") if "size" in d else wire_width
+        lo, up = pairs[i]
+        out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name))
+    return tuple(out)
+
+
+def _layer_ref(value: Any, path: str, layer_names: set[str], names_text: str) -> str:
+    lname = _string(value, path, "a layer name")
+    if lname not in layer_names:
+        raise DesignError(path, f"unknown layer {lname!r}; the layers are: {names_text}")
+    return lname
+
+
+def _one_of(d: Mapping[str, Any], path: str, keys: tuple[str, str], what: str) -> str:
+    present = [k for k in keys if k in d]
+    if len(present) != 1:
+        got = "both" if present else "neither"
+        raise DesignError(path, f"{what} needs exactly one of {keys[0]!r} or {keys[1]!r}, got {got}")
+    return present[0]
+
+
+def _obstacle(item: Any, path: str, layer_names: set[str], names_text: str, s: Any) -> Obstacle:
+    d = _obj(item, path, (), ("rect", "polygon", "layer"), "an obstacle")
+    kind = _one_of(d, path, ("rect", "polygon"), "an obstacle")
+    layer = None
+    if d.get("layer") is not None:
+        layer = _layer_ref(d["layer"], f"{path}.layer", layer_names, names_text)
+    if kind == "rect":
+        x0, y0, x1, y1 = _rect(d["rect"], f"{path}.rect")
+        poly = box(s(x0), s(y0), s(x1), s(y1))
+    else:
+        ppath = f"{path}.polygon"
+        arr = _array(d["polygon"], ppath, "a polygon [[x, y], ...]")
+        pts = [_point(p, f"{ppath}[{k}]") for k, p in enumerate(arr)]
+        if len(pts) >= 2 and pts[0] == pts[-1]:
+            pts = pts[:-1]  # an explicitly closed ring: drop the repeated first point
+        if len(pts) < 3:
+            raise DesignError(ppath, f"a polygon needs at least 3 distinct points, got {len(pts)}")
+        raw = Polygon(pts)
+        if not raw.is_valid or raw.area <= 0:
+            why = explain_validity(raw) if not raw.is_valid else "zero area"
+            raise DesignError(ppath, f"invalid polygon ({why}); expected a simple, non-self-intersecting ring")
+        poly = Polygon([(s(x), s(y)) for x, y in pts])
+        if not poly.is_valid:  # only conceivable through rounding in the nm -> um conversion
+            raise DesignError(ppath, f"invalid polygon after unit conversion ({explain_validity(poly)})")
+    return Obstacle(polygon=poly, layer=layer, path=path)
+
+
+def _pin(
+    item: Any,
+    path: str,
+    die: tuple[float, float, float, float],
+    default_layer: str,
+    layer_names: set[str],
+    names_text: str,
+    s: Any,
+) -> tuple[Pin, tuple[float, float, float, float]]:
+    d = _obj(item, path, (), ("at", "rect", "layer"), "a pin")
+    kind = _one_of(d, path, ("at", "rect"), "a pin")
+    layer = default_layer
+    if "layer" in d:
+        layer = _layer_ref(d["layer"], f"{path}.layer", layer_names, names_text)
+    if kind == "at":
+        x, y = _point(d["at"], f"{path}.at")
+        if not _inside(x, y, x, y, die):
+            raise DesignError(
+                f"{path}.at", f"pin at ({_fmt(x)}, {_fmt(y)}) is outside the die {_die_text(die)}"
+            )
+        return Pin(layer=layer, at=(s(x), s(y)), path=path), (x, y, x, y)
+    x0, y0, x1, y1 = _rect(d["rect"], f"{path}.rect", "a pin rectangle")
+    if not _inside(x0, y0, x1, y1, die):
+        raise DesignError(
+            f"{path}.rect",
+            f"pin rectangle {_die_text((x0, y0, x1, y1))} is not inside the die {_die_text(die)}",
+        )
+    return Pin(layer=layer, rect=(s(x0), s(y0), s(x1), s(y1)), path=path), (x0, y0, x1, y1)
+
+
+def _check_pin_collisions(
+    boxes: list[tuple[str, tuple[float, float, float, float], int, str]],
+    net_of_pin: dict[str, str],
+) -> None:
+    """Pins of different nets on the same layer must not touch or overlap.
+
+    A sweep over x; reports the collision whose later pin (in file order) comes first, so
+    the message does not depend on the sweep order.
+    """
+    order = {entry[3]: k for k, entry in enumerate(boxes)}
+    by_layer: dict[str, list[tuple[str, tuple[float, float, float, float], int, str]]] = {}
+    for entry in boxes:
+        by_layer.setdefault(entry[0], []).append(entry)
+    worst: tuple[int, str, str, str] | None = None
+    for layer, entries in by_layer.items():
+        entries.sort(key=lambda e: e[1][0])
+        for a_i, a in enumerate(entries):
+            ax0, ay0, ax1, ay1 = a[1]
+            for b in entries[a_i + 1 :]:
+                bx0, by0, bx1, by1 = b[1]
+                if bx0 > ax1:
+                    break
+                if a[2] == b[2] or by0 > ay1 or by1 < ay0:
+                    continue
+                first, later = (a, b) if order[a[3]] < order[b[3]] else (b, a)
+                key = (order[later[3]], later[3], first[3], layer)
+                if worst is None or key < worst:
+                    worst = key
+    if worst is not None:
+        _, later_path, first_path, layer = worst
+        raise DesignError(
+            later_path,
+            f"pin of net {net_of_pin[later_path]!r} touches or overlaps {first_path} of net "
+            f"{net_of_pin[first_path]!r} on layer {layer}; pins of different nets on one layer "
+            "must be apart",
+        )

@@ -1,0 +1,99 @@
+"""The design model: what a user hands the router, validated and in micrometres.
+
+Every length in these classes is in micrometres, whatever the design file's `units`;
+`design.load_design` converts. Objects are frozen so nothing downstream can change
+what the user gave.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from shapely.geometry import Polygon
+
+
+@dataclass(frozen=True)
+class Layer:
+    """A routing layer, bottom to top in `Design.layers`."""
+
+    name: str
+    gds: tuple[int, int]  # (layer, datatype) of its wires in GDS
+
+
+@dataclass(frozen=True)
+class ViaDef:
+    """The via between `lower` and `upper` (adjacent layers): a square of `size` um."""
+
+    name: str
+    gds: tuple[int, int]
+    size: float
+    lower: str
+    upper: str
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A keep-out polygon; `layer=None` blocks every layer."""
+
+    polygon: Polygon
+    layer: str | None
+    path: str  # JSON path of its entry, e.g. "obstacles[3]"
+
+
+@dataclass(frozen=True)
+class Pin:
+    """A net terminal: a point (`at`) or a rectangle (`rect`), on one layer."""
+
+    layer: str
+    at: tuple[float, float] | None = None
+    rect: tuple[float, float, float, float] | None = None  # x0 y0 x1 y1, x0<x1, y0<y1
+    path: str = ""  # e.g. "nets[3].pins[1]"
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        if self.at is not None:
+            return self.at
+        x0, y0, x1, y1 = self.rect  # type: ignore[misc]
+        return ((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+
+
+@dataclass(frozen=True)
+class Net:
+    name: str
+    pins: tuple[Pin, ...]
+    path: str = ""  # e.g. "nets[3]"
+
+
+@dataclass(frozen=True)
+class Rules:
+    wire_width: float
+    spacing: float
+    via_cost: float
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Routing nodes sit at origin + (i, j) * pitch inside the die."""
+
+    pitch: float
+    origin: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Design:
+    name: str
+    units: str  # as written in the file: "um" or "nm" (the model itself is always in um)
+    die: tuple[float, float, float, float]
+    grid: GridSpec
+    rules: Rules
+    layers: tuple[Layer, ...]
+    vias: tuple[ViaDef, ...]
+    obstacles: tuple[Obstacle, ...]
+    nets: tuple[Net, ...]
+    source: str | None = field(default=None, compare=False)  # file it came from, if any
+
+    def layer_index(self, name: str) -> int:
+        for i, layer in enumerate(self.layers):
+            if layer.name == name:
+                return i
+        raise KeyError(name)

@@ -1,0 +1,190 @@
+"""GDSII writer (through KLayout).
+
+The layout has one top cell named `design.name`, a database unit of 0.001 um (1 nm), and
+all coordinates are rounded to whole nanometres (`to_dbu`; the DEF writer uses the same
+rounding, so GDS and DEF agree to the nanometre).
+
+Layer / datatype conventions, for a routing layer with `layer.gds = (L, D)` and a via with
+`via.gds = (VL, VD)`:
+
+=================  ==========  ======================================================
+shape              (layer,dt)  what
+=================  ==========  ======================================================
+wires, pin stubs   (L, D)      paths, width `rules.wire_width`, round ends (pathtype 1)
+net labels         (L, D)      text = net name, at the net's first pin centre, on that
+                               pin's layer
+pins               (L, D+1)    a rect pin as its box; a point pin as a square of side
+                               `rules.wire_width` centred on the point
+obstacles          (L, D+2)    polygons; an obstacle without a layer is drawn on every
+                               routing layer
+vias               (VL, VD)    squares of side `via.size` centred on the via
+die outline        (0, 0)      one box
+=================  ==========  ======================================================
+
+Every wire path, via box and pin box carries the GDS user property (PROPATTR) 1 whose
+value (PROPVALUE) is the net name, so reading the file back in KLayout gives
+`shape.property(1) == net_name`; in other tools it shows as attribute 1.
+
+Output is byte-for-byte reproducible: the GDS header timestamps are not written
+(`SaveLayoutOptions.gds2_write_timestamps = False`, KLayout writes zero dates), layers are
+created in a fixed order and shapes are inserted in design / result order. KLayout does
+not write empty layers, so e.g. (VL, VD) is absent from a file without vias.
+
+How KLayout turns a round path (pathtype 1) into a polygon, worth knowing when checking
+GDS geometry: only the *ends* are round (circle approximated by vertices on it); interior
+joins are mitred (a 90-degree bend has a square outer corner, sqrt(2) * w/2 from the
+node), acute joins are truncated mitres, and an acute (135-degree) turn between short
+segments loses a small notch on the inner side. That is why every straight piece of a wire is
+written as its own two-point round-ended path: their union is exactly the router's
+geometry model (a disc of the wire width swept along the polyline, round joins).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import klayout.db as db
+from shapely.geometry import Polygon
+
+from ..result import RoutingResult
+from .atomic import atomic_path
+
+__all__ = ["DBU", "to_dbu", "build_layout", "write_gds", "PIN_DATATYPE_OFFSET", "OBSTACLE_DATATYPE_OFFSET", "DIE_LAYER"]
+
+DBU = 0.001  # um per database unit
+PIN_DATATYPE_OFFSET = 1
+OBSTACLE_DATATYPE_OFFSET = 2
+DIE_LAYER = (0, 0)
+NET_PROPERTY = 1  # GDS attribute number holding the net name
+
+
+def to_dbu(v: float) -> int:
+    """Micrometres to integer nanometres (the rounding every writer shares)."""
+    return int(round(v / DBU))
+
+
+def _point(p: tuple[float, float]) -> db.Point:
+    return db.Point(to_dbu(p[0]), to_dbu(p[1]))
+
+
+def _square(cx: float, cy: float, size: float) -> db.Box:
+    """A square of side `size` um centred at (cx, cy), in dbu (odd sizes: lower half smaller)."""
+    s = to_dbu(size)
+    x, y = to_dbu(cx), to_dbu(cy)
+    return db.Box(x - s // 2, y - s // 2, x + s - s // 2, y + s - s // 2)
+
+
+def wire_path(points, width: float) -> db.Path:
+    """A round-ended path (GDS pathtype 1) through `points` (um), consecutive duplicates dropped."""
+    pts: list[db.Point] = []
+    for p in points:
+        q = _point(p)
+        if not pts or pts[-1] != q:
+            pts.append(q)
+    w = to_dbu(width)
+    return db.Path(pts, w, w // 2, w // 2, True)
+
+
+def _polygon(poly: Polygon) -> db.Polygon:
+    def ring(coords) -> list[db.Point]:
+        pts = [_point(c) for c in list(coords)[:-1]]
+        return pts
+
+    out = db.Polygon(ring(poly.exterior.coords))
+    for hole in poly.interiors:
+        out.insert_hole(ring(hole.coords))
+    return out
+
+
+def build_layout(result: RoutingResult) -> db.Layout:
+    """The KLayout layout `write_gds` saves (useful for tests and further processing)."""
+    design = result.design
+    layout = db.Layout()
+    layout.dbu = DBU
+    top = layout.create_cell(design.name)
+
+    # Create every layer up front, in sorted (layer, datatype) order, so the layer table
+    # does not depend on which shapes happen to exist.
+    pairs: set[tuple[int, int]] = {DIE_LAYER}
+    for layer in design.layers:
+        L, D = layer.gds
+        pairs.update({(L, D), (L, D + PIN_DATATYPE_OFFSET), (L, D + OBSTACLE_DATATYPE_OFFSET)})
+    for via in design.vias:
+        pairs.add(tuple(via.gds))
+    index = {pair: layout.layer(db.LayerInfo(pair[0], pair[1])) for pair in sorted(pairs)}
+
+    def shapes(pair: tuple[int, int]) -> db.Shapes:
+        return top.shapes(index[pair])
+
+    layer_by_name = {layer.name: layer for layer in design.layers}
+
+    def wire_pair(name: str) -> tuple[int, int]:
+        L, D = layer_by_name[name].gds
+        return (L, D)
+
+    def offset(name: str, k: int) -> tuple[int, int]:
+        L, D = layer_by_name[name].gds
+        return (L, D + k)
+
+    # die outline
+    x0, y0, x1, y1 = design.die
+    shapes(DIE_LAYER).insert(db.Box(to_dbu(x0), to_dbu(y0), to_dbu(x1), to_dbu(y1)))
+
+    # obstacles
+    for obs in design.obstacles:
+        poly = _polygon(obs.polygon)
+        names = [obs.layer] if obs.layer is not None else [layer.name for layer in design.layers]
+        for name in names:
+            shapes(offset(name, OBSTACLE_DATATYPE_OFFSET)).insert(poly)
+
+    # pins and labels, in design net order
+    ww = design.rules.wire_width
+    for net in design.nets:
+        pid = layout.properties_id([[NET_PROPERTY, net.name]])
+        for pin in net.pins:
+            if pin.rect is not None:
+                rx0, ry0, rx1, ry1 = pin.rect
+                box = db.Box(to_dbu(rx0), to_dbu(ry0), to_dbu(rx1), to_dbu(ry1))
+            else:
+                box = _square(pin.at[0], pin.at[1], ww)  # type: ignore[index]
+            shapes(offset(pin.layer, PIN_DATATYPE_OFFSET)).insert(box, pid)
+        if net.pins:
+            first = net.pins[0]
+            cx, cy = first.centre
+            shapes(wire_pair(first.layer)).insert(
+                db.Text(net.name, db.Trans(db.Point(to_dbu(cx), to_dbu(cy))))
+            )
+
+    # routed geometry, in result order
+    for nr in result.nets:
+        pid = layout.properties_id([[NET_PROPERTY, nr.name]])
+        for wire in nr.wires:
+            if len(wire.points) < 2:
+                continue
+            # one round-ended path per straight piece: their union is the wire swept by a
+            # disc (round joins), the router's geometry; a multi-point path would mitre bends
+            for a, b in zip(wire.points, wire.points[1:]):
+                shapes(wire_pair(wire.layer)).insert(wire_path((a, b), ww), pid)
+        for via in nr.vias:
+            vd = design.vias[via.index]
+            shapes(tuple(vd.gds)).insert(_square(via.x, via.y, vd.size), pid)
+    return layout
+
+
+def save_options() -> db.SaveLayoutOptions:
+    opt = db.SaveLayoutOptions()
+    opt.format = "GDS2"
+    opt.gds2_write_timestamps = False  # otherwise BGNLIB/BGNSTR carry the current time
+    opt.gds2_write_cell_properties = False
+    opt.gds2_write_file_properties = False
+    return opt
+
+
+def write_gds(result: RoutingResult, path: str | os.PathLike[str]) -> Path:
+    """Write `result` as GDSII to `path` (atomically); returns the path."""
+    layout = build_layout(result)
+    target = Path(path)
+    with atomic_path(target) as tmp:
+        layout.write(str(tmp), save_options())
+    return target

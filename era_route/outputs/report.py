@@ -1,0 +1,146 @@
+"""The routing report: a JSON-ready dict, a JSON file, and a terminal summary (rich).
+
+`report_dict(result)` gives, in this key order::
+
+    design, units ("um"), algorithm, order,
+    totals:  nets, routed, failed, length_um, vias, expanded, time_s
+    failed:  [{name, reason}]
+    timings: {phase: seconds}            (load, rasterise, route, write, ... as given)
+    nets:    [{name, pins, status, reason, length_um, vias, bends45, bends90,
+               lower_bound_um, ratio, expanded, time_s}]   (in routing order)
+
+Floats are rounded with `round(x, 6)` (and -0.0 becomes 0.0), so the JSON text is
+deterministic for a given result. Wall-clock values -- per-net `time_s`, `totals.time_s`
+and `timings` -- naturally differ between runs, so two reports of the same routing are
+byte-identical only apart from those fields; pass `timings=False` to leave them out
+(e.g. for golden files), which makes the report fully reproducible.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from ..result import RoutingResult
+from .atomic import atomic_write
+
+__all__ = ["report_dict", "report_json", "write_report", "format_table", "print_summary"]
+
+TIMING_KEYS = ("time_s", "timings")
+
+
+def _f(v: float | None) -> float | None:
+    if v is None:
+        return None
+    v = float(v)
+    if not math.isfinite(v):
+        return None
+    r = round(v, 6)
+    return 0.0 if r == 0 else r
+
+
+def report_dict(result: RoutingResult, timings: bool = True) -> dict[str, Any]:
+    """The report as plain dicts/lists/str/int/float; `timings=False` omits wall-clock times."""
+    nets = []
+    for n in result.nets:
+        entry: dict[str, Any] = {
+            "name": n.name,
+            "pins": n.pins,
+            "status": n.status,
+            "reason": n.reason,
+            "length_um": _f(n.length),
+            "vias": len(n.vias),
+            "bends45": n.bends45,
+            "bends90": n.bends90,
+            "lower_bound_um": _f(n.lower_bound),
+            "ratio": _f(n.ratio),
+            "expanded": n.expanded,
+        }
+        if timings:
+            entry["time_s"] = _f(n.time_s)
+        nets.append(entry)
+    failed = result.failed
+    totals: dict[str, Any] = {
+        "nets": len(result.nets),
+        "routed": len(result.nets) - len(failed),
+        "failed": len(failed),
+        "length_um": _f(result.total_length),
+        "vias": result.total_vias,
+        "expanded": sum(n.expanded for n in result.nets),
+    }
+    if timings:
+        totals["time_s"] = _f(sum(n.time_s for n in result.nets))
+    out: dict[str, Any] = {
+        "design": result.design.name,
+        "units": "um",
+        "algorithm": result.algorithm,
+        "order": result.order,
+        "totals": totals,
+        "failed": [{"name": n.name, "reason": n.reason} for n in failed],
+    }
+    if timings:
+        out["timings"] = {k: _f(v) for k, v in result.timings.items()}
+    out["nets"] = nets
+    return out
+
+
+def report_json(result: RoutingResult, timings: bool = True) -> str:
+    return json.dumps(report_dict(result, timings=timings), indent=2, ensure_ascii=False) + "\n"
+
+
+def write_report(result: RoutingResult, path: str | os.PathLike[str], timings: bool = True) -> Path:
+    """Write the JSON report (indent 2, fixed key order, trailing newline) atomically."""
+    return atomic_write(path, report_json(result, timings=timings))
+
+
+def _fmt(v: float | None, nd: int = 3) -> str:
+    return "-" if v is None else f"{v:.{nd}f}"
+
+
+def format_table(result: RoutingResult, limit: int = 50) -> Table:
+    """Per-net table of the first `limit` nets, with a "... N more" row when truncated."""
+    t = Table(title=f"{result.design.name}: {result.algorithm}, order {result.order}")
+    for col, just in (
+        ("net", "left"), ("pins", "right"), ("status", "left"), ("length um", "right"),
+        ("ratio", "right"), ("vias", "right"), ("bends 45/90", "right"),
+        ("expanded", "right"), ("time s", "right"),
+    ):
+        t.add_column(col, justify=just)  # type: ignore[arg-type]
+    for n in result.nets[:limit]:
+        status = "[green]routed[/]" if n.status == "routed" else f"[red]{n.status}[/]"
+        t.add_row(
+            Text(n.name), str(n.pins), status, _fmt(n.length), _fmt(n.ratio), str(len(n.vias)),
+            f"{n.bends45}/{n.bends90}", str(n.expanded), _fmt(n.time_s, 4),
+        )
+    if len(result.nets) > limit:
+        t.add_row(f"... {len(result.nets) - limit} more", *[""] * 8)
+    return t
+
+
+def print_summary(result: RoutingResult, console: Console | None = None, limit: int = 50) -> None:
+    """Print the per-net table, totals, failed nets with reasons and the time split."""
+    console = console or Console()
+    console.print(format_table(result, limit=limit))
+    r = report_dict(result)
+    tot = r["totals"]
+    console.print(
+        f"[bold]Totals:[/] {tot['routed']}/{tot['nets']} nets routed, {tot['failed']} failed, "
+        f"length {tot['length_um']:.3f} um, {tot['vias']} vias, {tot['expanded']} nodes expanded"
+    )
+    if r["failed"]:
+        console.print(f"[bold red]Failed nets ({len(r['failed'])}):[/]")
+        for f in r["failed"][:limit]:
+            console.print(f"  {f['name']}: {f['reason'] or 'no reason given'}", markup=False, highlight=False)
+        if len(r["failed"]) > limit:
+            console.print(f"  ... {len(r['failed']) - limit} more")
+    if result.timings:
+        total = sum(result.timings.values())
+        parts = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings.items())
+        console.print(f"[bold]Time:[/] {parts} (total {total:.3f} s)")

@@ -1,0 +1,647 @@
+"""Rasterising geometry onto the routing grid: blocked nodes, forbidden moves and vias.
+
+Geometry model (all lengths in um):
+
+* a wire is a polyline through node centres with width ``w`` and round ends/joins, so its
+  copper is ``centreline.buffer(w / 2)``;
+* a via of size ``v`` at a node is an axis-aligned square of side ``v`` centred on the node,
+  metal on both layers it joins;
+* copper of different nets, and copper and obstacles on the same layer, must be at least
+  ``s`` apart; a distance ``d`` violates when ``d < required - TOL``.
+
+Against foreign geometry ``F`` on a layer this gives three tests, each implemented once
+below and used both for obstacles (`rasterise`) and for routed copper (`Stencils`):
+
+* node blocked:       ``dist(node, F)    < s + w/2 - TOL``   (`nodes_near`)
+* planar move banned: ``dist(segment, F) < s + w/2 - TOL``   (`moves_near`)
+* via banned:         ``dist(square, F)  < s - TOL``         (`squares_near`)
+
+Routed copper is itself "centreline buffered by w/2" (or a via square), so against a routed
+centreline the clearances become ``w + s`` (node / move) and ``s + w/2`` (via square);
+against a routed via square they are ``s + w/2`` (node / move) and ``s`` (via square).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, box as shapely_box
+
+from .grid import DIRS, DOWN, UP, GridGeometry, opposite
+from .model import Design
+
+TOL = 1e-6
+
+_EMPTY2 = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+_EMPTY3 = (np.zeros(0, dtype=np.int64),) * 3
+_OPP = np.array([opposite(k) for k in range(8)], dtype=np.int64)
+
+
+# --------------------------------------------------------------------------------------
+# frames: a finite GridGeometry, or an unbounded grid used to compute stencils
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _InfiniteGrid:
+    """An unbounded grid with node (0, 0) at the origin: offsets relative to a node."""
+
+    pitch: float
+    origin: tuple[float, float] = (0.0, 0.0)
+    rows: int | None = None
+    cols: int | None = None
+
+
+def _xy(grid, rows, cols):
+    return (grid.origin[0] + np.asarray(cols) * grid.pitch,
+            grid.origin[1] + np.asarray(rows) * grid.pitch)
+
+
+def _window(grid, bounds, margin: float) -> tuple[int, int, int, int]:
+    """Row/col ranges [r0, r1) x [c0, c1) covering `bounds` expanded by `margin` (+1 node)."""
+    x0, y0, x1, y1 = bounds
+    p = grid.pitch
+    ox, oy = grid.origin
+    c0 = int(math.floor((x0 - margin - ox) / p)) - 1
+    c1 = int(math.ceil((x1 + margin - ox) / p)) + 2
+    r0 = int(math.floor((y0 - margin - oy) / p)) - 1
+    r1 = int(math.ceil((y1 + margin - oy) / p)) + 2
+    if grid.rows is not None:
+        r0, r1 = max(r0, 0), min(r1, grid.rows)
+        c0, c1 = max(c0, 0), min(c1, grid.cols)
+    return r0, max(r1, r0), c0, max(c1, c0)
+
+
+def _mesh(r0, r1, c0, c1):
+    rr, cc = np.meshgrid(np.arange(r0, r1, dtype=np.int64), np.arange(c0, c1, dtype=np.int64),
+                         indexing="ij")
+    return rr.ravel(), cc.ravel()
+
+
+def _window_moves(grid, r0, r1, c0, c1):
+    """Undirected planar moves (k = 0..3) starting in the window, ends inside the grid."""
+    rr, cc = _mesh(r0, r1, c0, c1)
+    out_r, out_c, out_k = [], [], []
+    for k in range(4):
+        dr, dc = DIRS[k]
+        er, ec = rr + dr, cc + dc
+        if grid.rows is not None:
+            ok = (er >= 0) & (er < grid.rows) & (ec >= 0) & (ec < grid.cols)
+            out_r.append(rr[ok])
+            out_c.append(cc[ok])
+        else:
+            out_r.append(rr)
+            out_c.append(cc)
+        out_k.append(np.full(out_r[-1].shape, k, dtype=np.int64))
+    return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_k)
+
+
+def _both_directions(rows, cols, ks):
+    er = rows + DIRS[ks, 0]
+    ec = cols + DIRS[ks, 1]
+    return (np.concatenate([rows, er]), np.concatenate([cols, ec]),
+            np.concatenate([ks, _OPP[ks]]))
+
+
+# --------------------------------------------------------------------------------------
+# axis-aligned rectangle fast path (closed form, numpy only)
+# --------------------------------------------------------------------------------------
+
+
+def rect_of(geom) -> tuple[float, float, float, float] | None:
+    """(x0, y0, x1, y1) if `geom` is exactly an axis-aligned rectangle polygon, else None."""
+    if geom is None or geom.is_empty or geom.geom_type != "Polygon":
+        return None
+    if len(geom.interiors):
+        return None
+    x0, y0, x1, y1 = geom.bounds
+    if not (x1 > x0 and y1 > y0):
+        return None
+    xy = np.asarray(geom.exterior.coords)
+    on_edge = (xy[:, 0] == x0) | (xy[:, 0] == x1) | (xy[:, 1] == y0) | (xy[:, 1] == y1)
+    if not on_edge.all():
+        return None
+    if abs(geom.area - (x1 - x0) * (y1 - y0)) > 1e-12 * (x1 - x0) * (y1 - y0):
+        return None
+    return (x0, y0, x1, y1)
+
+
+def _gap(lo, hi, b0, b1):
+    """Gap between intervals [lo, hi] and [b0, b1] (0 when they overlap)."""
+    return np.maximum(np.maximum(b0 - hi, lo - b1), 0.0)
+
+
+def _pt_seg(px, py, ax, ay, bx, by):
+    vx, vy = bx - ax, by - ay
+    t = np.clip(((px - ax) * vx + (py - ay) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
+    return np.hypot(ax + t * vx - px, ay + t * vy - py)
+
+
+def _seg_hits_box(ax, ay, bx, by, rect):
+    """Liang-Barsky: does the closed segment meet the closed box?"""
+    x0, y0, x1, y1 = rect
+    t0 = np.zeros(ax.shape)
+    t1 = np.ones(ax.shape)
+    ok = np.ones(ax.shape, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for a, b, lo, hi in ((ax, bx, x0, x1), (ay, by, y0, y1)):
+            d = b - a
+            zero = d == 0
+            ta = (lo - a) / d
+            tb = (hi - a) / d
+            t0 = np.maximum(t0, np.where(zero, -np.inf, np.minimum(ta, tb)))
+            t1 = np.minimum(t1, np.where(zero, np.inf, np.maximum(ta, tb)))
+            ok &= ~zero | ((a >= lo) & (a <= hi))
+    return ok & (t0 <= t1)
+
+
+def _seg_box_dist(ax, ay, bx, by, rect):
+    """Distance from segments a-b to a box: 0 if they meet, else the min over vertex pairs."""
+    x0, y0, x1, y1 = rect
+    d = np.minimum(np.hypot(_gap(ax, ax, x0, x1), _gap(ay, ay, y0, y1)),
+                   np.hypot(_gap(bx, bx, x0, x1), _gap(by, by, y0, y1)))
+    for cx, cy in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+        d = np.minimum(d, _pt_seg(cx, cy, ax, ay, bx, by))
+    d[_seg_hits_box(ax, ay, bx, by, rect)] = 0.0
+    return d
+
+
+def _nodes_near_rect(rect, grid, clearance):
+    r0, r1, c0, c1 = _window(grid, rect, clearance)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY2
+    rr = np.arange(r0, r1, dtype=np.int64)
+    cc = np.arange(c0, c1, dtype=np.int64)
+    x, y = _xy(grid, 0, cc)[0], _xy(grid, rr, 0)[1]
+    dx = _gap(x, x, rect[0], rect[2])
+    dy = _gap(y, y, rect[1], rect[3])
+    d = np.hypot(dy[:, None], dx[None, :])
+    ir, ic = np.nonzero(d < clearance - TOL)
+    return rr[ir], cc[ic]
+
+
+def _squares_near_rect(rect, grid, half, clearance):
+    r0, r1, c0, c1 = _window(grid, rect, clearance + half)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY2
+    rr = np.arange(r0, r1, dtype=np.int64)
+    cc = np.arange(c0, c1, dtype=np.int64)
+    x, y = _xy(grid, 0, cc)[0], _xy(grid, rr, 0)[1]
+    dx = _gap(x - half, x + half, rect[0], rect[2])
+    dy = _gap(y - half, y + half, rect[1], rect[3])
+    d = np.hypot(dy[:, None], dx[None, :])
+    ir, ic = np.nonzero(d < clearance - TOL)
+    return rr[ir], cc[ic]
+
+
+def _move_window(grid, bounds, clearance):
+    """Start-node window of the moves near `bounds`, and the node window holding their ends."""
+    r0, r1, c0, c1 = _window(grid, bounds, clearance + grid.pitch)
+    R0, R1, C0, C1 = r0, r1 + 1, c0 - 1, c1 + 1  # k = 0..3 go dr in {0,1}, dc in {-1,0,1}
+    if grid.rows is not None:
+        R1, C0, C1 = min(R1, grid.rows), max(C0, 0), min(C1, grid.cols)
+    return (r0, r1, c0, c1), (R0, R1, C0, C1)
+
+
+def _split_by_ends(rows, cols, ks, node_d, R0, C0, thr):
+    """Moves with an end node already within the clearance are near (the segment contains
+    that node); returns (hit mask, mask of the moves that still need a segment distance)."""
+    ds = node_d[rows - R0, cols - C0]
+    de = node_d[rows + DIRS[ks, 0] - R0, cols + DIRS[ks, 1] - C0]
+    hit = (ds < thr) | (de < thr)
+    return hit, ~hit
+
+
+def _moves_near_rect(rect, grid, clearance):
+    (r0, r1, c0, c1), (R0, R1, C0, C1) = _move_window(grid, rect, clearance)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY3
+    thr = clearance - TOL
+    x = _xy(grid, 0, np.arange(C0, C1))[0]
+    y = _xy(grid, np.arange(R0, R1), 0)[1]
+    node_d = np.hypot(_gap(y, y, rect[1], rect[3])[:, None], _gap(x, x, rect[0], rect[2])[None, :])
+    rows, cols, ks = _window_moves(grid, r0, r1, c0, c1)
+    hit, todo = _split_by_ends(rows, cols, ks, node_d, R0, C0, thr)
+    ir, ic, ik = rows[todo], cols[todo], ks[todo]
+    ax, ay = _xy(grid, ir, ic)
+    bx, by = _xy(grid, ir + DIRS[ik, 0], ic + DIRS[ik, 1])
+    d = np.empty(ir.shape)
+    s = (ik % 2) == 0
+    # axis-aligned segments are degenerate boxes: box-box distance is separable
+    d[s] = np.hypot(_gap(np.minimum(ax[s], bx[s]), np.maximum(ax[s], bx[s]), rect[0], rect[2]),
+                    _gap(np.minimum(ay[s], by[s]), np.maximum(ay[s], by[s]), rect[1], rect[3]))
+    s = ~s
+    d[s] = _seg_box_dist(ax[s], ay[s], bx[s], by[s], rect)
+    hit[np.nonzero(todo)[0][d < thr]] = True
+    return _both_directions(rows[hit], cols[hit], ks[hit])
+
+
+# --------------------------------------------------------------------------------------
+# general (shapely) path
+# --------------------------------------------------------------------------------------
+
+
+def nodes_near(geom, grid: GridGeometry, clearance: float, fast: bool = True):
+    """(rows, cols) of nodes whose centre is at distance < clearance - TOL from `geom`.
+
+    Only the window of nodes around geom.bounds (expanded by `clearance`) is examined.
+    With `fast`, axis-aligned rectangles use an exact closed form instead of shapely.
+    """
+    if geom is None or geom.is_empty:
+        return _EMPTY2
+    if fast:
+        rect = rect_of(geom)
+        if rect is not None:
+            return _nodes_near_rect(rect, grid, clearance)
+    r0, r1, c0, c1 = _window(grid, geom.bounds, clearance)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY2
+    rr, cc = _mesh(r0, r1, c0, c1)
+    x, y = _xy(grid, rr, cc)
+    d = shapely.distance(geom, shapely.points(x, y))
+    m = d < clearance - TOL
+    return rr[m], cc[m]
+
+
+def moves_near(geom, grid: GridGeometry, clearance: float, fast: bool = True):
+    """(rows, cols, ks) of planar moves whose segment is at distance < clearance - TOL.
+
+    Both directions of each such segment are listed (k from one end, opposite(k) from the
+    other); only moves with both ends inside the grid (for a finite grid).
+    """
+    if geom is None or geom.is_empty:
+        return _EMPTY3
+    if fast:
+        rect = rect_of(geom)
+        if rect is not None:
+            return _moves_near_rect(rect, grid, clearance)
+    (r0, r1, c0, c1), (R0, R1, C0, C1) = _move_window(grid, geom.bounds, clearance)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY3
+    thr = clearance - TOL
+    nr, nc = _mesh(R0, R1, C0, C1)
+    node_d = shapely.distance(geom, shapely.points(*_xy(grid, nr, nc))).reshape(R1 - R0, C1 - C0)
+    rows, cols, ks = _window_moves(grid, r0, r1, c0, c1)
+    hit, todo = _split_by_ends(rows, cols, ks, node_d, R0, C0, thr)
+    ir, ic, ik = rows[todo], cols[todo], ks[todo]
+    ax, ay = _xy(grid, ir, ic)
+    bx, by = _xy(grid, ir + DIRS[ik, 0], ic + DIRS[ik, 1])
+    coords = np.stack([np.stack([ax, ay], axis=-1), np.stack([bx, by], axis=-1)], axis=1)
+    d = shapely.distance(geom, shapely.linestrings(coords))
+    hit[np.nonzero(todo)[0][d < thr]] = True
+    return _both_directions(rows[hit], cols[hit], ks[hit])
+
+
+def squares_near(geom, grid: GridGeometry, half: float, clearance: float, fast: bool = True):
+    """(rows, cols) of nodes whose axis-aligned square of half side `half` is at
+    distance < clearance - TOL from `geom`."""
+    if geom is None or geom.is_empty:
+        return _EMPTY2
+    if fast:
+        rect = rect_of(geom)
+        if rect is not None:
+            return _squares_near_rect(rect, grid, half, clearance)
+    r0, r1, c0, c1 = _window(grid, geom.bounds, clearance + half)
+    if r1 <= r0 or c1 <= c0:
+        return _EMPTY2
+    rr, cc = _mesh(r0, r1, c0, c1)
+    x, y = _xy(grid, rr, cc)
+    if half > 1e-12:  # (a denormal-sized box makes GEOS divide by zero)
+        shapes = shapely.box(x - half, y - half, x + half, y + half)
+    else:
+        shapes = shapely.points(x, y)
+    d = shapely.distance(geom, shapes)
+    m = d < clearance - TOL
+    return rr[m], cc[m]
+
+
+# --------------------------------------------------------------------------------------
+# rasterising a design
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class Raster:
+    """Static blockage of a design: `blocked[l, r, c]` and `forbidden[l, r, c]` (bit k set
+    forbids leaving the node by move k; 8 = via up, 9 = via down)."""
+
+    grid: GridGeometry
+    blocked: np.ndarray  # bool (L, R, C)
+    forbidden: np.ndarray  # uint16 (L, R, C)
+
+
+def via_defs_by_pair(design: Design) -> list:
+    """The ViaDef joining layers i and i+1 for each i (matched by layer names, falling back
+    to design.vias[i]); None where the design has none."""
+    names = [layer.name for layer in design.layers]
+    out = []
+    for i in range(len(names) - 1):
+        found = None
+        for v in design.vias:
+            if {v.lower, v.upper} == {names[i], names[i + 1]}:
+                found = v
+                break
+        if found is None and i < len(design.vias):
+            found = design.vias[i]
+        out.append(found)
+    return out
+
+
+def _die_masks(design: Design, grid: GridGeometry, halves: list):
+    X0, Y0, X1, Y1 = design.die
+    x = _xy(grid, 0, np.arange(grid.cols))[0]
+    y = _xy(grid, np.arange(grid.rows), 0)[1]
+    hw = design.rules.wire_width / 2.0
+    col_bad = (x - X0 < hw - TOL) | (X1 - x < hw - TOL)
+    row_bad = (y - Y0 < hw - TOL) | (Y1 - y < hw - TOL)
+    node_bad = row_bad[:, None] | col_bad[None, :]
+    via_bad = []
+    for a in halves:
+        if a is None:
+            via_bad.append(np.ones((grid.rows, grid.cols), dtype=bool))
+            continue
+        cb = (x - a < X0 - TOL) | (x + a > X1 + TOL)
+        rb = (y - a < Y0 - TOL) | (y + a > Y1 + TOL)
+        via_bad.append(rb[:, None] | cb[None, :])
+    return node_bad, via_bad
+
+
+def rasterise(design: Design, grid: GridGeometry | None = None) -> Raster:
+    """Blocked nodes and forbidden moves/vias from the design's obstacles and die.
+
+    * node blocked if dist(node, obstacle) < s + w/2 - TOL or its wire disc leaves the die;
+    * planar move forbidden (bit on both ends) if dist(segment, obstacle) < s + w/2 - TOL;
+    * via between layers i, i+1 forbidden if its square is at < s - TOL from an obstacle
+      on layer i or i+1, or leaves the die: bit UP at (i, r, c), bit DOWN at (i+1, r, c).
+      UP on the top layer, DOWN on the bottom one, and both bits of a layer pair without a
+      ViaDef are always set.
+    """
+    if grid is None:
+        grid = GridGeometry.of(design)
+    L, R, C = grid.shape
+    w, s = design.rules.wire_width, design.rules.spacing
+    blocked = np.zeros((L, R, C), dtype=bool)
+    forbidden = np.zeros((L, R, C), dtype=np.uint16)
+    if L == 0 or R == 0 or C == 0:
+        return Raster(grid, blocked, forbidden)
+
+    pairs = via_defs_by_pair(design)
+    halves = [None if v is None else v.size / 2.0 for v in pairs]
+    node_bad, via_bad = _die_masks(design, grid, halves)
+    blocked |= node_bad[None]
+    wire_clr = s + w / 2.0
+
+    for ob in design.obstacles:
+        geom = ob.polygon
+        layers = list(range(L)) if ob.layer is None else [design.layer_index(ob.layer)]
+        rr, cc = nodes_near(geom, grid, wire_clr)
+        mr, mc, mk = moves_near(geom, grid, wire_clr)
+        bits = (np.uint16(1) << mk.astype(np.uint16)).astype(np.uint16)
+        for lay in layers:
+            blocked[lay, rr, cc] = True
+            np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
+        touched = sorted({i for lay in layers for i in (lay - 1, lay) if 0 <= i < L - 1})
+        done: dict[float, tuple] = {}
+        for i in touched:
+            a = halves[i]
+            if a is None:
+                continue
+            if a not in done:
+                done[a] = squares_near(geom, grid, a, s)
+            vr, vc = done[a]
+            via_bad[i][vr, vc] = True
+
+    for i in range(L - 1):
+        forbidden[i][via_bad[i]] |= np.uint16(1 << UP)
+        forbidden[i + 1][via_bad[i]] |= np.uint16(1 << DOWN)
+    forbidden[L - 1] |= np.uint16(1 << UP)
+    forbidden[0] |= np.uint16(1 << DOWN)
+    return Raster(grid, blocked, forbidden)
+
+
+# --------------------------------------------------------------------------------------
+# stencils: grid-exact halos around routed copper
+# --------------------------------------------------------------------------------------
+
+
+def _offsets2(res) -> np.ndarray:
+    rr, cc = res
+    a = np.stack([rr, cc], axis=1).astype(np.int64).reshape(-1, 2)
+    return np.unique(a, axis=0) if len(a) else a
+
+
+def _offsets3(res) -> np.ndarray:
+    rr, cc, kk = res
+    a = np.stack([rr, cc, kk], axis=1).astype(np.int64).reshape(-1, 3)
+    return np.unique(a, axis=0) if len(a) else a
+
+
+@dataclass(frozen=True, eq=False)
+class Stencils:
+    """Offsets (relative to the routed node/segment start) that routed copper blocks.
+
+    For a routed unit segment from (0, 0) along planar move k, on its layer:
+      seg_nodes[k]    (n, 2) (dr, dc): node centre at < w + s - TOL from the segment;
+      seg_moves[k]    (m, 3) (dr, dc, k'): move from (dr, dc) along k' at < w + s - TOL;
+      seg_vias[j][k]  (n, 2): via of via_sizes[j] whose square is at < s + w/2 - TOL.
+    For a routed single node (centreline = the point): node_nodes, node_moves, node_vias[j].
+    For a routed via square of via_sizes[j] (on each layer it touches): via_nodes[j],
+    via_moves[j] (clearance s + w/2), via_vias[j][j2] (square-square, clearance s).
+    """
+
+    pitch: float
+    wire_width: float
+    spacing: float
+    via_sizes: tuple
+    seg_nodes: tuple
+    seg_moves: tuple
+    seg_vias: tuple
+    node_nodes: np.ndarray
+    node_moves: np.ndarray
+    node_vias: tuple
+    via_nodes: tuple
+    via_moves: tuple
+    via_vias: tuple
+
+    @classmethod
+    def build(cls, pitch: float, wire_width: float, spacing: float,
+              via_sizes: Sequence[float] = ()) -> "Stencils":
+        return _build_stencils(float(pitch), float(wire_width), float(spacing),
+                               tuple(float(v) for v in via_sizes))
+
+
+def routed_segment(k: int, pitch: float) -> LineString:
+    """The centreline of a routed unit segment from (0, 0) along planar move k (local frame)."""
+    dr, dc = DIRS[k]
+    return LineString([(0.0, 0.0), (float(dc) * pitch, float(dr) * pitch)])
+
+
+def routed_via(size: float) -> "shapely.Polygon":
+    a = size / 2.0
+    return shapely_box(-a, -a, a, a)
+
+
+@lru_cache(maxsize=64)
+def _build_stencils(pitch, w, s, via_sizes) -> Stencils:
+    g = _InfiniteGrid(pitch)
+    wire_wire = w + s  # centreline vs centreline
+    wire_via = s + w / 2.0  # centreline vs via square
+    via_via = s
+    halves = [v / 2.0 for v in via_sizes]
+
+    segs = [routed_segment(k, pitch) for k in range(8)]
+    seg_nodes = tuple(_offsets2(nodes_near(g_, g, wire_wire, fast=False)) for g_ in segs)
+    seg_moves = tuple(_offsets3(moves_near(g_, g, wire_wire, fast=False)) for g_ in segs)
+    seg_vias = tuple(tuple(_offsets2(squares_near(g_, g, a, wire_via, fast=False)) for g_ in segs)
+                     for a in halves)
+
+    pt = Point(0.0, 0.0)
+    node_nodes = _offsets2(nodes_near(pt, g, wire_wire, fast=False))
+    node_moves = _offsets3(moves_near(pt, g, wire_wire, fast=False))
+    node_vias = tuple(_offsets2(squares_near(pt, g, a, wire_via, fast=False)) for a in halves)
+
+    sq = [routed_via(v) for v in via_sizes]
+    via_nodes = tuple(_offsets2(nodes_near(q, g, wire_via, fast=False)) for q in sq)
+    via_moves = tuple(_offsets3(moves_near(q, g, wire_via, fast=False)) for q in sq)
+    via_vias = tuple(tuple(_offsets2(squares_near(q, g, a2, via_via, fast=False)) for a2 in halves)
+                     for q in sq)
+    return Stencils(pitch, w, s, via_sizes, seg_nodes, seg_moves, seg_vias, node_nodes,
+                    node_moves, node_vias, via_nodes, via_moves, via_vias)
+
+
+# --------------------------------------------------------------------------------------
+# applying stencils
+# --------------------------------------------------------------------------------------
+
+
+def apply_offsets(rows, cols, offsets, shape) -> np.ndarray:
+    """Unique flat indices (r * C + c) of every node (rows[i] + dr, cols[i] + dc) for every
+    base node i and offset (dr, dc), clipped to the (R, C) grid `shape`."""
+    R, C = shape[-2], shape[-1]
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1, 1)
+    cols = np.asarray(cols, dtype=np.int64).reshape(-1, 1)
+    offsets = np.asarray(offsets, dtype=np.int64).reshape(-1, 2)
+    r = (rows + offsets[None, :, 0]).ravel()
+    c = (cols + offsets[None, :, 1]).ravel()
+    ok = (r >= 0) & (r < R) & (c >= 0) & (c < C)
+    return np.unique(r[ok] * C + c[ok])
+
+
+def apply_move_offsets(rows, cols, offsets, shape) -> tuple[np.ndarray, np.ndarray]:
+    """(flat start index r * C + c, k) of every move (rows[i] + dr, cols[i] + dc, k) for every
+    base node i and offset (dr, dc, k), keeping only moves with both ends in the grid; unique."""
+    R, C = shape[-2], shape[-1]
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1, 1)
+    cols = np.asarray(cols, dtype=np.int64).reshape(-1, 1)
+    offsets = np.asarray(offsets, dtype=np.int64).reshape(-1, 3)
+    r = (rows + offsets[None, :, 0]).ravel()
+    c = (cols + offsets[None, :, 1]).ravel()
+    k = np.broadcast_to(offsets[None, :, 2], (rows.shape[0], offsets.shape[0])).ravel()
+    er, ec = r + DIRS[k, 0], c + DIRS[k, 1]
+    ok = ((r >= 0) & (r < R) & (c >= 0) & (c < C) & (er >= 0) & (er < R) & (ec >= 0) & (ec < C))
+    code = np.unique((r[ok] * C + c[ok]) * 16 + k[ok])
+    return code // 16, code % 16
+
+
+class Halo(NamedTuple):
+    """What a routed path blocks for other nets, as flat indices into (L, R, C).
+
+    `nodes`: blocked nodes; (`move_index`, `move_k`): forbidden moves, k = 0..9 (via bits
+    8/9 mark vias whose square would be too close on either layer they join)."""
+
+    nodes: np.ndarray
+    move_index: np.ndarray
+    move_k: np.ndarray
+
+
+def path_moves(path) -> tuple[np.ndarray, np.ndarray]:
+    """Move numbers (0..9) between consecutive nodes of an (n, 3) (layer, row, col) path and
+    a bool mask of which are planar. Raises ValueError on a non-adjacent step."""
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
+    d = np.diff(p, axis=0)
+    ks = np.full(len(d), -1, dtype=np.int64)
+    for k in range(8):
+        ks[(d[:, 0] == 0) & (d[:, 1] == DIRS[k, 0]) & (d[:, 2] == DIRS[k, 1])] = k
+    ks[(d[:, 0] == 1) & (d[:, 1] == 0) & (d[:, 2] == 0)] = UP
+    ks[(d[:, 0] == -1) & (d[:, 1] == 0) & (d[:, 2] == 0)] = DOWN
+    if (ks < 0).any():
+        i = int(np.nonzero(ks < 0)[0][0])
+        raise ValueError(f"path step {i} from {tuple(p[i])} to {tuple(p[i + 1])} is not a move")
+    return ks, ks < 8
+
+
+def path_halo(path, stencils: Stencils, shape) -> Halo:
+    """Everything the copper of a routed path (sequence of (layer, row, col) nodes, one move
+    apart) blocks, for nets other than its own. `shape` is (L, R, C); the via between layers
+    i and i+1 has size stencils.via_sizes[i]. Includes the path's own nodes/moves."""
+    L, R, C = shape
+    RC = R * C
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
+    nodes: list[np.ndarray] = []
+    mflat: list[np.ndarray] = []
+    mk: list[np.ndarray] = []
+    if len(p) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return Halo(z, z, z)
+    ks, planar = path_moves(p)
+    nv = len(stencils.via_sizes)
+
+    def emit(lay, rows, cols, node_off, move_off, via_off_of_pair):
+        nodes.append(lay * RC + apply_offsets(rows, cols, node_off, (R, C)))
+        f, k = apply_move_offsets(rows, cols, move_off, (R, C))
+        mflat.append(lay * RC + f)
+        mk.append(k)
+        for i in (lay - 1, lay):  # via pairs with metal on this layer
+            if 0 <= i < L - 1 and i < nv:
+                v = apply_offsets(rows, cols, via_off_of_pair(i), (R, C))
+                mflat.extend([i * RC + v, (i + 1) * RC + v])
+                mk.extend([np.full(len(v), UP, dtype=np.int64),
+                           np.full(len(v), DOWN, dtype=np.int64)])
+
+    # planar segments, grouped by layer and direction
+    starts = p[:-1][planar]
+    sk = ks[planar]
+    for lay in np.unique(starts[:, 0]) if len(starts) else []:
+        on = starts[:, 0] == lay
+        for k in np.unique(sk[on]):
+            sel = on & (sk == k)
+            emit(int(lay), starts[sel, 1], starts[sel, 2], stencils.seg_nodes[k],
+                 stencils.seg_moves[k], lambda i, k=k: stencils.seg_vias[i][k])
+
+    # vias: the square on both layers, plus the wire end disc at the via node on each layer
+    vsel = ~planar
+    if vsel.any():
+        a = p[:-1][vsel]
+        b = p[1:][vsel]
+        lower = np.minimum(a[:, 0], b[:, 0])
+        for j in np.unique(lower):
+            at = lower == j
+            rr, cc = a[at, 1], a[at, 2]
+            if j >= nv:
+                raise ValueError(f"no via size for layers {j}-{j + 1}")
+            for lay in (int(j), int(j) + 1):
+                emit(lay, rr, cc, stencils.via_nodes[j], stencils.via_moves[j],
+                     lambda i, j=j: stencils.via_vias[j][i])
+        ends = np.concatenate([a, b])
+    else:
+        ends = np.zeros((0, 3), dtype=np.int64)
+    if len(p) == 1:
+        ends = np.concatenate([ends, p])
+    if len(ends):
+        ends = np.unique(ends, axis=0)
+        for lay in np.unique(ends[:, 0]):
+            on = ends[:, 0] == lay
+            emit(int(lay), ends[on, 1], ends[on, 2], stencils.node_nodes, stencils.node_moves,
+                 lambda i: stencils.node_vias[i])
+
+    node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, dtype=np.int64)
+    if mflat:
+        code = np.unique(np.concatenate(mflat) * 16 + np.concatenate(mk))
+        return Halo(node_idx, code // 16, code % 16)
+    z = np.zeros(0, dtype=np.int64)
+    return Halo(node_idx, z, z)

@@ -1,0 +1,393 @@
+"""Sequential net routing on the grid: the only module that changes the grid.
+
+For each net in order, a tree grows from its first pin: every next pin (the one nearest
+the tree) is joined by one search from all nodes already on the tree. Once the net is
+done, its copper becomes an obstacle for every later net (grid-exact halo stencils from
+`raster`). Pins are reserved from the start: the nodes and moves near a net's pin copper
+are blocked for every other net, and unblocked only while their own net routes.
+
+Blocking has three sources, kept apart so that a net can see its own pins as free:
+  * hard: obstacles, the die edge, and routed copper of earlier nets (never undone);
+  * pin halos, owned by the net whose pins cause them: `_owner[node]` is 0 (none),
+    i + 1 (only net i) or -1 (several nets); likewise `_forb_owner` for forbidden moves.
+The searcher's arrays are always hard | pin halos; while net i routes, the nodes and moves
+owned by net i alone are set back to their hard state.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, box
+
+from .grid import DIRS, DOWN, UP, GridGeometry
+from .model import Design, Net, Pin
+from .raster import (Stencils, moves_near, nodes_near, path_halo, rasterise, squares_near,
+                     via_defs_by_pair)
+from .result import NetResult, RoutingResult, Via, Wire
+from .search import ALGORITHMS, Searcher, warmup
+
+ORDERS = ("hpwl", "-hpwl", "name", "file", "pins")
+SQRT2 = math.sqrt(2.0)
+
+
+@dataclass
+class _PinSite:
+    """Where a pin meets the grid: its entry nodes, and its copper for the halo."""
+
+    pin: Pin
+    layer: int
+    nodes: np.ndarray  # (n, 3) layer/row/col entry nodes (a rect pin: every node inside)
+    stub: tuple[tuple[float, float], tuple[float, float]] | None  # point pin -> its node
+    problem: str | None = None
+
+
+def _hpwl(net: Net) -> float:
+    xs = [c for p in net.pins for c in ((p.rect[0], p.rect[2]) if p.rect else (p.at[0],))]
+    ys = [c for p in net.pins for c in ((p.rect[1], p.rect[3]) if p.rect else (p.at[1],))]
+    return (max(xs) - min(xs)) + (max(ys) - min(ys))
+
+
+def net_order(design: Design, order: str = "hpwl") -> list[int]:
+    """Indices of design.nets in routing order.
+
+    hpwl: ascending half-perimeter (short nets first), ties by name; -hpwl: descending;
+    name: by name; file: as written; pins: fewer pins first, then hpwl, then name.
+    """
+    nets = design.nets
+    idx = list(range(len(nets)))
+    if order == "hpwl":
+        return sorted(idx, key=lambda i: (_hpwl(nets[i]), nets[i].name))
+    if order == "-hpwl":
+        return sorted(idx, key=lambda i: (-_hpwl(nets[i]), nets[i].name))
+    if order == "name":
+        return sorted(idx, key=lambda i: nets[i].name)
+    if order == "file":
+        return idx
+    if order == "pins":
+        return sorted(idx, key=lambda i: (len(nets[i].pins), _hpwl(nets[i]), nets[i].name))
+    raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
+
+
+def _octile(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(a - b)
+    lo = np.minimum(d[..., 0], d[..., 1])
+    hi = np.maximum(d[..., 0], d[..., 1])
+    return (hi - lo) + lo * SQRT2
+
+
+def _mst_length(points: list[np.ndarray]) -> float:
+    """Octile minimum spanning tree over point sets (distance = closest pair), grid units."""
+    n = len(points)
+    if n < 2:
+        return 0.0
+    dist = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = _octile(points[i][:, None, :], points[j][None, :, :]).min()
+            dist[i, j] = dist[j, i] = d
+    inside = {0}
+    total = 0.0
+    while len(inside) < n:
+        best = min((dist[i, j], j) for i in inside for j in range(n) if j not in inside)
+        total += best[0]
+        inside.add(best[1])
+    return total
+
+
+class Router:
+    """Routes one design; `route()` is the public entry point."""
+
+    def __init__(self, design: Design, *, algorithm: str = "era", order: str = "hpwl",
+                 corner_cutting: bool = False) -> None:
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+        self.design = design
+        self.algorithm = algorithm
+        self.order = order
+        self.order_idx = net_order(design, order)
+        self.timings: dict[str, float] = {}
+
+        t0 = time.perf_counter()
+        self.grid = GridGeometry.of(design)
+        raster = rasterise(design, self.grid)
+        self.hard_blocked = raster.blocked
+        self.hard_forb = raster.forbidden
+        L, R, C = self.grid.shape
+        self.shape = (L, R, C)
+        self.via_pairs = via_defs_by_pair(design)
+        w, s = design.rules.wire_width, design.rules.spacing
+        self.stencils = Stencils.build(self.grid.pitch, w, s,
+                                       [v.size if v is not None else w for v in self.via_pairs])
+        self.searcher = Searcher(self.hard_blocked.copy(), corner_cutting=corner_cutting,
+                                 via_cost=design.rules.via_cost,
+                                 forbidden_moves=self.hard_forb.copy())
+        self._owner = np.zeros(self.shape, dtype=np.int32)
+        self._forb_owner = np.zeros(self.shape, dtype=np.int32)
+        self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
+        self.sites: list[list[_PinSite]] = [[self._site(p) for p in net.pins] for net in design.nets]
+        self._halo_nodes: list[np.ndarray] = []
+        self._halo_forb: list[np.ndarray] = []
+        for i, sites in enumerate(self.sites):
+            self._reserve(i, sites)
+        self.timings["rasterise"] = time.perf_counter() - t0
+
+    # pins --------------------------------------------------------------------------------
+    def _site(self, pin: Pin) -> _PinSite:
+        """Entry nodes of a pin: the free nodes inside a rect pin; for a point pin (or a rect
+        holding no free node) the nearest free node whose straight stub is clear."""
+        d, g = self.design, self.grid
+        layer = d.layer_index(pin.layer)
+        if pin.rect is not None:
+            r0, r1, c0, c1 = g.index_window(*pin.rect)
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            rr, cc = rr.ravel(), cc.ravel()
+            free = ~self.hard_blocked[layer, rr, cc]
+            if free.any():
+                nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1)
+                return _PinSite(pin, layer, nodes.astype(np.int64), None)
+        x, y = pin.centre
+        clearance = d.rules.spacing + d.rules.wire_width / 2.0
+        obstacles = [o.polygon for o in d.obstacles if o.layer is None or o.layer == pin.layer]
+        r, c = g.nearest(x, y)
+        reach = 3
+        cand = [(rr, cc) for rr in range(max(r - reach, 0), min(r + reach + 1, g.rows))
+                for cc in range(max(c - reach, 0), min(c + reach + 1, g.cols))
+                if not self.hard_blocked[layer, rr, cc]]
+        cand.sort(key=lambda rc: (math.hypot(*(np.array(g.xy(*rc)) - (x, y))), rc))
+        for rr, cc in cand:
+            nx, ny = (float(v) for v in g.xy(rr, cc))
+            stub = LineString([(x, y), (nx, ny)]) if (nx, ny) != (x, y) else Point(x, y)
+            if all(shapely.distance(stub, o) >= clearance - 1e-6 for o in obstacles):
+                s = None if (nx, ny) == (x, y) else ((x, y), (nx, ny))
+                return _PinSite(pin, layer, np.array([[layer, rr, cc]], dtype=np.int64), s)
+        return _PinSite(pin, layer, np.zeros((0, 3), dtype=np.int64), None,
+                        f"pin {pin.path} at ({x:g}, {y:g}) has no free grid node within "
+                        f"{reach} pitches that a stub can reach clear of obstacles")
+
+    def _pin_copper(self, site: _PinSite):
+        """(geometry, is_centreline) of a pin's copper on its layer."""
+        pin = site.pin
+        if pin.rect is not None and site.stub is None and len(site.nodes):
+            return box(*pin.rect), False
+        if site.stub is not None:
+            return LineString(site.stub), True
+        return Point(*pin.centre), True
+
+    def _reserve(self, i: int, sites: list[_PinSite]) -> None:
+        """Block, for every net but i, what is too close to net i's pin copper."""
+        d, g = self.design, self.grid
+        w, s = d.rules.wire_width, d.rules.spacing
+        L, R, C = self.shape
+        RC = R * C
+        nodes, mflat, mbits = [], [], []
+        for site in sites:
+            geom, centreline = self._pin_copper(site)
+            if site.pin.rect is not None and site.stub is not None:
+                # a rect pin without a node inside: its box is copper too, joined by the stub
+                geoms = [(box(*site.pin.rect), False), (geom, True)]
+            else:
+                geoms = [(geom, centreline)]
+            lay = site.layer
+            for gm, cl in geoms:
+                clr = w + s if cl else s + w / 2.0
+                rr, cc = nodes_near(gm, g, clr)
+                nodes.append(lay * RC + rr * C + cc)
+                mr, mc, mk = moves_near(gm, g, clr)
+                mflat.append(lay * RC + mr * C + mc)
+                mbits.append(mk)
+                for j in (lay - 1, lay):  # vias with metal on this layer
+                    if 0 <= j < L - 1 and self.via_pairs[j] is not None:
+                        half = self.via_pairs[j].size / 2.0
+                        vr, vc = squares_near(gm, g, half, s + w / 2.0 if cl else s)
+                        v = vr * C + vc
+                        mflat += [j * RC + v, (j + 1) * RC + v]
+                        mbits += [np.full(len(v), UP), np.full(len(v), DOWN)]
+        node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, np.int64)
+        own = self._owner.reshape(-1)
+        cur = own[node_idx]
+        own[node_idx] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
+        self.searcher.blocked[np.unravel_index(node_idx, self.shape)] = True
+        self._halo_nodes.append(node_idx)
+
+        if mflat:
+            flat = np.concatenate(mflat).astype(np.int64)
+            bits = (np.uint16(1) << np.concatenate(mbits).astype(np.uint16)).astype(np.uint16)
+            pf = self._pin_forb.reshape(-1)
+            np.bitwise_or.at(pf, flat, bits)
+            uf = np.unique(flat)
+            fo = self._forb_owner.reshape(-1)
+            cur = fo[uf]
+            fo[uf] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
+            ix = np.unravel_index(uf, self.shape)
+            self.searcher.forbidden[ix] |= pf[uf]
+            self._halo_forb.append(uf)
+        else:
+            self._halo_forb.append(np.zeros(0, np.int64))
+
+    def _release(self, i: int, on: bool) -> None:
+        """Unblock (on=True) or re-block what only net i's own pins block."""
+        nodes = self._halo_nodes[i]
+        mine = nodes[self._owner.reshape(-1)[nodes] == i + 1]
+        ix = np.unravel_index(mine, self.shape)
+        self.searcher.blocked[ix] = self.hard_blocked[ix] if on else True
+        forb = self._halo_forb[i]
+        mine = forb[self._forb_owner.reshape(-1)[forb] == i + 1]
+        ix = np.unravel_index(mine, self.shape)
+        self.searcher.forbidden[ix] = self.hard_forb[ix] if on else (self.hard_forb[ix] | self._pin_forb[ix])
+
+    def _commit(self, paths: list[np.ndarray]) -> None:
+        """Make a routed net's copper an obstacle for all later nets."""
+        flat_b = self.hard_blocked.reshape(-1)
+        flat_f = self.hard_forb.reshape(-1)
+        for path in paths:
+            halo = path_halo(path, self.stencils, self.shape)
+            flat_b[halo.nodes] = True
+            self.searcher.blocked[np.unravel_index(halo.nodes, self.shape)] = True
+            bits = (np.uint16(1) << halo.move_k.astype(np.uint16)).astype(np.uint16)
+            np.bitwise_or.at(flat_f, halo.move_index, bits)
+            ix = np.unravel_index(halo.move_index, self.shape)
+            self.searcher.forbidden[ix] |= bits
+
+    # routing -----------------------------------------------------------------------------
+    def route_net(self, i: int) -> NetResult:
+        net = self.design.nets[i]
+        sites = self.sites[i]
+        t0 = time.perf_counter()
+        res = NetResult(name=net.name, status="failed", pins=len(net.pins))
+        pts = [site.nodes[:, 1:] for site in sites if len(site.nodes)]
+        res.lower_bound = _mst_length(pts) * self.grid.pitch if len(pts) == len(sites) else 0.0
+        bad = [site.problem for site in sites if site.problem]
+        if bad:
+            res.reason = bad[0]
+            res.time_s = time.perf_counter() - t0
+            return res
+
+        self._release(i, True)
+        try:
+            paths, expanded, reason = self._grow_tree(net, sites)
+        finally:
+            self._release(i, False)
+        res.expanded = expanded
+        if reason is None:
+            self._commit(paths)
+            self._fill_geometry(res, sites, paths)
+            res.status = "routed"
+        else:
+            res.reason = reason
+        res.time_s = time.perf_counter() - t0
+        return res
+
+    def _free(self, nodes: np.ndarray) -> np.ndarray:
+        return nodes[~self.searcher.blocked[nodes[:, 0], nodes[:, 1], nodes[:, 2]]]
+
+    def _grow_tree(self, net: Net, sites: list[_PinSite]):
+        entries = [self._free(site.nodes) for site in sites]
+        for site, free in zip(sites, entries):
+            if len(free) == 0:
+                return [], 0, (f"pin {site.pin.path} is too close to another net's pin or wire: "
+                               f"none of its grid nodes can take a wire")
+        tree = entries[0]
+        done = [False] * len(sites)
+        done[0] = True
+        paths: list[np.ndarray] = []
+        expanded = 0
+        for _ in range(len(sites) - 1):
+            # the next pin: nearest (octile, layer ignored) to any node of the tree
+            best = None
+            for j in range(len(sites)):
+                if done[j]:
+                    continue
+                dist = _octile(entries[j][:, None, 1:], tree[None, :, 1:])
+                a, b = np.unravel_index(int(np.argmin(dist)), dist.shape)
+                key = (float(dist[a, b]), j)
+                if best is None or key < best[0]:
+                    best = (key, j, a)
+            _, j, a = best
+            goal = entries[j][a]
+            path = self.searcher.find(tree, goal, algorithm=self.algorithm)
+            expanded += path.expanded
+            if not path.found:
+                return paths, expanded, (f"no path from the routed part of the net to pin "
+                                         f"{sites[j].pin.path} (every way is blocked by obstacles, "
+                                         f"other nets' pins or wires)")
+            done[j] = True
+            paths.append(path.cells)
+            tree = np.concatenate([tree, path.cells, entries[j]])
+        return paths, expanded, None
+
+    def _fill_geometry(self, res: NetResult, sites: list[_PinSite], paths: list[np.ndarray]) -> None:
+        g = self.grid
+        layers = self.design.layers
+        for site in sites:
+            if site.stub is not None:
+                res.wires.append(Wire(layers[site.layer].name, site.stub, stub=True))
+        for path in paths:
+            if len(path) < 2:
+                continue
+            start = 0
+            for k in range(1, len(path) + 1):
+                if k == len(path) or path[k, 0] != path[start, 0]:
+                    run = path[start:k]
+                    if len(run) >= 2:
+                        pts = _merge_collinear(run[:, 1:])
+                        xs, ys = g.xy(pts[:, 0], pts[:, 1])
+                        res.wires.append(Wire(layers[int(run[0, 0])].name,
+                                              tuple((float(x), float(y)) for x, y in zip(xs, ys))))
+                        b45, b90 = _bends(run[:, 1:])
+                        res.bends45 += b45
+                        res.bends90 += b90
+                    if k < len(path):
+                        lo = min(int(path[k - 1, 0]), int(path[k, 0]))
+                        x, y = g.xy(path[k, 1], path[k, 2])
+                        res.vias.append(Via(lo, float(x), float(y)))
+                    start = k
+        res.length = sum(wire.length for wire in res.wires)
+
+
+def _merge_collinear(rc: np.ndarray) -> np.ndarray:
+    """Drop interior points where the direction does not change."""
+    if len(rc) <= 2:
+        return rc
+    d = np.diff(rc, axis=0)
+    turn = np.any(d[1:] != d[:-1], axis=1)
+    keep = np.concatenate([[True], turn, [True]])
+    return rc[keep]
+
+
+def _bends(rc: np.ndarray) -> tuple[int, int]:
+    """(45-degree, 90-degree-or-sharper) direction changes along a planar run."""
+    if len(rc) < 3:
+        return 0, 0
+    d = np.diff(rc, axis=0)
+    ang = np.arctan2(d[:, 0], d[:, 1])
+    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
+    b45 = int(np.count_nonzero(np.isclose(turn, np.pi / 4)))
+    b90 = int(np.count_nonzero(turn > np.pi / 4 + 1e-9))
+    return b45, b90
+
+
+def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner_cutting: bool = False,
+          progress: Callable[[int, int, NetResult], None] | None = None) -> RoutingResult:
+    """Route every net of `design`; failed nets are reported, not raised.
+
+    progress(done, total, net_result) is called after each net (the CLI's progress bar).
+    """
+    warmup()  # load the compiled kernels now, so the first net's time is its own
+    router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting)
+    t0 = time.perf_counter()
+    results = []
+    total = len(router.order_idx)
+    for n, i in enumerate(router.order_idx):
+        r = router.route_net(i)
+        results.append(r)
+        if progress is not None:
+            progress(n + 1, total, r)
+    router.timings["route"] = time.perf_counter() - t0
+    return RoutingResult(design=design, nets=results, algorithm=algorithm, order=order,
+                         timings=dict(router.timings))

@@ -1,0 +1,245 @@
+"""Shortest paths on an 8-connected grid: `find_path` and the reusable `Searcher`.
+
+The algorithms (see docs/algorithm.md):
+
+- ``"era"``: ERA* (Ammar): the detour penalty D, assigned once when a node is discovered
+  from the 28 lookup matrices, never updated; stops when the goal is discovered.
+- ``"ra"``: relaxed A*: g frozen at discovery, queue ordered by f = g + h; stops when the
+  goal is discovered. With exact arithmetic and the same FIFO tie-break it orders the
+  queue exactly as ERA* does, so it returns the same path: it is the baseline that shows
+  what the lookup tables save.
+- ``"astar"``: exact A* (g updated when a shorter way is found, stops when the goal is
+  expanded): optimal paths, the reference.
+
+Costs: 1 per orthogonal move, sqrt(2) per diagonal, `via_cost` per layer change; the
+heuristic is the octile distance, which ignores the layer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import kernels as K
+from .errors import SearchError
+
+ALGORITHMS = {"era": K.ALG_ERA, "ra": K.ALG_RA, "astar": K.ALG_ASTAR}
+SQRT2 = math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class Path:
+    """A search result. `cells` runs from a start to the goal: (n, 2) rows/cols for a 2-D
+    grid, (n, 3) layer/row/col for a 3-D one; empty when not found."""
+
+    found: bool
+    cells: np.ndarray
+    length: float  # planar length in grid steps, recomputed from cells
+    vias: int  # layer changes along the path
+    cost: float  # length + vias * via_cost
+    expanded: int  # nodes taken off the open list
+    algorithm: str
+    status: str  # "found", "unreachable" or "limit"
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+
+def path_metrics(cells: np.ndarray) -> tuple[float, int]:
+    """(planar length, via count) of a cell sequence, from the cells alone."""
+    cells = np.asarray(cells)
+    if len(cells) < 2:
+        return 0.0, 0
+    d = np.abs(np.diff(cells, axis=0))
+    if cells.shape[1] == 3:
+        vias = int(np.count_nonzero(d[:, 0]))
+        d = d[:, 1:]
+    else:
+        vias = 0
+    diag = int(np.count_nonzero((d[:, 0] == 1) & (d[:, 1] == 1)))
+    orth = int(np.count_nonzero(d.sum(axis=1) == 1))
+    return orth + diag * SQRT2, vias
+
+
+class Searcher:
+    """Many queries on one grid, with the scratch memory allocated once.
+
+    `blocked` (and `forbidden`, once used) are writable views of the searcher's own padded
+    arrays: changing them changes the grid for the next query (that is how the router
+    turns routed wires into obstacles). The caller's arrays are copied, never modified.
+    """
+
+    def __init__(self, blocked: np.ndarray, *, corner_cutting: bool = False, via_cost: float = 1.0,
+                 forbidden_moves: np.ndarray | None = None) -> None:
+        blocked = np.asarray(blocked)
+        if blocked.dtype != np.bool_:
+            raise SearchError(f"blocked must be a bool array (True = blocked), got dtype {blocked.dtype}")
+        if blocked.ndim not in (2, 3) or 0 in blocked.shape:
+            raise SearchError(f"blocked must be a non-empty 2-D (rows, cols) or 3-D (layers, rows, cols) array, "
+                              f"got shape {blocked.shape}")
+        if not (isinstance(via_cost, (int, float)) and math.isfinite(via_cost) and via_cost >= 0):
+            raise SearchError(f"via_cost must be a finite number >= 0, got {via_cost!r}")
+        self.ndim = blocked.ndim
+        grid = blocked if blocked.ndim == 3 else blocked[None]
+        self.shape = grid.shape  # (layers, rows, cols), unpadded
+        L, R, C = self.shape
+        self.padded_shape = np.array([L, R + 2, C + 2], dtype=np.int64)
+        self._blocked = np.ones((L, R + 2, C + 2), dtype=np.bool_)
+        self._blocked[:, 1:-1, 1:-1] = grid
+        self._flat_blocked = self._blocked.reshape(-1)
+        self.corner_cutting = bool(corner_cutting)
+        self.via_cost = float(via_cost)
+        self._forbidden: np.ndarray | None = None
+        self._no_forbidden = np.zeros(1, dtype=np.uint16)
+        if forbidden_moves is not None:
+            fm = np.asarray(forbidden_moves)
+            if fm.shape != blocked.shape:
+                raise SearchError(f"forbidden_moves must have the shape of blocked {blocked.shape}, got {fm.shape}")
+            if fm.dtype.kind not in "ui" or (fm.size and (fm.min() < 0 or fm.max() >= 1 << 10)):
+                raise SearchError("forbidden_moves must be an unsigned integer array of move bits 0..9")
+            self.forbidden[...] = fm if fm.ndim == 3 else fm[None]
+
+        n = self._flat_blocked.size
+        self._stamp = np.zeros(n, dtype=np.int32)
+        self._closed: np.ndarray | None = None
+        self._gen = 0
+        self._pred = np.empty(n, dtype=np.int8)
+        self._cp = np.empty(n, dtype=np.int32)
+        self._cq = np.empty(n, dtype=np.int32)
+        self._cv = np.empty(n, dtype=np.int32)
+        self._kf = np.empty(n, dtype=np.float64)
+        self._nxt = np.empty(n, dtype=np.int32)
+        self._prv = np.empty(n, dtype=np.int32)
+        self._heads: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    # the grid, as writable views -------------------------------------------------------
+    @property
+    def blocked(self) -> np.ndarray:
+        """(layers, rows, cols) bool view of the grid (True = blocked)."""
+        return self._blocked[:, 1:-1, 1:-1]
+
+    @property
+    def forbidden(self) -> np.ndarray:
+        """(layers, rows, cols) uint16 view of the forbidden-move bits (allocated on first use)."""
+        if self._forbidden is None:
+            L, R, C = self.shape
+            self._forbidden = np.zeros((L, R + 2, C + 2), dtype=np.uint16)
+        return self._forbidden[:, 1:-1, 1:-1]
+
+    def flat_index(self, cells: np.ndarray) -> np.ndarray:
+        """Padded flat indices of (n, 3) layer/row/col cells."""
+        L, R, C = self.shape
+        cells = np.asarray(cells, dtype=np.int64)
+        return (cells[:, 0] * (R + 2) + cells[:, 1] + 1) * (C + 2) + cells[:, 2] + 1
+
+    # queries ------------------------------------------------------------------------------
+    def _cells(self, value, name: str) -> np.ndarray:
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "iu":
+            raise SearchError(f"{name} must hold integer cell coordinates, got {value!r}")
+        if arr.ndim == 1:
+            arr = arr[None]
+        if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] != self.ndim:
+            want = "(row, col)" if self.ndim == 2 else "(layer, row, col)"
+            raise SearchError(f"{name} must be a cell {want} or a sequence of them, got {value!r}")
+        arr = arr.astype(np.int64)
+        if self.ndim == 2:
+            arr = np.concatenate([np.zeros((len(arr), 1), dtype=np.int64), arr], axis=1)
+        hi = np.array(self.shape)
+        for cell in arr:
+            shown = tuple(int(v) for v in (cell if self.ndim == 3 else cell[1:]))
+            if np.any(cell < 0) or np.any(cell >= hi):
+                raise SearchError(f"{name} {shown} is outside the grid of shape "
+                                  f"{self.shape if self.ndim == 3 else self.shape[1:]}")
+            if self._blocked[cell[0], cell[1] + 1, cell[2] + 1]:
+                raise SearchError(f"{name} {shown} is a blocked cell")
+        return arr
+
+    def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray]:
+        window = max(4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2, self.via_cost) + 1.0
+        nb = K.n_buckets(window)
+        if nb not in self._heads:
+            self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32))
+        return self._heads[nb]
+
+    def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0) -> Path:
+        """Path from `start` (a cell, or a sequence of cells: the path leaves from whichever
+        suits) to `goal`. Unreachable goals give `found=False`."""
+        if algorithm not in ALGORITHMS:
+            raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+        alg = ALGORITHMS[algorithm]
+        starts = self._cells(start, "start")
+        goal_cell = self._cells(goal, "goal")
+        if len(goal_cell) != 1:
+            raise SearchError("goal must be a single cell")
+        goal_cell = goal_cell[0]
+        if not isinstance(max_expansions, (int, np.integer)) or max_expansions < 0:
+            raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
+
+        # drop repeated starts, keep the first occurrence, then order by h (stable)
+        flat = self.flat_index(starts)
+        _, first = np.unique(flat, return_index=True)
+        keep = np.sort(first)
+        starts, flat = starts[keep], flat[keep]
+        a = np.abs(starts[:, 2] - goal_cell[2])
+        b = np.abs(starts[:, 1] - goal_cell[1])
+        hq = np.minimum(a, b)
+        hp = np.maximum(a, b) - hq
+        hkey = hp + hq * SQRT2
+        order = np.argsort(hkey, kind="stable")
+        flat, hp, hq, hkey = flat[order], hp[order], hq[order], hkey[order]
+        if alg == K.ALG_ERA:
+            sp, sq = hp.astype(np.int32), hq.astype(np.int32)
+        else:
+            sp = np.zeros(len(flat), dtype=np.int32)
+            sq = np.zeros(len(flat), dtype=np.int32)
+
+        self._gen += 1
+        if self._gen >= 2**31 - 1:
+            self._stamp[:] = 0
+            if self._closed is not None:
+                self._closed[:] = 0
+            self._gen = 1
+        if alg == K.ALG_ASTAR and self._closed is None:
+            self._closed = np.zeros_like(self._stamp)
+        closed = self._closed if self._closed is not None else self._stamp
+        head, tail = self._buckets(alg)
+        forb = self._no_forbidden if self._forbidden is None else self._forbidden.reshape(-1)
+        goal_flat = int(self.flat_index(goal_cell[None])[0])
+        status, expanded, _pushed = K.search(
+            alg, self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
+            flat, hkey.astype(np.float64), sp, sq, goal_flat, int(max_expansions),
+            self._stamp, closed, self._gen, self._pred, self._cp, self._cq, self._cv, self._kf,
+            self._nxt, self._prv, head, tail)
+        if status != K.FOUND:
+            cells = np.empty((0, self.ndim), dtype=np.int64)
+            return Path(False, cells, 0.0, 0, 0.0, int(expanded), algorithm,
+                        "limit" if status == K.LIMIT else "unreachable")
+        n = K.path_length_nodes(self._pred, goal_flat, self.padded_shape)
+        out = np.empty((n, 3), dtype=np.int64)
+        K.reconstruct(self._pred, goal_flat, self.padded_shape, out)
+        if self.ndim == 2:
+            out = np.ascontiguousarray(out[:, 1:])
+        length, vias = path_metrics(out)
+        return Path(True, out, length, vias, length + vias * self.via_cost, int(expanded), algorithm, "found")
+
+
+def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequence[int] | np.ndarray, *,
+              algorithm: str = "era", corner_cutting: bool = False, via_cost: float = 1.0,
+              forbidden_moves: np.ndarray | None = None, max_expansions: int = 0) -> Path:
+    """One query on a fresh grid; for many queries on one grid use a `Searcher`."""
+    if algorithm not in ALGORITHMS:
+        raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+    s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost, forbidden_moves=forbidden_moves)
+    return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions)
+
+
+def warmup() -> None:
+    """Compile (or load from cache) the kernels on a tiny grid."""
+    g = np.zeros((2, 3, 3), dtype=np.bool_)
+    s = Searcher(g, via_cost=1.0)
+    for alg in ALGORITHMS:
+        s.find((0, 0, 0), (1, 2, 2), algorithm=alg)

@@ -1,0 +1,132 @@
+"""Slow, obviously-correct reference searches (plain Python, heapq, float costs).
+
+Independent of era_route: the move rules are those of tests/validate.py (restated from
+era_route/grid.py): 8 planar moves (1 orthogonal, sqrt(2) diagonal), vias 8 = up a layer,
+9 = down, cost `via_cost`; a diagonal needs both orthogonal neighbours free unless
+`corner_cutting`; bit k of forbidden[cell] forbids leaving the cell by move k.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+ROOT2 = math.sqrt(2.0)
+PLANAR = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))  # k = 0..7
+
+
+def _norm(blocked, forbidden):
+    blocked = np.asarray(blocked, dtype=bool)
+    grid = blocked if blocked.ndim == 3 else blocked[None]
+    if forbidden is not None:
+        forbidden = np.asarray(forbidden)
+        forbidden = forbidden if forbidden.ndim == 3 else forbidden[None]
+        assert forbidden.shape == grid.shape
+    return blocked.ndim, grid, forbidden
+
+
+def _cells(cells, ndim):
+    arr = np.asarray(cells, dtype=np.int64)
+    if arr.ndim == 1:
+        arr = arr[None]
+    out = []
+    for c in arr:
+        t = tuple(int(v) for v in c)
+        out.append(t if ndim == 3 else (0,) + t)
+    return out
+
+
+def neighbours(grid, forbidden, node, corner_cutting, via_cost):
+    """(neighbour, step cost) pairs out of node = (layer, row, col)."""
+    L, R, C = grid.shape
+    l, r, c = node
+    mask = int(forbidden[l, r, c]) if forbidden is not None else 0
+    for k, (dr, dc) in enumerate(PLANAR):
+        if (mask >> k) & 1:
+            continue
+        r2, c2 = r + dr, c + dc
+        if not (0 <= r2 < R and 0 <= c2 < C) or grid[l, r2, c2]:
+            continue
+        if dr and dc:
+            if not corner_cutting and (grid[l, r + dr, c] or grid[l, r, c + dc]):
+                continue
+            yield (l, r2, c2), ROOT2
+        else:
+            yield (l, r2, c2), 1.0
+    for k, dl in ((8, 1), (9, -1)):
+        if (mask >> k) & 1:
+            continue
+        l2 = l + dl
+        if 0 <= l2 < L and not grid[l2, r, c]:
+            yield (l2, r, c), float(via_cost)
+
+
+def dijkstra(blocked, starts, goal, *, corner_cutting=False, forbidden=None, via_cost=1.0):
+    """Optimal cost from the nearest of `starts` (a cell or a sequence of cells) to `goal`,
+    or None if unreachable. Cells are (row, col) for 2-D `blocked`, (layer, row, col) for 3-D."""
+    ndim, grid, forbidden = _norm(blocked, forbidden)
+    goal3 = _cells(goal, ndim)[0]
+    dist = {}
+    heap = []
+    for s in _cells(starts, ndim):
+        if s not in dist:
+            dist[s] = 0.0
+            heap.append((0.0, s))
+    heapq.heapify(heap)
+    done = set()
+    while heap:
+        d, node = heapq.heappop(heap)
+        if node in done:
+            continue
+        if node == goal3:
+            return d
+        done.add(node)
+        for nb, w in neighbours(grid, forbidden, node, corner_cutting, via_cost):
+            nd = d + w
+            if nb not in done and nd < dist.get(nb, math.inf):
+                dist[nb] = nd
+                heapq.heappush(heap, (nd, nb))
+    return None
+
+
+def dijkstra_all(blocked, starts, *, corner_cutting=False, forbidden=None, via_cost=1.0):
+    """Optimal cost to every reachable cell (dict keyed by (layer, row, col))."""
+    ndim, grid, forbidden = _norm(blocked, forbidden)
+    dist = {}
+    heap = []
+    for s in _cells(starts, ndim):
+        if s not in dist:
+            dist[s] = 0.0
+            heap.append((0.0, s))
+    heapq.heapify(heap)
+    done = {}
+    while heap:
+        d, node = heapq.heappop(heap)
+        if node in done:
+            continue
+        done[node] = d
+        for nb, w in neighbours(grid, forbidden, node, corner_cutting, via_cost):
+            nd = d + w
+            if nb not in done and nd < dist.get(nb, math.inf):
+                dist[nb] = nd
+                heapq.heappush(heap, (nd, nb))
+    return done
+
+
+def reachable(blocked, starts, goal, *, corner_cutting=False, forbidden=None):
+    """Plain BFS reachability (ignores costs)."""
+    ndim, grid, forbidden = _norm(blocked, forbidden)
+    goal3 = _cells(goal, ndim)[0]
+    seen = set(_cells(starts, ndim))
+    stack = list(seen)
+    while stack:
+        node = stack.pop()
+        if node == goal3:
+            return True
+        for nb, _ in neighbours(grid, forbidden, node, corner_cutting, 1.0):
+            if nb not in seen:
+                seen.add(nb)
+                stack.append(nb)
+    return False
