@@ -209,11 +209,11 @@ def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
         if era:
             a = abs(dx)
             bb = abs(dy)
-            sx = (dx > 0) - (dx < 0)
-            sy = (dy > 0) - (dy < 0)
-            sab = (a > bb) - (a < bb)
+            sx = np.int64(dx > 0) - np.int64(dx < 0)
+            sy = np.int64(dy > 0) - np.int64(dy < 0)
+            sab = np.int64(a > bb) - np.int64(a < bb)
             code = ((sx + 1) * 3 + (sy + 1)) * 3 + (sab + 1)
-            code = ((code * 2 + (a == 1)) * 2 + (bb == 1)) * 2 + (abs(a - bb) == 1)
+            code = ((code * 2 + np.int64(a == 1)) * 2 + np.int64(bb == 1)) * 2 + np.int64(abs(a - bb) == 1)
             case = CASE_OF_CODE[code]
         forb = np.uint16(0)
         if has_forb:

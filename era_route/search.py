@@ -148,14 +148,16 @@ class Searcher:
         arr = arr.astype(np.int64)
         if self.ndim == 2:
             arr = np.concatenate([np.zeros((len(arr), 1), dtype=np.int64), arr], axis=1)
-        hi = np.array(self.shape)
-        for cell in arr:
-            shown = tuple(int(v) for v in (cell if self.ndim == 3 else cell[1:]))
-            if np.any(cell < 0) or np.any(cell >= hi):
-                raise SearchError(f"{name} {shown} is outside the grid of shape "
-                                  f"{self.shape if self.ndim == 3 else self.shape[1:]}")
-            if self._blocked[cell[0], cell[1] + 1, cell[2] + 1]:
-                raise SearchError(f"{name} {shown} is a blocked cell")
+        def shown(i: int) -> tuple[int, ...]:
+            return tuple(int(v) for v in arr[i, 3 - self.ndim:])
+
+        outside = np.any((arr < 0) | (arr >= np.array(self.shape)), axis=1)
+        if outside.any():
+            raise SearchError(f"{name} {shown(int(np.argmax(outside)))} is outside the grid of shape "
+                              f"{self.shape if self.ndim == 3 else self.shape[1:]}")
+        blocked = self._blocked[arr[:, 0], arr[:, 1] + 1, arr[:, 2] + 1]
+        if blocked.any():
+            raise SearchError(f"{name} {shown(int(np.argmax(blocked)))} is a blocked cell")
         return arr
 
     def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray]:

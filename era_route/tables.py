@@ -70,24 +70,27 @@ def _build(span: int = 6) -> tuple[np.ndarray, np.ndarray]:
                 lut[code] = case
             elif lut[code] != case:  # the feature set would not decide the matrix
                 raise AssertionError(f"feature code {code} is ambiguous at ({dx}, {dy})")
-    # code of (0, 0): the goal itself; only expanded when start == goal, give it any matrix
-    lut[feature_code(0, 0)] = 0
+    # (0, 0): a node right above or below the goal on another layer (planar: the goal
+    # itself, never expanded). Not one of the paper's 28; the kernels get it as case 28.
+    lut[feature_code(0, 0)] = len(matrices)
     return np.stack(matrices), lut
 
 
 PENALTY_PQ, CASE_OF_CODE = _build()
-"""PENALTY_PQ: int64 (28, 3, 3, 2), [case, dr + 1, dc + 1] -> (p, q).
-CASE_OF_CODE: int64 (216,), feature_code(dx, dy) -> case."""
+"""PENALTY_PQ: int64 (28, 3, 3, 2), [case, dr + 1, dc + 1] -> (p, q): the paper's matrices.
+CASE_OF_CODE: int64 (216,), feature_code(dx, dy) -> case (28 for dx = dy = 0)."""
 
-# the same increments by move number k, for the kernels: INC_P[case, k], INC_Q[case, k]
+_KERNEL_PQ = np.concatenate([PENALTY_PQ, increment_matrix(0, 0)[None]])
+# the increments by move number k, for the kernels: INC_P[case, k], INC_Q[case, k], 29 cases
 INC_P = np.ascontiguousarray(
-    np.array([[PENALTY_PQ[c, dr + 1, dc + 1, 0] for dr, dc in _DIRS] for c in range(len(PENALTY_PQ))],
+    np.array([[_KERNEL_PQ[c, dr + 1, dc + 1, 0] for dr, dc in _DIRS] for c in range(len(_KERNEL_PQ))],
              dtype=np.int32))
 INC_Q = np.ascontiguousarray(
-    np.array([[PENALTY_PQ[c, dr + 1, dc + 1, 1] for dr, dc in _DIRS] for c in range(len(PENALTY_PQ))],
+    np.array([[_KERNEL_PQ[c, dr + 1, dc + 1, 1] for dr, dc in _DIRS] for c in range(len(_KERNEL_PQ))],
              dtype=np.int32))
 
 
 def case_of(dx: int, dy: int) -> int:
-    """Which of the 28 matrices applies when the goal is at (dx, dy) from the current node."""
+    """Which of the 28 matrices applies when the goal is at (dx, dy) != (0, 0) from the
+    current node (28 for (0, 0): the goal's own row and column on another layer)."""
     return int(CASE_OF_CODE[feature_code(dx, dy)])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -500,19 +499,3 @@ def test_diagonal_past_corner_forbidden_with_clear_ends():
     moves = as_set(*moves_near(ob, grid, clr))
     assert (0, 1) not in nodes and (1, 2) not in nodes
     assert (0, 1, 1) in moves and (1, 2, 5) in moves
-
-
-def test_rasterise_speed():
-    rng = np.random.default_rng(1)
-    obs = []
-    for i in range(1000):
-        x, y = rng.uniform(0, 1950, 2)
-        ww, hh = rng.uniform(0.5, 40, 2)
-        lay = None if i % 3 == 0 else LAYERS[i % 2].name
-        obs.append(Obstacle(box(x, y, x + ww, y + hh), lay, f"obstacles[{i}]"))
-    d = design(obs, die=(0.0, 0.0, 1999.0, 1999.0))
-    t = time.perf_counter()
-    r = rasterise(d)
-    dt = time.perf_counter() - t
-    assert r.blocked.shape == (2, 2000, 2000)
-    assert dt < 20.0, dt

@@ -93,11 +93,17 @@ def test_far_offsets_exact(dx, dy):
 
 
 def test_inc_tables_agree_with_penalty_pq():
-    assert INC_P.shape == (28, 8) and INC_Q.shape == (28, 8)
+    # the kernels' tables: the paper's 28 matrices plus case 28 for dx = dy = 0 (a node
+    # right above or below the goal on another layer; found by a 2-layer ERA*/RA* mismatch)
+    assert INC_P.shape == (29, 8) and INC_Q.shape == (29, 8)
     for c in range(28):
         for k, (dr, dc) in enumerate(DIRS):
             assert INC_P[c, k] == PENALTY_PQ[c, dr + 1, dc + 1, 0], (c, k)
             assert INC_Q[c, k] == PENALTY_PQ[c, dr + 1, dc + 1, 1], (c, k)
+    assert case_of(0, 0) == 28
+    for k, (dr, dc) in enumerate(DIRS):
+        # at the goal's column h(C) = 0, so the increment is dist + h(N) = 2 * dist
+        assert (INC_P[28, k], INC_Q[28, k]) == ((0, 2) if dr and dc else (2, 0)), k
 
 
 def test_inc_tables_by_move_match_definition():

@@ -1,0 +1,510 @@
+"""Router benchmark: whole-design routing with ERA*, RA* and A* on seeded two-layer designs.
+
+    python benchmarks/bench_route.py [--quick] [--algorithms era,ra,astar] [--out docs/bench/route_table.md]
+
+Two families of generated designs (M1 10/0, M2 20/0, via V1 15/0; pitch 1 um, wire 0.4,
+spacing 0.4, via_cost 3), all seeded, so every run routes the same nets:
+
+* ``scale``: die N x N um = N x N nodes for N = 200, 500, 1000, 2000, the number of nets
+  and obstacles proportional to the area (NETS_PER_200SQ nets and OBST_PER_200SQ rect
+  obstacles per 200 x 200 nodes; obstacles on both layers or on M1 / M2 only). 2-4 pin nets,
+  pins on an 8 um lattice (at a node), mostly short nets (pins within 4 lattice cells of the
+  first), some medium ones (within 12 cells). Measures throughput at a constant density.
+* ``flat``: the *same* 50 nets (same pin coordinates, each net 20-40 pitches of half
+  perimeter) and the same 3 obstacles, in the lower-left 160 x 160 um of dies of N = 200 ..
+  2000. Only the die grows, so the per-net time and expansions must not grow with it; the
+  table reports time(2000)/time(200) per net (median over nets, and the spread).
+
+For each design and algorithm: nets routed / failed, total length, vias, median and p90
+time per net (NetResult.time_s), nets per second over the routing phase only
+(timings["route"]), median expansions per net, expansions per second (sum of expansions /
+routing phase), and the time split (load_design, rasterise = Router setup incl. pin
+reservation, route). Then ERA* and RA* against A*: wirelength and routing-time ratios.
+Prints aligned plain-text tables and writes a markdown file.
+
+``--quick``: N = 200 and 500 only, one repetition of the flat family.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import platform
+import random
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import era_route as er  # noqa: E402
+
+SEED = 20250301
+CELL = 8  # um; pin lattice (a pin sits at the centre node of an 8 x 8 cell)
+NETS_PER_200SQ = 60  # 6000 nets at 2000 x 2000: keeps the full run near 5 minutes on 2 cores
+OBST_PER_200SQ = 4
+SIZES_FULL = (200, 500, 1000, 2000)
+SIZES_QUICK = (200, 500)
+FLAT_NETS = 50
+FLAT_REGION = 160  # um: the lower-left region holding the flat family's nets
+FLAT_REPEATS = 3  # routing repetitions per flat design (per-net median over them)
+
+
+# --------------------------------------------------------------------------------------
+# design generation
+# --------------------------------------------------------------------------------------
+def _base(name: str, n: int, desc: str) -> dict[str, Any]:
+    return {
+        "name": name,
+        "description": desc,
+        "units": "um",
+        "die": [0, 0, n, n],
+        "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.4, "spacing": 0.4, "via_cost": 3.0},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.4}],
+        "obstacles": [],
+        "nets": [],
+    }
+
+
+def _node(i: int, j: int) -> tuple[float, float]:
+    """The node at the centre of lattice cell (i, j) (nodes are at k + 0.5)."""
+    return (i * CELL + CELL / 2 + 0.5, j * CELL + CELL / 2 + 0.5)
+
+
+def _obstacles(rng: random.Random, count: int, ci_lo: int, ci_hi: int, cj_lo: int, cj_hi: int,
+               reserved: set, blocked: set) -> list[dict[str, Any]]:
+    """Rect obstacles made of whole lattice cells shrunk by 1 um, each with a free ring of
+    cells (no other obstacle there; no pin in its own cells)."""
+    out: list[dict[str, Any]] = []
+    tries = 0
+    while len(out) < count and tries < 50 * count + 100:
+        tries += 1
+        w, h = rng.randint(1, 5), rng.randint(1, 5)
+        if ci_hi - w <= ci_lo or cj_hi - h <= cj_lo:
+            continue
+        ci, cj = rng.randint(ci_lo, ci_hi - w), rng.randint(cj_lo, cj_hi - h)
+        ring = {(i, j) for i in range(ci - 1, ci + w + 1) for j in range(cj - 1, cj + h + 1)}
+        if ring & reserved:
+            continue
+        blocked |= {(i, j) for i in range(ci, ci + w) for j in range(cj, cj + h)}
+        reserved |= ring
+        ob: dict[str, Any] = {"rect": [ci * CELL + 1, cj * CELL + 1, (ci + w) * CELL - 1, (cj + h) * CELL - 1]}
+        layer = rng.choice([None, "M1", "M2"])
+        if layer is not None:
+            ob["layer"] = layer
+        out.append(ob)
+    return out
+
+
+def make_scale(n: int, seed: int = SEED) -> dict[str, Any]:
+    """Constant-density design on an n x n node die."""
+    rng = random.Random(seed * 7919 + n)
+    cells = n // CELL
+    area = (n / 200.0) ** 2
+    n_nets = max(1, round(NETS_PER_200SQ * area))
+    n_obst = max(1, round(OBST_PER_200SQ * area))
+    d = _base(f"scale{n}", n, f"bench_route scale family: {n} x {n} nodes, {n_nets} nets, seed {seed}")
+    blocked: set = set()
+    reserved: set = set()
+    d["obstacles"] = _obstacles(rng, n_obst, 1, cells - 1, 1, cells - 1, reserved, blocked)
+    free = [(i, j) for i in range(cells) for j in range(cells) if (i, j) not in blocked]
+    used: set = set()
+
+    def near(ci: int, cj: int, radius: int):
+        for _ in range(60):
+            i, j = ci + rng.randint(-radius, radius), cj + rng.randint(-radius, radius)
+            if 0 <= i < cells and 0 <= j < cells and (i, j) not in blocked and (i, j) not in used:
+                return (i, j)
+        return None
+
+    nets: list[dict[str, Any]] = []
+    while len(nets) < n_nets:
+        k = rng.choices([2, 3, 4], weights=[50, 35, 15])[0]
+        radius = rng.randint(1, 4) if rng.random() < 0.8 else rng.randint(5, 12)
+        first = rng.choice(free)
+        if first in used:
+            continue
+        sites = [first]
+        used.add(first)
+        for _ in range(k - 1):
+            s = near(*first, radius)
+            if s is None:
+                break
+            sites.append(s)
+            used.add(s)
+        if len(sites) < 2:
+            used.discard(first)
+            continue
+        pins = [{"at": list(_node(i, j)), "layer": "M1" if rng.random() < 0.6 else "M2"} for i, j in sites]
+        nets.append({"name": f"n{len(nets):05d}", "pins": pins})
+    d["nets"] = nets
+    return d
+
+
+def _flat_content(seed: int = SEED) -> tuple[list, list]:
+    """The flat family's fixed obstacles and 50 nets, all inside [0, FLAT_REGION]^2."""
+    rng = random.Random(seed + 1)
+    cells = FLAT_REGION // CELL  # 20
+    blocked: set = set()
+    reserved: set = set()
+    obstacles = _obstacles(rng, 3, 2, cells - 2, 2, cells - 2, reserved, blocked)
+    used: set = set()
+    nets: list[dict[str, Any]] = []
+    tries = 0
+    while len(nets) < FLAT_NETS and tries < 100_000:
+        tries += 1
+        k = rng.choices([2, 3, 4], weights=[50, 35, 15])[0]
+        first = (rng.randint(1, cells - 2), rng.randint(1, cells - 2))
+        if first in used or first in blocked:
+            continue
+        sites = [first]
+        for _ in range(k - 1):
+            for _ in range(60):
+                s = (first[0] + rng.randint(-4, 4), first[1] + rng.randint(-4, 4))
+                if (0 <= s[0] < cells and 0 <= s[1] < cells and s not in blocked and s not in used
+                        and s not in sites):
+                    sites.append(s)
+                    break
+        if len(sites) < 2:
+            continue
+        xs = [i * CELL for i, _ in sites]
+        ys = [j * CELL for _, j in sites]
+        hpwl = (max(xs) - min(xs)) + (max(ys) - min(ys))
+        if not 20 <= hpwl <= 40:  # nets of ~20-40 pitches
+            continue
+        used |= set(sites)
+        pins = [{"at": list(_node(i, j)), "layer": "M1" if rng.random() < 0.6 else "M2"} for i, j in sites]
+        nets.append({"name": f"f{len(nets):02d}", "pins": pins})
+    return obstacles, nets
+
+
+def make_flat(n: int, seed: int = SEED) -> dict[str, Any]:
+    obstacles, nets = _flat_content(seed)
+    d = _base(f"flat{n}", n, f"bench_route flat family: the same {len(nets)} nets in the lower-left "
+                             f"{FLAT_REGION} um of a {n} x {n} node die, seed {seed}")
+    d["obstacles"] = obstacles
+    d["nets"] = nets
+    return d
+
+
+class pretouched:
+    """Diagnostic (benchmark-side only, the router is not changed): while active, every new
+    `Searcher` writes its scratch arrays once at construction, so their pages are mapped
+    before the first search instead of being faulted in by whichever net first reaches them."""
+
+    def __enter__(self):
+        from era_route import search as S
+        self.S, self.orig = S, S.Searcher.__init__
+        orig = self.orig
+
+        def init(obj, *a, **k):
+            orig(obj, *a, **k)
+            obj._closed = np.zeros_like(obj._stamp)
+            for arr in (obj._stamp, obj._closed, obj._pred, obj._cp, obj._cq, obj._cv, obj._kf,
+                        obj._nxt, obj._prv):
+                arr.fill(0)
+
+        S.Searcher.__init__ = init
+        return self
+
+    def __exit__(self, *exc):
+        self.S.Searcher.__init__ = self.orig
+
+
+# --------------------------------------------------------------------------------------
+# running
+# --------------------------------------------------------------------------------------
+def _pct(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    return float(np.percentile(np.asarray(values, dtype=float), q))
+
+
+def run_one(data: dict[str, Any], algorithm: str) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    design = er.load_design(data)
+    t_load = time.perf_counter() - t0
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    res = er.route(design, algorithm=algorithm)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+    nets = res.nets
+    times = [r.time_s for r in nets]
+    exps = [r.expanded for r in nets]
+    t_route = res.timings.get("route", float("nan"))
+    routed = sum(r.status == "routed" for r in nets)
+    return {
+        "design": data["name"],
+        "nodes": design.die[2] * design.die[3],
+        "algorithm": algorithm,
+        "nets": len(nets),
+        "routed": routed,
+        "failed": len(nets) - routed,
+        "length": res.total_length,
+        "vias": res.total_vias,
+        "t_med": statistics.median(times) if times else float("nan"),
+        "t_p90": _pct(times, 90),
+        "nets_s": len(nets) / t_route if t_route > 0 else float("nan"),
+        "exp_med": statistics.median(exps) if exps else 0,
+        "exp_s": sum(exps) / t_route if t_route > 0 else float("nan"),
+        "t_load": t_load,
+        "t_raster": res.timings.get("rasterise", float("nan")),
+        "t_route": t_route,
+        "faults": faults,
+        "per_net": {r.name: (r.time_s, r.expanded, r.status, r.length) for r in nets},
+    }
+
+
+def _fmt_table(headers: list[str], rows: list[list[str]]) -> tuple[str, str]:
+    """(plain aligned text, markdown) of one table."""
+    w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    num = [all(_is_num(r[i]) for r in rows) for i in range(len(headers))]
+
+    def line(cells):
+        return "  ".join(c.rjust(w[i]) if num[i] else c.ljust(w[i]) for i, c in enumerate(cells))
+
+    plain = "\n".join([line(headers), line(["-" * x for x in w])] + [line(r) for r in rows])
+    md = "\n".join(["| " + " | ".join(headers) + " |",
+                    "|" + "|".join("---:" if num[i] else "---" for i in range(len(headers))) + "|"]
+                   + ["| " + " | ".join(r) + " |" for r in rows])
+    return plain, md
+
+
+def _is_num(s: str) -> bool:
+    try:
+        float(s.rstrip("x%"))
+        return True
+    except ValueError:
+        return s in ("-", "nan")
+
+
+def _ms(x: float) -> str:
+    return f"{x * 1e3:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="N = 200, 500 only; 1 flat repetition")
+    ap.add_argument("--algorithms", default="era,ra,astar", help="comma list of era, ra, astar")
+    ap.add_argument("--sizes", default=None, help="comma list of die sizes (nodes per side)")
+    ap.add_argument("--families", default="scale,flat", help="comma list of scale, flat")
+    ap.add_argument("--repeats", type=int, default=None, help="flat family repetitions")
+    ap.add_argument("--no-pretouch-check", action="store_true",
+                    help="skip the flat-family diagnostic run with pre-touched searcher arrays")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "bench" / "route_table.md")
+    args = ap.parse_args(argv)
+
+    algs = [a.strip() for a in args.algorithms.split(",") if a.strip()]
+    for a in algs:
+        if a not in ("era", "ra", "astar"):
+            ap.error(f"unknown algorithm {a!r}")
+    sizes = (tuple(int(s) for s in args.sizes.split(",")) if args.sizes
+             else SIZES_QUICK if args.quick else SIZES_FULL)
+    families = [f.strip() for f in args.families.split(",")]
+    repeats = args.repeats if args.repeats is not None else (1 if args.quick else FLAT_REPEATS)
+
+    t_start = time.perf_counter()
+    er.warmup()
+    runs: list[dict[str, Any]] = []
+
+    def log(msg: str) -> None:
+        print(msg, flush=True)
+
+    if "scale" in families:
+        for n in sizes:
+            data = make_scale(n)
+            for a in algs:
+                r = run_one(data, a)
+                r["family"] = "scale"
+                runs.append(r)
+                log(f"  scale{n:<5} {a:<6} {r['routed']}/{r['nets']} routed  route {r['t_route']:.2f}s  "
+                    f"raster {r['t_raster']:.2f}s  load {r['t_load']:.2f}s")
+
+    flat: dict[tuple[int, str], dict[str, Any]] = {}
+    flat_algs = list(algs)
+    if "flat" in families and not args.no_pretouch_check:
+        flat_algs.append(algs[0] + "+pretouch")
+    if "flat" in families:
+        for n in sizes:
+            data = make_flat(n)
+            for a in flat_algs:
+                base_alg, _, variant = a.partition("+")
+                if variant:
+                    with pretouched():
+                        reps = [run_one(data, base_alg) for _ in range(repeats)]
+                    for x in reps:
+                        x["algorithm"] = a
+                else:
+                    reps = [run_one(data, a) for _ in range(repeats)]
+                r = dict(reps[0])
+                # per-net time: median over repetitions; everything else is deterministic
+                r["per_net"] = {k: (statistics.median(x["per_net"][k][0] for x in reps),) + v[1:]
+                                for k, v in reps[0]["per_net"].items()}
+                times = [v[0] for v in r["per_net"].values()]
+                r["t_med"] = statistics.median(times)
+                r["t_p90"] = _pct(times, 90)
+                for key in ("t_route", "t_raster", "t_load", "faults"):
+                    r[key] = statistics.median(x[key] for x in reps)
+                r["nets_s"] = r["nets"] / r["t_route"]
+                r["exp_s"] = sum(v[1] for v in r["per_net"].values()) / r["t_route"]
+                r["family"] = "flat"
+                runs.append(r)
+                flat[(n, a)] = r
+                log(f"  flat{n:<6} {a:<6} {r['routed']}/{r['nets']} routed  route {r['t_route']:.3f}s  "
+                    f"median/net {_ms(r['t_med'])} ms  raster {r['t_raster']:.2f}s")
+    total = time.perf_counter() - t_start
+
+    # ---- main table
+    headers = ["design", "nodes", "alg", "nets", "routed", "failed", "length um", "vias",
+               "med ms/net", "p90 ms/net", "nets/s", "med exp/net", "exp/s", "load s",
+               "raster s", "route s", "faults"]
+    rows = []
+    for r in runs:
+        rows.append([r["design"], f"{r['nodes'] * 2 / 1e6:.2f}M", r["algorithm"], str(r["nets"]),
+                     str(r["routed"]), str(r["failed"]), f"{r['length']:.0f}", str(r["vias"]),
+                     _ms(r["t_med"]), _ms(r["t_p90"]), f"{r['nets_s']:.0f}", f"{r['exp_med']:.0f}",
+                     f"{r['exp_s'] / 1e6:.2f}M", f"{r['t_load']:.2f}", f"{r['t_raster']:.2f}",
+                     f"{r['t_route']:.2f}", f"{r['faults']:.0f}"])
+    main_plain, main_md = _fmt_table(headers, rows)
+
+    # ---- comparison against A*
+    cmp_plain = cmp_md = ""
+    if "astar" in algs and len(algs) > 1:
+        by = {(r["design"], r["algorithm"]): r for r in runs}
+        crow = []
+        for r in runs:
+            if r["algorithm"] == "astar" or "+" in r["algorithm"]:
+                continue
+            ref = by.get((r["design"], "astar"))
+            if ref is None:
+                continue
+            both = [k for k, v in r["per_net"].items()
+                    if v[2] == "routed" and ref["per_net"][k][2] == "routed"]
+            len_a = sum(r["per_net"][k][3] for k in both)
+            len_b = sum(ref["per_net"][k][3] for k in both)
+            crow.append([r["design"], f"{r['algorithm']}/astar", f"{r['routed']}/{ref['routed']}",
+                         f"{r['length'] / ref['length']:.4f}" if ref["length"] else "-",
+                         f"{len_a / len_b:.4f}" if len_b else "-",
+                         f"{r['t_route'] / ref['t_route']:.3f}",
+                         f"{r['t_med'] / ref['t_med']:.3f}",
+                         f"{r['exp_med'] / ref['exp_med']:.3f}" if ref["exp_med"] else "-"])
+        cmp_plain, cmp_md = _fmt_table(
+            ["design", "ratio", "routed", "total length", "length (nets both routed)",
+             "route time", "median net time", "median expansions"], crow)
+
+    # ---- flat-cost table
+    flat_plain = flat_md = ""
+    flat_summary: list[str] = []
+    if flat:
+        n0, n1 = min(sizes), max(sizes)
+        frows = []
+        for a in flat_algs:
+            if (n0, a) not in flat:
+                continue
+            base = flat[(n0, a)]
+            for n in sizes:
+                r = flat[(n, a)]
+                ratios = [r["per_net"][k][0] / base["per_net"][k][0] for k in base["per_net"]
+                          if base["per_net"][k][0] > 0]
+                eratios = [r["per_net"][k][1] / base["per_net"][k][1] for k in base["per_net"]
+                           if base["per_net"][k][1] > 0]
+                frows.append([a, str(n), _ms(r["t_med"]), f"{statistics.median(ratios):.2f}",
+                              f"{_pct(ratios, 10):.2f}", f"{_pct(ratios, 90):.2f}",
+                              f"{r['exp_med']:.0f}", f"{min(eratios):.3f}-{max(eratios):.3f}",
+                              f"{r['t_raster']:.2f}", f"{r['t_route'] * 1e3:.1f}", f"{r['faults']:.0f}"])
+            r1 = flat[(n1, a)]
+            ratios = [r1["per_net"][k][0] / base["per_net"][k][0] for k in base["per_net"]]
+            flat_summary.append(
+                f"{a}: per-net time({n1})/time({n0}) median {statistics.median(ratios):.2f} "
+                f"(p10 {_pct(ratios, 10):.2f}, p90 {_pct(ratios, 90):.2f}); ratio of median net times "
+                f"{r1['t_med'] / base['t_med']:.2f}; median expansions {base['exp_med']:.0f} -> {r1['exp_med']:.0f}")
+        flat_plain, flat_md = _fmt_table(
+            ["alg", "N", "med ms/net", f"t/t({n0}) med", "p10", "p90", "med exp/net",
+             f"exp/exp({n0})", "raster s", "route ms (50 nets)", "faults"], frows)
+
+    now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    cmd = "python benchmarks/bench_route.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])
+                                                 if (argv if argv is not None else sys.argv[1:]) else "")
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+               f"numpy {np.__version__}, {platform.system()} {platform.release()}")
+    import numba
+    machine += f", numba {numba.__version__}"
+
+    print()
+    print(f"command: {cmd}\nmachine: {machine}\ndate: {now}\ntotal wall time: {total:.0f} s\n")
+    print("Per design and algorithm (times per net = NetResult.time_s; nets/s, exp/s over the routing phase)")
+    print(main_plain)
+    if cmp_plain:
+        print("\nAgainst A* (same design)")
+        print(cmp_plain)
+    if flat_plain:
+        print(f"\nFlat per-net cost: the same {FLAT_NETS} nets in the lower-left {FLAT_REGION} um, die growing "
+              f"(per-net time median over {repeats} repetitions)")
+        print(flat_plain)
+        print("\n".join(flat_summary))
+
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    md = [
+        "# Router benchmark (`benchmarks/bench_route.py`)",
+        "",
+        f"* command: `{cmd}`",
+        f"* machine: {machine} (shared and noisy: other jobs were running; times are medians)",
+        f"* date: {now}; total wall time {total:.0f} s",
+        "",
+        "## How to run",
+        "",
+        "```",
+        "python benchmarks/bench_route.py                 # full: N = 200, 500, 1000, 2000 (~5 min)",
+        "python benchmarks/bench_route.py --quick         # N = 200, 500; one flat repetition",
+        "python benchmarks/bench_route.py --algorithms era,astar --sizes 200,2000 --families flat",
+        "```",
+        "",
+        "Designs (generated in the script, seeded): two layers M1 10/0, M2 20/0, via V1 15/0, pitch 1 um, "
+        "wire 0.4, spacing 0.4, via_cost 3; die N x N um = N x N nodes per layer.",
+        "",
+        f"* **scale** family: {NETS_PER_200SQ} nets and {OBST_PER_200SQ} rect obstacles per 200 x 200 nodes "
+        "(proportional to area), 2-4 pin nets, pins on an 8 um lattice, 80 % short (within 4 cells), "
+        "20 % medium (within 12 cells); obstacles on both layers or M1/M2 only.",
+        f"* **flat** family: the same {FLAT_NETS} nets (2-4 pins, half perimeter 20-40 pitches) and 3 obstacles "
+        f"in the lower-left {FLAT_REGION} um, dies of growing N: isolates whether per-net cost grows with the grid.",
+        "",
+        "Columns: `nodes` = routing nodes (both layers); `med/p90 ms/net` from `NetResult.time_s`; `nets/s` and "
+        "`exp/s` over the routing phase only (`timings['route']`); `load` = `load_design` of the dict, "
+        "`raster` = `Router` setup (rasterise obstacles, searcher arrays, pin sites and reservation), "
+        "`route` = routing all nets; `faults` = minor page faults during `route()` (setup + routing). "
+        "`era+pretouch` (flat family only) is a diagnostic: the same run with the `Searcher`'s scratch arrays "
+        "written once at construction (a benchmark-side patch, the router is unchanged), to show how much of "
+        "the per-net cost is first-touch page faults.",
+        "",
+        "## Per design and algorithm",
+        "",
+        main_md,
+        "",
+    ]
+    if cmp_md:
+        md += ["## ERA* and RA* against A*", "",
+               "Ratios x/astar on the same design: total length (all routed nets), length over the nets "
+               "routed by both, routing-phase time, median per-net time, median expansions.", "",
+               cmp_md, ""]
+    if flat_md:
+        md += ["## Flat per-net cost (same nets, growing die)", "",
+               f"Per-net time = median over {repeats} repetitions; `t/t({min(sizes)})` = per-net ratio against "
+               f"the {min(sizes)} x {min(sizes)} die (median, p10, p90 over the {FLAT_NETS} nets).", "",
+               flat_md, "", *[f"* {s}" for s in flat_summary], ""]
+    args.out.write_text("\n".join(md) + "\n", encoding="utf-8")
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,797 @@
+"""Reproduce the ERA* paper's evaluation with our three kernels (ERA*, RA*, A*) side by side,
+plus peer libraries (libtcod, pyastar2d, scikit-image) and a plain Numba BFS "ceiling",
+all on the same start/goal pairs in one run.
+
+    PYTHONPATH=. python benchmarks/bench_search.py [--quick] [--out docs/bench]
+
+Categories: random rectangular-obstacle maps 100x100 .. 2000x2000 (generated here, seeded),
+and the MovingAI maps in <repo>/../shared/benchmarks/movingai grouped as mazes, rooms,
+games, random512 (MovingAI's own random map, kept apart: its generator differs from the
+paper's rectangles) and streets. See benchmarks/README.md and docs/benchmark.md.
+
+Cost model everywhere: 8 moves, 1 orthogonal / sqrt(2) diagonal, no corner cutting (a
+diagonal needs both orthogonal neighbours free). Peers that cannot express that are run
+with their own model, and their paths are re-measured with octile costs and checked for
+corner cuts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import gc
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import movingai as mai  # noqa: E402
+import era_route  # noqa: E402
+from era_route import Searcher  # noqa: E402
+
+SQRT2 = math.sqrt(2.0)
+OPT_TOL = 1e-6
+KERNELS = ("era", "ra", "astar")
+KNAME = {"era": "ERA*", "ra": "RA*", "astar": "A*"}
+MOVINGAI = REPO.parent / "shared" / "benchmarks" / "movingai"
+
+# ---------------------------------------------------------------------------------------
+# the paper's numbers (Tables 1, 2 and 4 of era-star-paper.tex; MATLAB R2012a, i7 2.4 GHz)
+PAPER = {
+    "100x100":   dict(opt_ra=79.6, opt_era=81.9, len_astar=60.4, t_astar=0.23, t_ra=0.06, t_era=0.03),
+    "500x500":   dict(opt_ra=85.0, opt_era=86.0, len_astar=284.8, t_astar=3.71, t_ra=1.15, t_era=0.51),
+    "1000x1000": dict(opt_ra=78.9, opt_era=80.6, len_astar=631.2, t_astar=39.27, t_ra=6.33, t_era=2.71),
+    "2000x2000": dict(opt_ra=96.7, opt_era=96.7, len_astar=1086.2, t_astar=113.96, t_ra=24.82, t_era=10.05),
+    "mazes":     dict(opt_ra=21.7, opt_era=4.4, len_astar=1479.1, t_astar=113.0, t_ra=11.04, t_era=4.65),
+    "rooms":     dict(opt_ra=25.0, opt_era=23.3, len_astar=317.1, t_astar=17.76, t_ra=2.87, t_era=1.3),
+    "games":     dict(opt_ra=47.2, opt_era=46.7, len_astar=375.8, t_astar=29.97, t_ra=3.5, t_era=2.01),
+    "paper set": dict(opt_ra=62.9, opt_era=61.1, len_astar=490.3, t_astar=31.35, t_ra=4.12, t_era=1.83),
+}
+PAPER_EXTRA = dict(era_mean=2.3, era_max=10.4, ra_mean=1.7, ra_max=10.7)  # Table 3, % over non-optimal
+for _v in PAPER.values():
+    _v["ra_over_era"] = _v["t_ra"] / _v["t_era"]
+    _v["astar_over_era"] = _v["t_astar"] / _v["t_era"]
+
+CATEGORY_ORDER = ["100x100", "500x500", "1000x1000", "2000x2000", "mazes", "rooms", "games",
+                  "random512", "streets"]
+RANDOM_CATS = CATEGORY_ORDER[:4]
+PAPER_SET = RANDOM_CATS + ["mazes", "rooms", "games"]
+MOVINGAI_CATS = ["mazes", "rooms", "games", "random512", "streets"]
+
+# ---------------------------------------------------------------------------------------
+# random rectangular-obstacle maps
+
+
+def random_rect_map(size: int, density: float, max_side: int, rng: np.random.Generator) -> np.ndarray:
+    """size x size blocked mask: axis-aligned rectangles with sides uniform in [1, max_side]
+    (independently, so aspect ratios vary) dropped at random until `density` of the cells
+    are covered."""
+    blocked = np.zeros((size, size), dtype=bool)
+    target = density * size * size
+    covered = 0
+    while covered < target:
+        batch = max(1, int((target - covered) / ((max_side + 1) ** 2 / 4)) // 2 + 1)
+        hs = rng.integers(1, max_side + 1, batch)
+        ws = rng.integers(1, max_side + 1, batch)
+        rs = rng.integers(0, size, batch)
+        cs = rng.integers(0, size, batch)
+        for h, w, r, c in zip(hs, ws, rs, cs):
+            blocked[r:r + h, c:c + w] = True
+        covered = int(blocked.sum())
+    return blocked
+
+
+def random_pairs(mask: np.ndarray, n: int, rng: np.random.Generator) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """`n` (start, goal) pairs of distinct cells drawn uniformly from `mask`."""
+    cells = np.argwhere(mask)
+    out = []
+    while len(out) < n:
+        i, j = rng.integers(len(cells), size=2)
+        if i != j:
+            out.append((tuple(int(v) for v in cells[i]), tuple(int(v) for v in cells[j])))
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# the "ceiling": a plain Numba BFS, 8 moves, no corner cutting, stops when the goal is popped
+
+def _make_bfs():
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def bfs(blocked, ncols, start, goal, stamp, gen, queue):
+        off = np.array([1, ncols + 1, ncols, ncols - 1, -1, -ncols - 1, -ncols, -ncols + 1])
+        head = 0
+        tail = 1
+        queue[0] = start
+        stamp[start] = gen
+        while head < tail:
+            v = queue[head]
+            head += 1
+            if v == goal:
+                return head
+            for k in range(8):
+                n = v + off[k]
+                if blocked[n] or stamp[n] == gen:
+                    continue
+                if k & 1:  # diagonal: both orthogonal neighbours must be free
+                    if blocked[v + off[(k + 1) & 7]] or blocked[v + off[(k - 1) & 7]]:
+                        continue
+                stamp[n] = gen
+                queue[tail] = n
+                tail += 1
+        return head
+
+    return bfs
+
+
+class BFSCeiling:
+    name = "numba BFS"
+
+    def __init__(self):
+        self._bfs = _make_bfs()
+
+    def prepare(self, blocked):
+        R, C = blocked.shape
+        pad = np.ones((R + 2, C + 2), dtype=np.uint8)
+        pad[1:-1, 1:-1] = blocked
+        self.ncols = C + 2
+        self.flat = pad.reshape(-1)
+        self.stamp = np.zeros(self.flat.size, dtype=np.int32)
+        self.queue = np.empty(self.flat.size, dtype=np.int64)
+        self.gen = 0
+        g = np.zeros((3, 3), dtype=bool)  # compile / warm on a tiny grid first
+        if not hasattr(self, "_warm"):
+            self._warm = True
+            p = np.ones((5, 5), dtype=np.uint8)
+            p[1:-1, 1:-1] = g
+            self._bfs(p.reshape(-1), 5, 6, 18, np.zeros(25, np.int32), 1, np.empty(25, np.int64))
+
+    def run(self, s, g):
+        self.gen += 1
+        a = (s[0] + 1) * self.ncols + s[1] + 1
+        b = (g[0] + 1) * self.ncols + g[1] + 1
+        return int(self._bfs(self.flat, self.ncols, a, b, self.stamp, self.gen, self.queue))
+
+
+# ---------------------------------------------------------------------------------------
+# peers: prepare(blocked) once per map, query(s, g) -> cells (timed), cells as (n, 2) rows/cols
+
+class Peer:
+    name = "?"
+    model = ""
+
+    def prepare(self, blocked):
+        raise NotImplementedError
+
+    def query(self, s, g):
+        raise NotImplementedError
+
+
+class TcodAStar(Peer):
+    name = "tcod AStar"
+    model = ("libtcod's classic A* (tcod.path.AStar, cost array 1/0, diagonal=1.41421356); "
+             "it cuts corners: a diagonal move is allowed whatever the two orthogonal cells are")
+
+    def __init__(self):
+        import tcod.path
+        self.tp = tcod.path
+
+    def prepare(self, blocked):
+        self.astar = self.tp.AStar((~blocked).astype(np.int8), diagonal=1.41421356)
+
+    def query(self, s, g):
+        return self.astar.get_path(s[0], s[1], g[0], g[1])
+
+    @staticmethod
+    def cells(s, out):
+        return np.array([s] + list(out), dtype=np.int64).reshape(-1, 2)
+
+
+class TcodCustomGraph(Peer):
+    name = "tcod CustomGraph"
+    ORTH, DIAG = 5741, 8119  # integer edge costs; 8119/5741 = sqrt(2) * (1 - 7.6e-9)
+    model = ("tcod.path.Pathfinder over a CustomGraph: 8 add_edge rules, each diagonal with a "
+             "condition array = both orthogonal neighbours free (no corner cutting), integer "
+             "costs 5741/8119, set_heuristic(5741, 8119) so it runs A*; per query "
+             "clear() + add_root() + path_to() on one Pathfinder per map")
+
+    def __init__(self):
+        import tcod.path
+        self.tp = tcod.path
+
+    def prepare(self, blocked):
+        free = ~blocked
+        R, C = free.shape
+        P = np.pad(free, 1)
+        cost = free.astype(np.int8)
+        g = self.tp.CustomGraph((R, C))
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr == 0 and dc == 0:
+                    continue
+                if dr and dc:
+                    cond = P[1 + dr:1 + dr + R, 1:1 + C] & P[1:1 + R, 1 + dc:1 + dc + C]
+                    g.add_edge((dr, dc), self.DIAG, cost=cost, condition=cond.astype(np.int8))
+                else:
+                    g.add_edge((dr, dc), self.ORTH, cost=cost)
+        g.set_heuristic(cardinal=self.ORTH, diagonal=self.DIAG)
+        self.graph = g
+        self.pf = self.tp.Pathfinder(g)
+
+    def query(self, s, g):
+        self.pf.clear()
+        self.pf.add_root(s)
+        return self.pf.path_to(g)
+
+    @staticmethod
+    def cells(s, out):
+        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
+class PyAStar2D(Peer):
+    name = "pyastar2d"
+    model = ("pyastar2d.astar_path(weights, s, g, allow_diagonal=True), weights 1 / inf; "
+             "in its model a diagonal move costs the target weight, i.e. 1 like an orthogonal one "
+             "(Chebyshev metric), and corners are cut")
+
+    def __init__(self):
+        import pyastar2d
+        self.pa = pyastar2d
+
+    def prepare(self, blocked):
+        self.w = np.where(blocked, np.inf, 1.0).astype(np.float32)
+
+    def query(self, s, g):
+        return self.pa.astar_path(self.w, s, g, allow_diagonal=True)
+
+    @staticmethod
+    def cells(s, out):
+        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
+class SkimageMCP(Peer):
+    name = "skimage MCP"
+    model = ("skimage.graph.MCP_Geometric(costs 1 / inf, fully_connected=True), "
+             "find_costs([s], [g]) + traceback(g), one MCP object per map; octile costs "
+             "(diagonal sqrt(2) * mean of the two cell costs), corners are cut; it is a "
+             "Dijkstra (no heuristic) that stops when the goal is settled")
+
+    def __init__(self):
+        from skimage.graph import MCP_Geometric
+        self.cls = MCP_Geometric
+
+    def prepare(self, blocked):
+        self.m = self.cls(np.where(blocked, np.inf, 1.0), fully_connected=True)
+
+    def query(self, s, g):
+        self.m.find_costs([s], [g])
+        return self.m.traceback(g)
+
+    @staticmethod
+    def cells(s, out):
+        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
+PEER_CLASSES = [TcodAStar, TcodCustomGraph, PyAStar2D, SkimageMCP]
+
+
+def load_peers(names: set[str] | None):
+    peers, notes = [], []
+    for cls in PEER_CLASSES:
+        if names is not None and cls.name not in names:
+            continue
+        try:
+            peers.append(cls())
+        except ImportError as e:
+            notes.append(f"{cls.name}: skipped, not installed ({e})")
+    return peers, notes
+
+
+def check_path(cells: np.ndarray, blocked: np.ndarray, s, g) -> dict:
+    """Octile length, corner cuts and validity of a returned cell sequence."""
+    if cells is None or len(cells) == 0:
+        return dict(ok=False, length=float("nan"), cuts=0, why="no path")
+    why = ""
+    if tuple(cells[0]) != tuple(s) or tuple(cells[-1]) != tuple(g):
+        why = "wrong endpoints"
+    if blocked[cells[:, 0], cells[:, 1]].any():
+        why = why or "blocked cell"
+    d = np.diff(cells, axis=0)
+    ad = np.abs(d)
+    if (ad.max(initial=0) > 1) or ((ad.sum(axis=1) == 0).any()):
+        why = why or "not a king move"
+    diag = (ad[:, 0] == 1) & (ad[:, 1] == 1)
+    src = cells[:-1][diag]
+    dd = d[diag]
+    cuts = 0
+    if len(src):
+        cuts = int(np.count_nonzero(blocked[src[:, 0] + dd[:, 0], src[:, 1]]
+                                    | blocked[src[:, 0], src[:, 1] + dd[:, 1]]))
+    length = float(np.count_nonzero(ad.sum(axis=1) == 1) + SQRT2 * np.count_nonzero(diag))
+    return dict(ok=not why, length=length, cuts=cuts, why=why)
+
+
+# ---------------------------------------------------------------------------------------
+# the benchmark set
+
+
+def build_maps(args, rng_master):
+    """List of dicts: name, category, blocked, pairs [(s, g, ref or None)], pair_source."""
+    maps = []
+    if args.quick:
+        sizes = [100, 500]
+        variants = [(0.2, 1 / 25), (0.3, 1 / 8)]
+    else:
+        sizes = args.sizes
+        variants = [(d, f) for d in (0.1, 0.2, 0.3) for f in (1 / 25, 1 / 8)]
+    for size in sizes:
+        vs = variants if (args.quick or size < 2000 or not args.half_2000) else variants[::2]
+        for k, (dens, frac) in enumerate(vs):
+            seed = int(rng_master.integers(2**31))
+            rng = np.random.default_rng(seed)
+            max_side = max(2, int(round(size * frac)))
+            blocked = random_rect_map(size, dens, max_side, rng)
+            comp = mai.largest_component(blocked)
+            pairs = [(s, g, None) for s, g in random_pairs(comp, args.pairs, rng)]
+            maps.append(dict(name=f"rect{size}-d{int(dens * 100)}-s{max_side}-{k}", category=f"{size}x{size}",
+                             blocked=blocked, pairs=pairs, seed=seed,
+                             pair_source="uniform random pairs in the largest 4-connected component",
+                             coverage=float(blocked.mean()), largest_component=float(comp.mean())))
+    if args.no_movingai:
+        return maps, None
+    if not MOVINGAI.is_dir():
+        return maps, f"MovingAI maps not found at {MOVINGAI}: skipped that part"
+    found = mai.find_maps(MOVINGAI)
+    names = list(found)
+    if args.quick:
+        names = [n for n in ("maze512-4-0", "32room_000", "den312d", "lak303d", "Paris_0_256") if n in found]
+    for name in names:
+        mpath, spath = found[name]
+        blocked = mai.read_map(mpath)
+        rng = np.random.default_rng(int(rng_master.integers(2**31)))
+        if spath is not None:
+            sc = mai.pick_scenarios(mai.read_scen(spath), args.pairs, rng)
+            pairs = [(s.start, s.goal, s.optimal) for s in sc]
+            src = f"{len(sc)} .scen problems, one per bucket, buckets evenly spread (length-0 skipped)"
+            tol = mai.scen_tolerance(name)
+        else:
+            comp = mai.largest_component(blocked)
+            pairs = [(s, g, None) for s, g in random_pairs(comp, args.pairs, rng)]
+            src, tol = "random pairs in the largest component (no .scen)", None
+        maps.append(dict(name=name, category=mai.category(name), blocked=blocked, pairs=pairs,
+                         pair_source=src, scen_tol=tol, coverage=float(blocked.mean())))
+    return maps, None
+
+
+# ---------------------------------------------------------------------------------------
+# running
+
+
+def run_map(m, peers, bfs, peer_pairs, repeat):
+    blocked = m["blocked"]
+    searcher = Searcher(blocked, corner_cutting=False)
+    bfs.prepare(blocked)
+    for p in peers:
+        p.prepare(blocked)
+    recs = []
+    gc.collect()
+    gc.disable()
+    try:
+        for i, (s, g, ref) in enumerate(m["pairs"]):
+            rec = dict(category=m["category"], map=m["name"], pair=i, start=list(s), goal=list(g), ref=ref)
+            # rotate the kernel order per pair, so no kernel always runs first (cold cache)
+            for alg in KERNELS[i % 3:] + KERNELS[:i % 3]:
+                best = math.inf
+                for _ in range(repeat):
+                    t0 = time.perf_counter()
+                    path = searcher.find(s, g, algorithm=alg)
+                    dt = time.perf_counter() - t0
+                    best = min(best, dt)
+                rec[alg] = dict(t=best, len=path.length if path.found else float("nan"),
+                                exp=path.expanded, found=path.found)
+            t0 = time.perf_counter()
+            visited = bfs.run(s, g)
+            rec["bfs"] = dict(t=time.perf_counter() - t0, visited=visited)
+            if i < peer_pairs:
+                for p in peers:
+                    t0 = time.perf_counter()
+                    out = p.query(s, g)
+                    dt = time.perf_counter() - t0
+                    chk = check_path(p.cells(s, out), blocked, s, g)
+                    rec[p.name] = dict(t=dt, len=chk["length"], cuts=chk["cuts"], ok=chk["ok"], why=chk["why"])
+            recs.append(rec)
+    finally:
+        gc.enable()
+    return recs
+
+
+# ---------------------------------------------------------------------------------------
+# statistics
+
+
+def _med(x):
+    return statistics.median(x) if x else float("nan")
+
+
+def _mean(x):
+    return statistics.fmean(x) if x else float("nan")
+
+
+def summarize(recs, peer_names):
+    out = dict(queries=len(recs), maps=len({r["map"] for r in recs}))
+    a = [r["astar"]["len"] for r in recs]
+    out["astar_len_mean"] = _mean(a)
+    refs = [(r["astar"]["len"], r["ref"], r["map"]) for r in recs if r["ref"] is not None]
+    if refs:
+        errs = [abs(x - y) for x, y, _ in refs]
+        out["astar_vs_scen_maxdiff"] = max(errs)
+        out["astar_vs_scen_bad"] = sum(abs(x - y) > mai.scen_tolerance(mp) for x, y, mp in refs)
+    for alg in KERNELS:
+        ts = [r[alg]["t"] for r in recs]
+        ex = [r[alg]["exp"] for r in recs]
+        d = dict(t_med=_med(ts), t_mean=_mean(ts), t_sum=sum(ts), exp_sum=sum(ex),
+                 exp_per_s=sum(ex) / sum(ts) if ts else float("nan"), exp_med=_med(ex))
+        if alg != "astar":
+            extra = [(r[alg]["len"] - r["astar"]["len"]) / r["astar"]["len"] * 100 for r in recs
+                     if abs(r[alg]["len"] - r["astar"]["len"]) >= OPT_TOL]
+            d["opt_pct"] = 100.0 * (len(recs) - len(extra)) / len(recs) if recs else float("nan")
+            d["extra_mean"] = _mean(extra)
+            d["extra_max"] = max(extra) if extra else float("nan")
+            d["n_nonopt"] = len(extra)
+        out[alg] = d
+    out["era_eq_ra_pct"] = 100.0 * sum(abs(r["era"]["len"] - r["ra"]["len"]) < OPT_TOL for r in recs) / max(1, len(recs))
+    e, ra, aa = out["era"], out["ra"], out["astar"]
+    out["ra_over_era_med"] = ra["t_med"] / e["t_med"]
+    out["ra_over_era_sum"] = ra["t_sum"] / e["t_sum"]
+    out["astar_over_era_med"] = aa["t_med"] / e["t_med"]
+    out["astar_over_era_sum"] = aa["t_sum"] / e["t_sum"]
+    out["ra_era_faster_pct"] = 100.0 * sum(r["era"]["t"] < r["ra"]["t"] for r in recs) / max(1, len(recs))
+    bt = [r["bfs"]["t"] for r in recs]
+    out["bfs"] = dict(t_med=_med(bt), visited_per_s=sum(r["bfs"]["visited"] for r in recs) / sum(bt) if bt else float("nan"))
+    out["peers"] = {}
+    for pn in peer_names:
+        sub = [r for r in recs if pn in r]
+        if not sub:
+            continue
+        pt = [r[pn]["t"] for r in sub]
+        et = [r["era"]["t"] for r in sub]
+        ratios = [x / y for x, y in zip(pt, et)]
+        lens = [(r[pn]["len"] - r["astar"]["len"]) / r["astar"]["len"] * 100 for r in sub if r[pn]["ok"]]
+        out["peers"][pn] = dict(
+            queries=len(sub), t_med=_med(pt), t_mean=_mean(pt),
+            over_era_med=_med(pt) / _med(et), over_era_sum=sum(pt) / sum(et),
+            over_era_per_query_med=_med(ratios),
+            ge5x_pct=100.0 * sum(x >= 5 for x in ratios) / len(ratios),
+            len_vs_astar_mean=_mean(lens), len_vs_astar_min=min(lens) if lens else float("nan"),
+            len_vs_astar_max=max(lens) if lens else float("nan"),
+            eq_astar_pct=100.0 * sum(abs(r[pn]["len"] - r["astar"]["len"]) < OPT_TOL for r in sub) / len(sub),
+            cut_paths_pct=100.0 * sum(r[pn]["cuts"] > 0 for r in sub) / len(sub),
+            cuts_total=sum(r[pn]["cuts"] for r in sub),
+            invalid=sum(not r[pn]["ok"] for r in sub),
+        )
+    return out
+
+
+def groups(recs):
+    cats = [c for c in CATEGORY_ORDER if any(r["category"] == c for r in recs)]
+    g = {c: [r for r in recs if r["category"] == c] for c in cats}
+    ps = [r for r in recs if r["category"] in PAPER_SET]
+    if ps:
+        g["paper set"] = ps
+    mv = [r for r in recs if r["category"] in MOVINGAI_CATS]
+    if mv:
+        g["MovingAI all"] = mv
+    g["all"] = recs
+    return g
+
+
+# ---------------------------------------------------------------------------------------
+# tables
+
+
+def fmt(x, spec=".1f", na="-"):
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return na
+    return format(x, spec)
+
+
+def render(headers, rows, md=False):
+    if md:
+        lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+        lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+        return "\n".join(lines)
+    w = [max(len(str(h)), *(len(str(r[i])) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    line = lambda cells: "  ".join(str(c).rjust(w[i]) if i else str(c).ljust(w[i]) for i, c in enumerate(cells))  # noqa: E731
+    return "\n".join([line(headers), "  ".join("-" * x for x in w)] + [line(r) for r in rows])
+
+
+def make_tables(summ, peer_names):
+    T = []
+    P = lambda c, k: PAPER.get(c, {}).get(k)  # noqa: E731
+    rows = []
+    for c, s in summ.items():
+        rows.append([c, s["maps"], s["queries"], fmt(s["astar_len_mean"]), fmt(P(c, "len_astar")),
+                     fmt(s["era"]["opt_pct"]), fmt(P(c, "opt_era")), fmt(s["ra"]["opt_pct"]), fmt(P(c, "opt_ra")),
+                     f'{fmt(s["era"]["extra_mean"], ".2f")} / {fmt(s["era"]["extra_max"], ".2f")}',
+                     f'{fmt(s["ra"]["extra_mean"], ".2f")} / {fmt(s["ra"]["extra_max"], ".2f")}',
+                     fmt(s["era_eq_ra_pct"]),
+                     fmt(s.get("astar_vs_scen_maxdiff"), ".1e") + (f' ({s["astar_vs_scen_bad"]} bad)' if s.get("astar_vs_scen_bad") else "")])
+    T.append(("Path quality (optimal = within 1e-6 of our A*; extra length over non-optimal paths)",
+              ["category", "maps", "queries", "A* len", "paper", "ERA* %opt", "paper", "RA* %opt", "paper",
+               "ERA* extra mean/max %", "RA* extra mean/max %", "ERA*=RA* %", "A* vs .scen max|d|"], rows))
+    rows = []
+    for c, s in summ.items():
+        rows.append([c] + [fmt(s[a]["t_med"] * 1e3, ".3f") for a in KERNELS]
+                    + [fmt(s[a]["t_mean"] * 1e3, ".3f") for a in KERNELS]
+                    + [fmt(P(c, "t_era"), ".2f"), fmt(P(c, "t_ra"), ".2f"), fmt(P(c, "t_astar"), ".2f")])
+    T.append(("Time per query (ms; paper: mean seconds, MATLAB)",
+              ["category", "ERA* med", "RA* med", "A* med", "ERA* mean", "RA* mean", "A* mean",
+               "paper ERA* s", "paper RA* s", "paper A* s"], rows))
+    rows = []
+    for c, s in summ.items():
+        rows.append([c, fmt(s["ra_over_era_med"], ".2f"), fmt(s["ra_over_era_sum"], ".2f"), fmt(P(c, "ra_over_era"), ".2f"),
+                     fmt(s["astar_over_era_med"], ".2f"), fmt(s["astar_over_era_sum"], ".2f"), fmt(P(c, "astar_over_era"), ".2f"),
+                     fmt(s["ra_era_faster_pct"], ".0f"),
+                     fmt(s["era"]["exp_per_s"] / 1e6, ".1f"), fmt(s["ra"]["exp_per_s"] / 1e6, ".1f"),
+                     fmt(s["astar"]["exp_per_s"] / 1e6, ".1f"), fmt(s["bfs"]["visited_per_s"] / 1e6, ".1f")])
+    T.append(("Speed-ups (med = ratio of median times, sum = ratio of summed times = ratio of means) and throughput (M expansions/s = sum expanded / sum time)",
+              ["category", "RA*/ERA* med", "sum", "paper", "A*/ERA* med", "sum", "paper", "ERA* faster than RA* %",
+               "ERA* Mexp/s", "RA* Mexp/s", "A* Mexp/s", "BFS Mcells/s"], rows))
+    rows = []
+    for c, s in summ.items():
+        for pn in peer_names:
+            p = s["peers"].get(pn)
+            if not p:
+                continue
+            rows.append([c, pn, p["queries"], fmt(p["t_med"] * 1e3, ".3f"), fmt(p["over_era_med"], ".2f"),
+                         fmt(p["over_era_sum"], ".2f"), fmt(p["over_era_per_query_med"], ".2f"), fmt(p["ge5x_pct"], ".0f"),
+                         f'{fmt(p["len_vs_astar_mean"], "+.2f")} [{fmt(p["len_vs_astar_min"], "+.2f")}, {fmt(p["len_vs_astar_max"], "+.2f")}]',
+                         fmt(p["eq_astar_pct"], ".0f"), fmt(p["cut_paths_pct"], ".0f"), p["cuts_total"], p["invalid"]])
+    T.append(("Peers on the same pairs (x ERA* = peer time / ERA* time; length re-measured with octile costs, vs our no-corner-cutting A*)",
+              ["category", "peer", "queries", "med ms", "x ERA* med", "x ERA* sum", "x ERA* per-query med",
+               "queries >=5x %", "len vs A* % mean [min, max]", "=A* %", "paths cutting corners %", "corner cuts", "invalid"], rows))
+    return T
+
+
+def targets_block(summ):
+    lines = []
+    mv = summ.get("MovingAI all")
+    if mv is None:
+        return "MovingAI set absent: no target check."
+    e = mv["era"]["exp_per_s"] / 1e6
+    b = mv["bfs"]["visited_per_s"] / 1e6
+    lines.append(f"MovingAI, all {mv['queries']} queries: ERA* {e:.1f} M expansions/s (target >= 20: "
+                 f"{'met' if e >= 20 else 'NOT met'}); numba BFS ceiling {b:.1f} M cells/s; ERA*/BFS = {e / b:.2f}")
+    for c in MOVINGAI_CATS + ["MovingAI all"]:
+        s = summ.get(c)
+        if not s or "tcod AStar" not in s["peers"]:
+            continue
+        p = s["peers"]["tcod AStar"]
+        lines.append(f"  {c:13s} tcod AStar / ERA*: median-time ratio {p['over_era_med']:.2f}x, per-query median "
+                     f"{p['over_era_per_query_med']:.2f}x, {p['ge5x_pct']:.0f}% of queries >= 5x (target >= 5x: "
+                     f"{'met' if p['over_era_per_query_med'] >= 5 else 'NOT met'})")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# plots
+
+
+def make_plots(recs, peer_names, out: Path):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return ["matplotlib not installed: no plots"]
+    files = []
+    ok = [r for r in recs if r["astar"]["len"] > 0]
+    algs = [(KNAME[a], [r[a]["t"] / r["astar"]["len"] * 1e6 for r in ok]) for a in KERNELS]
+    algs += [(pn, [r[pn]["t"] / r["astar"]["len"] * 1e6 for r in ok if pn in r]) for pn in peer_names]
+    algs.append(("numba BFS", [r["bfs"]["t"] / r["astar"]["len"] * 1e6 for r in ok]))
+    algs = [(n, v) for n, v in algs if v]
+    fig, ax = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw=dict(width_ratios=[3, 1]))
+    ax[0].boxplot([v for _, v in algs], showfliers=True, flierprops=dict(markersize=2))
+    ax[0].set_xticks(range(1, len(algs) + 1), [n for n, _ in algs], rotation=20)
+    ax[0].set_yscale("log")
+    ax[0].set_ylabel("time / optimal path length (us per cell of path)")
+    ax[0].set_title("all queries, all algorithms (log scale)")
+    ax[1].boxplot([algs[1][1], algs[0][1]], showfliers=False)
+    ax[1].set_xticks([1, 2], ["RA*", "ERA*"])
+    ax[1].set_title("RA* vs ERA* (no outliers)")
+    fig.tight_layout()
+    f = out / "box_time_per_length.png"
+    fig.savefig(f, dpi=110)
+    plt.close(fig)
+    files.append(f.name)
+
+    ratio = [r["ra"]["t"] / r["era"]["t"] for r in recs]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.hist(ratio, bins=60, color="tab:blue", edgecolor="white")
+    ax.axvline(1.0, color="k", lw=1)
+    ax.axvline(statistics.median(ratio), color="tab:red", ls="--", label=f"median {statistics.median(ratio):.2f}")
+    ax.set_xlabel("time RA* / time ERA* (per query)")
+    ax.set_ylabel("queries")
+    ax.legend()
+    ax.set_title(f"RA*/ERA* time ratio, {len(recs)} queries")
+    fig.tight_layout()
+    f = out / "hist_ra_over_era.png"
+    fig.savefig(f, dpi=110)
+    plt.close(fig)
+    files.append(f.name)
+
+    cats = [c for c in CATEGORY_ORDER if any(r["category"] == c for r in recs)]
+    fig, axes = plt.subplots(1, len(cats), figsize=(3.0 * len(cats), 3.4), squeeze=False)
+    for ax, c in zip(axes[0], cats):
+        sub = [r for r in recs if r["category"] == c]
+        for a, col in (("astar", "tab:green"), ("ra", "tab:red"), ("era", "tab:blue")):
+            ax.scatter([r[a]["len"] for r in sub], [r[a]["t"] * 1e3 for r in sub], s=6, c=col, label=KNAME[a])
+        ax.set_title(c)
+        ax.set_xlabel("path length")
+        ax.set_yscale("log")
+    axes[0][0].set_ylabel("time (ms)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    f = out / "scatter_cost_time.png"
+    fig.savefig(f, dpi=100)
+    plt.close(fig)
+    files.append(f.name)
+    return files
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def machine_info():
+    info = dict(python=platform.python_version(), platform=platform.platform(), cpus=os.cpu_count(),
+                processor=platform.processor() or platform.machine())
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                info["cpu_model"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        info["loadavg_start"] = os.getloadavg()
+    except OSError:
+        pass
+    import hashlib
+    for f in ("era_route/kernels.py", "era_route/search.py"):
+        try:
+            info["sha256 " + f] = hashlib.sha256((REPO / f).read_bytes()).hexdigest()[:16]
+        except OSError:
+            pass
+    import numba
+    info["numpy"], info["numba"] = np.__version__, numba.__version__
+    for mod in ("tcod", "pyastar2d", "skimage", "matplotlib"):
+        try:
+            m = __import__(mod)
+            info[mod] = getattr(m, "__version__", "?")
+        except ImportError:
+            info[mod] = None
+    return info
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smoke run: 100/500 random, 5 MovingAI maps, 10 pairs")
+    ap.add_argument("--out", default="docs/bench", help="output folder (results.json/csv, table.md, PNGs)")
+    ap.add_argument("--pairs", type=int, default=None, help="pairs per map (default 30, 10 with --quick)")
+    ap.add_argument("--sizes", type=int, nargs="*", default=[100, 500, 1000, 2000], help="random map sizes")
+    ap.add_argument("--half-2000", action="store_true", help="only 3 of the 6 map variants at 2000x2000 (faster)")
+    ap.add_argument("--peer-pairs", type=int, default=None, help="run peers on the first N pairs of each map (default all)")
+    ap.add_argument("--peers", nargs="*", default=None, help="peer names to run (default all installed); '--peers' alone = none")
+    ap.add_argument("--no-movingai", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="time each kernel query N times and keep the minimum")
+    ap.add_argument("--seed", type=int, default=20240601)
+    args = ap.parse_args(argv)
+    if args.pairs is None:
+        args.pairs = 10 if args.quick else 30
+    if args.peer_pairs is None:
+        args.peer_pairs = args.pairs
+    out = Path(args.out)
+    if not out.is_absolute():
+        out = Path.cwd() / out
+    out.mkdir(parents=True, exist_ok=True)
+
+    t_start = time.perf_counter()
+    started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    info = machine_info()
+    peers, notes = load_peers(set(args.peers) if args.peers is not None else None)
+    peer_names = [p.name for p in peers]
+    era_route.warmup()
+    bfs = BFSCeiling()
+    rng = np.random.default_rng(args.seed)
+    maps, note = build_maps(args, rng)
+    if note:
+        notes.append(note)
+        print(note)
+    print(f"{len(maps)} maps, {sum(len(m['pairs']) for m in maps)} queries; peers: {', '.join(peer_names) or 'none'}")
+    for n in notes:
+        print("note:", n)
+
+    recs = []
+    for m in maps:
+        t0 = time.perf_counter()
+        r = run_map(m, peers, bfs, args.peer_pairs, args.repeat)
+        recs += r
+        e = [x["era"]["t"] for x in r]
+        print(f"  {m['category']:10s} {m['name']:24s} {m['blocked'].shape[0]:5d}x{m['blocked'].shape[1]:<5d} "
+              f"{len(r):3d} q  ERA* med {_med(e) * 1e3:8.3f} ms  ({time.perf_counter() - t0:6.1f} s)", flush=True)
+
+    # sanity: every kernel found every path (pairs are connected by construction)
+    lost = [(r["map"], r["pair"], a) for r in recs for a in KERNELS if not r[a]["found"]]
+    if lost:
+        notes.append(f"{len(lost)} kernel queries found no path: {lost[:5]}")
+    summ = {c: summarize(rs, peer_names) for c, rs in groups(recs).items()}
+    tables = make_tables(summ, peer_names)
+    tgt = targets_block(summ)
+    elapsed = time.perf_counter() - t_start
+
+    text = []
+    for title, h, rows in tables:
+        text += ["", title, render(h, rows)]
+    text += ["", "Targets", tgt]
+    print("\n".join(text))
+
+    cmd = "PYTHONPATH=. python benchmarks/bench_search.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
+    md = [f"<!-- generated by benchmarks/bench_search.py on {started}; do not edit by hand -->",
+          f"Command: `{cmd}`  ",
+          f"Started {started}, {elapsed:.0f} s wall; machine: {info.get('cpu_model', info['processor'])}, "
+          f"{info['cpus']} cores, load avg at start {tuple(round(x, 2) for x in info.get('loadavg_start', ()))}; "
+          f"numpy {info['numpy']}, numba {info['numba']}, tcod {info['tcod']}, pyastar2d {info['pyastar2d']}, "
+          f"scikit-image {info['skimage']}.  ",
+          f"{len(maps)} maps, {len(recs)} queries, {args.pairs} pairs per map, peers on {min(args.peer_pairs, args.pairs)} pairs per map."]
+    for title, h, rows in tables:
+        md += ["", f"**{title}**", "", render(h, rows, md=True)]
+    md += ["", "**Targets**", "", "```", tgt, "```"]
+    if notes:
+        md += ["", "Notes:"] + [f"- {n}" for n in notes]
+    md += ["", "Peer models:"] + [f"- **{p.name}**: {p.model}" for p in peers]
+    (out / "table.md").write_text("\n".join(md) + "\n")
+
+    plots = make_plots(recs, peer_names, out)
+    result = dict(started=started, elapsed_s=elapsed, command=cmd, args=vars(args), machine=info, notes=notes,
+                  paper=PAPER, paper_extra=PAPER_EXTRA,
+                  peers={p.name: p.model for p in peers},
+                  maps=[{k: v for k, v in m.items() if k not in ("blocked", "pairs")} | dict(shape=list(m["blocked"].shape))
+                        for m in maps],
+                  summary=summ, plots=plots, queries=recs)
+    with open(out / "results.json", "w") as f:
+        json.dump(result, f, indent=1, default=float)
+    cols = ["category", "map", "pair", "start", "goal", "ref"]
+    fields = cols + [f"{a}_{k}" for a in KERNELS for k in ("t", "len", "exp")] + ["bfs_t", "bfs_visited"] + \
+        [f"{pn}_{k}" for pn in peer_names for k in ("t", "len", "cuts", "ok")]
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(fields)
+        for r in recs:
+            row = [r["category"], r["map"], r["pair"], f"{r['start'][0]} {r['start'][1]}", f"{r['goal'][0]} {r['goal'][1]}",
+                   "" if r["ref"] is None else r["ref"]]
+            row += [r[a][k] for a in KERNELS for k in ("t", "len", "exp")]
+            row += [r["bfs"]["t"], r["bfs"]["visited"]]
+            for pn in peer_names:
+                p = r.get(pn)
+                row += [p[k] for k in ("t", "len", "cuts", "ok")] if p else ["", "", "", ""]
+            w.writerow(row)
+    print(f"\nwrote {out}/results.json, results.csv, table.md, {', '.join(plots)} ({elapsed:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,568 @@
+"""End-to-end tests of era_route.route: route, write, and verify with the independent checker.
+
+The primary oracle is `era_route.check.check_gds`, which reads the written GDS back with
+KLayout and knows nothing about the router. Grid-level checks against `rasterise` (the
+router's own blockage rule) are a secondary, stricter view of the same routes.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import klayout.db as db
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+import era_route as er
+from era_route.check import check_gds
+from era_route.grid import DIRS, UP, GridGeometry
+from era_route.outputs import report_dict, write_all, write_report
+from era_route.outputs.report import report_json
+from era_route.raster import rasterise
+
+from designgen import designs as random_designs
+
+ROOT = Path(__file__).resolve().parent.parent
+DESIGNS = sorted(p.stem for p in (ROOT / "designs").glob("*.json"))
+DBU = 0.001
+
+# (design, algorithm): ERA* on every example, the other kernels on the tiny one
+CASES = [(name, "era") for name in DESIGNS] + [("tiny", "astar"), ("tiny", "ra")]
+
+
+@functools.lru_cache(maxsize=None)
+def routed(name: str, algorithm: str = "era", order: str = "hpwl"):
+    """(design, result) of an example design; cached, so do not mutate the result."""
+    design = er.load_design(ROOT / "designs" / f"{name}.json")
+    return design, er.route(design, algorithm=algorithm, order=order)
+
+
+def failed_names(result) -> list[str]:
+    return [n.name for n in result.failed]
+
+
+def check(design, result, directory: Path):
+    gds = er.write_gds(result, Path(directory) / f"{design.name}.gds")
+    return gds, check_gds(design, gds, failed_nets=failed_names(result))
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def gds_wire_lengths(design, gds_path) -> dict[str, float]:
+    """Per net, the summed length (um) of its wire paths on the routing layers' (L, D).
+
+    Every wire piece must be a round-ended 2-point path of the wire width carrying the
+    net name as property 1.
+    """
+    layout = db.Layout()
+    layout.read(str(gds_path))
+    top = layout.cell(design.name)
+    w = int(round(design.rules.wire_width / DBU))
+    out: dict[str, float] = {}
+    for layer in design.layers:
+        li = layout.find_layer(*layer.gds)
+        if li is None:
+            continue
+        for s in top.shapes(li).each():
+            if s.is_text():
+                continue
+            assert s.is_path(), f"non-path shape {s} on wire layer {layer.name}"
+            p = s.path
+            pts = list(p.each_point())
+            assert len(pts) == 2, f"wire piece with {len(pts)} points"
+            assert p.round and p.width == w and p.bgn_ext == p.end_ext == w // 2
+            net = s.property(1)
+            assert net is not None
+            (a, b) = pts
+            out[net] = out.get(net, 0.0) + math.hypot(b.x - a.x, b.y - a.y) * DBU
+    return out
+
+
+def grid_problems(design, result) -> list[str]:
+    """Grid-level validation of every routed wire and via (empty list = fine).
+
+    Non-stub wire points are node centres; consecutive points differ by a horizontal,
+    vertical or 45-degree step; no node on a wire is blocked by an obstacle or the die
+    edge, no unit move along a wire is forbidden, no via sits where a via is forbidden;
+    wires of different nets never share a node on a layer; stubs run from a point pin of
+    the net to a node centre.
+    """
+    g = GridGeometry.of(design)
+    raster = rasterise(design, g)
+    ox, oy = g.origin
+    p = g.pitch
+    problems: list[str] = []
+    owner: dict[tuple[int, int, int], str] = {}
+    layer_ix = {layer.name: i for i, layer in enumerate(design.layers)}
+    nets = {n.name: n for n in design.nets}
+
+    def node(x: float, y: float):
+        c, r = round((x - ox) / p), round((y - oy) / p)
+        if abs(ox + c * p - x) > 1e-6 or abs(oy + r * p - y) > 1e-6:
+            return None
+        if not (0 <= r < g.rows and 0 <= c < g.cols):
+            return None
+        return int(r), int(c)
+
+    def occupy(key, net):
+        prev = owner.setdefault(key, net)
+        if prev != net:
+            problems.append(f"nets {prev} and {net} share node {key}")
+
+    move_of = {(int(dr), int(dc)): k for k, (dr, dc) in enumerate(DIRS)}
+    for nr in result.nets:
+        if nr.status != "routed":
+            assert not nr.wires and not nr.vias, f"failed net {nr.name} has geometry"
+            continue
+        for wire in nr.wires:
+            lay = layer_ix[wire.layer]
+            if wire.stub:
+                assert len(wire.points) == 2
+                start, end = wire.points
+                pins = [pin.at for pin in nets[nr.name].pins if pin.at is not None and pin.layer == wire.layer]
+                if not any(math.isclose(start[0], a[0], abs_tol=1e-9) and math.isclose(start[1], a[1], abs_tol=1e-9)
+                           for a in pins):
+                    problems.append(f"{nr.name}: stub {wire.points} does not start at a point pin")
+                if node(*end) is None:
+                    problems.append(f"{nr.name}: stub {wire.points} does not end on a node")
+                continue
+            if len(wire.points) < 2:
+                problems.append(f"{nr.name}: wire with {len(wire.points)} points")
+            cells = [node(x, y) for x, y in wire.points]
+            if any(c is None for c in cells):
+                problems.append(f"{nr.name}: wire point off the grid in {wire.points}")
+                continue
+            for (r0, c0), (r1, c1) in zip(cells, cells[1:]):
+                dr, dc = r1 - r0, c1 - c0
+                if (dr, dc) == (0, 0) or not (dr == 0 or dc == 0 or abs(dr) == abs(dc)):
+                    problems.append(f"{nr.name}: step ({dr}, {dc}) is not 0/45/90 degrees")
+                    continue
+                n = max(abs(dr), abs(dc))
+                sr, sc = dr // n, dc // n
+                k = move_of[(sr, sc)]
+                for t in range(n + 1):
+                    r, c = r0 + t * sr, c0 + t * sc
+                    if raster.blocked[lay, r, c]:
+                        problems.append(f"{nr.name}: node ({wire.layer}, {r}, {c}) is blocked")
+                    occupy((lay, r, c), nr.name)
+                    if t < n and raster.forbidden[lay, r, c] & (1 << k):
+                        problems.append(f"{nr.name}: move {k} out of ({wire.layer}, {r}, {c}) is forbidden")
+        for via in nr.vias:
+            rc = node(via.x, via.y)
+            if rc is None:
+                problems.append(f"{nr.name}: via at ({via.x}, {via.y}) is off the grid")
+                continue
+            r, c = rc
+            if raster.forbidden[via.index, r, c] & (1 << UP):
+                problems.append(f"{nr.name}: via up from ({via.index}, {r}, {c}) is forbidden")
+            for lay in (via.index, via.index + 1):
+                if raster.blocked[lay, r, c]:
+                    problems.append(f"{nr.name}: via node ({lay}, {r}, {c}) is blocked")
+                occupy((lay, r, c), nr.name)
+    return problems
+
+
+def assert_consistent(design, result) -> None:
+    """Every net appears once; statuses, reasons and lengths hang together."""
+    assert sorted(n.name for n in result.nets) == sorted(n.name for n in design.nets)
+    for nr in result.nets:
+        assert nr.status in ("routed", "failed")
+        if nr.status == "failed":
+            assert nr.reason, f"failed net {nr.name} without a reason"
+            assert nr.length == 0.0
+        else:
+            assert nr.reason is None
+            assert nr.length == pytest.approx(sum(w.length for w in nr.wires), abs=1e-9)
+            if nr.pins == 2:  # a path is never shorter than the octile distance (a tree can be)
+                assert nr.length >= nr.lower_bound - 1e-6, (nr.name, nr.length, nr.lower_bound)
+
+
+# --------------------------------------------------------------------------- example designs
+
+
+@pytest.mark.parametrize("name,algorithm", CASES)
+def test_examples_route_and_check(tmp_path, name, algorithm):
+    design, result = routed(name, algorithm)
+    assert result.algorithm == algorithm
+    assert_consistent(design, result)
+    # the examples are designed to be routable
+    assert not result.failed, [(n.name, n.reason) for n in result.failed]
+    _, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+    assert not (report.shorts or report.spacing or report.opens or report.off_die)
+
+
+@pytest.mark.parametrize("name,algorithm", CASES)
+def test_examples_grid_level(name, algorithm):
+    design, result = routed(name, algorithm)
+    assert grid_problems(design, result) == []
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_wirelength_matches_gds(tmp_path, name):
+    design, result = routed(name)
+    gds, _ = check(design, result, tmp_path)
+    got = gds_wire_lengths(design, gds)
+    routed_nets = {n.name: n for n in result.nets if n.status == "routed" and n.wires}
+    assert set(got) == set(routed_nets)
+    rep = report_dict(result, timings=False)
+    by_name = {e["name"]: e for e in rep["nets"]}
+    for net, nr in routed_nets.items():
+        assert got[net] == pytest.approx(nr.length, abs=1e-3), net
+        assert by_name[net]["length_um"] == pytest.approx(got[net], abs=1e-3), net
+        assert by_name[net]["vias"] == len(nr.vias)
+    assert rep["totals"]["length_um"] == pytest.approx(sum(got.values()), abs=1e-3 * max(1, len(got)))
+    assert rep["totals"]["vias"] == result.total_vias
+    assert rep["totals"]["routed"] == len(result.nets) - len(result.failed)
+
+
+def test_def_agrees_with_gds_board2(tmp_path):
+    """DEF (through KLayout's LEF/DEF reader) and GDS carry the same wires and vias."""
+    design, result = routed("board2")
+    assert len(design.layers) == 2 and result.total_vias > 0
+    assert any(len(n.vias) for n in result.nets) and {w.layer for n in result.nets for w in n.wires} == {"M1", "M2"}
+    files = write_all(result, tmp_path, ["gds", "def"])
+    gds = db.Layout()
+    gds.read(str(files["gds"]))
+    try:
+        from test_outputs import compare_def_gds, load_def
+    except ImportError:  # the helpers moved: a compact version of the same comparison
+        compare_def_gds, load_def = _compare_def_gds, _load_def
+    layout = load_def(files["def"], files["lef"])
+    assert layout.top_cell().name == design.name
+    # test_outputs' area bound (0.3 w^2 per vertex) does not allow for the sub-nm widening
+    # KLayout's integer polygons give long 45-degree wires (about 0.7 dbu per side along
+    # the whole length, e.g. 130000 dbu^2 on a 90 um diagonal); use a length-aware bound
+    problems = [p for p in compare_def_gds(result, layout, gds) if ": area " not in p]
+    problems += _area_problems(result, layout, gds)
+    assert problems == []
+
+
+def _net_regions(layout: db.Layout, li) -> dict[str, db.Region]:
+    out: dict[str, db.Region] = {}
+    if li is None:
+        return out
+    for s in layout.top_cell().shapes(li).each():
+        if not s.is_text():
+            out.setdefault(s.property(1), db.Region()).insert(s.polygon)
+    return {k: r.merged() for k, r in out.items()}
+
+
+def _ideal(result, layer: str, net: str):
+    """(ideal wire region, vertex neighbourhoods, vertex count, centreline length) in dbu."""
+    w = int(round(result.design.rules.wire_width / DBU))
+    ideal, near, vertices, length = db.Region(), db.Region(), 0, 0.0
+    for nr in result.nets:
+        if nr.name != net:
+            continue
+        for wire in nr.wires:
+            if wire.layer != layer:
+                continue
+            pts = [db.Point(round(x / DBU), round(y / DBU)) for x, y in wire.points]
+            vertices += len(pts)
+            for p in pts:
+                near.insert(db.Box(p.x - w, p.y - w, p.x + w, p.y + w))
+            for a, b in zip(pts, pts[1:]):
+                ideal.insert(db.Path([a, b], w, w // 2, w // 2, True).polygon())
+                length += a.distance(b)
+    return ideal.merged(), near, vertices, length
+
+
+def _area_problems(result, def_layout: db.Layout, gds_layout: db.Layout) -> list[str]:
+    d = result.design
+    w = int(round(d.rules.wire_width / DBU))
+    problems = []
+    for layer in d.layers:
+        for kind, regs in (("DEF", _net_regions(def_layout, def_layout.find_layer(db.LayerInfo(layer.name)))),
+                           ("GDS", _net_regions(gds_layout, gds_layout.find_layer(*layer.gds)))):
+            for net, got in regs.items():
+                ideal, _, vertices, length = _ideal(result, layer.name, net)
+                excess = got.area() - ideal.area()
+                if not -0.01 * ideal.area() <= excess <= 0.3 * w * w * vertices + 2.0 * length:
+                    problems.append(f"{kind} {layer.name}/{net}: area {got.area()} vs ideal {ideal.area()}")
+    return problems
+
+
+def _load_def(def_path: Path, lef_path: Path) -> db.Layout:
+    opt = db.LoadLayoutOptions()
+    cfg = opt.lefdef_config
+    cfg.read_lef_with_def = False
+    cfg.lef_files = [str(Path(lef_path).resolve())]
+    opt.lefdef_config = cfg
+    layout = db.Layout()
+    layout.read(str(def_path), opt)
+    return layout
+
+
+def _compare_def_gds(result, def_layout: db.Layout, gds_layout: db.Layout) -> list[str]:
+    """Per layer and net: both files cover the ideal wire and exceed it only near vertices;
+    the DEF via cuts equal the GDS via boxes."""
+    d = result.design
+    problems = []
+    for layer in d.layers:
+        want = sorted({nr.name for nr in result.nets for wr in nr.wires if wr.layer == layer.name})
+        for kind, regs in (("DEF", _net_regions(def_layout, def_layout.find_layer(db.LayerInfo(layer.name)))),
+                           ("GDS", _net_regions(gds_layout, gds_layout.find_layer(*layer.gds)))):
+            if sorted(regs) != want:
+                problems.append(f"{layer.name}: nets {sorted(regs)} in {kind}, {want} expected")
+            for net in want:
+                ideal, near, _, _ = _ideal(result, layer.name, net)
+                got = regs.get(net, db.Region())
+                if not (ideal - got.sized(2)).is_empty():
+                    problems.append(f"{kind} {layer.name}/{net}: wire missing")
+                if not ((got - ideal) - near).sized(-2).is_empty():
+                    problems.append(f"{kind} {layer.name}/{net}: extra wire")
+    for vd in d.vias:
+        li = def_layout.find_layer(db.LayerInfo(f"{vd.name}_CUT"))
+        cuts = db.Region(def_layout.top_cell().begin_shapes_rec(li)) if li is not None else db.Region()
+        li = gds_layout.find_layer(*vd.gds)
+        boxes = db.Region(gds_layout.top_cell().begin_shapes_rec(li)) if li is not None else db.Region()
+        if not (cuts ^ boxes).is_empty():
+            problems.append(f"{vd.name}: DEF vias differ from GDS vias")
+    return problems
+
+
+def test_def_comparison_fallback_agrees(tmp_path):
+    """The compact fallback comparison passes on board2 and catches a moved wire."""
+    design, result = routed("board2")
+    files = write_all(result, tmp_path, ["gds", "def"])
+    gds = db.Layout()
+    gds.read(str(files["gds"]))
+    layout = _load_def(files["def"], files["lef"])
+    assert _compare_def_gds(result, layout, gds) == []
+    text = files["def"].read_text()
+    nr = next(n for n in result.nets if any(not w.stub and len(w.points) >= 2 for w in n.wires))
+    x, y = next(w for w in nr.wires if not w.stub).points[0]
+    token = f"( {round(x / DBU)} {round(y / DBU)} )"
+    assert token in text
+    files["def"].write_text(text.replace(token, f"( {round(x / DBU) + 1000} {round(y / DBU)} )", 1))
+    assert _compare_def_gds(result, _load_def(files["def"], files["lef"]), gds) != []
+
+
+@pytest.mark.parametrize("name", ["tiny", "board2"])
+def test_rerun_is_byte_identical(tmp_path, name):
+    outs = []
+    for k in range(2):
+        design = er.load_design(ROOT / "designs" / f"{name}.json")
+        result = er.route(design)
+        d = tmp_path / f"run{k}"
+        files = write_all(result, d, ["gds", "def", "svg"])
+        files["json"] = write_report(result, d / f"{name}.report.json", timings=False)
+        outs.append({fmt: p.read_bytes() for fmt, p in files.items()})
+        assert json.loads(files["json"].read_text()) == report_dict(result, timings=False)
+        assert report_json(result, timings=False) == files["json"].read_text()
+    assert set(outs[0]) == {"gds", "def", "lef", "svg", "json"}
+    for fmt in outs[0]:
+        assert outs[0][fmt] == outs[1][fmt], fmt
+
+
+# --------------------------------------------------------------------------- crafted designs
+
+
+def base(name: str, die=(0, 0, 30, 20), layers=1, w=0.4, s=0.4) -> dict:
+    d = {
+        "name": name,
+        "die": list(die),
+        "grid": {"pitch": 1.0},
+        "rules": {"wire_width": w, "spacing": s, "via_cost": 3.0},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}][:layers],
+        "obstacles": [],
+        "nets": [],
+    }
+    return d
+
+
+def ring(x0, y0, x1, y1, t=1.0) -> list[dict]:
+    """Four rect obstacles forming a closed wall whose outer boundary is the box."""
+    return [
+        {"rect": [x0, y0, x1, y0 + t]},
+        {"rect": [x0, y1 - t, x1, y1]},
+        {"rect": [x0, y0, x0 + t, y1]},
+        {"rect": [x1 - t, y0, x1, y1]},
+    ]
+
+
+def walled_design(inside_obstacle: bool) -> dict:
+    d = base("walled")
+    d["obstacles"] = ring(3, 7, 10, 14)
+    trapped = [6.5, 10.5]
+    if inside_obstacle:  # the pin itself sits inside a solid block
+        d["obstacles"] = [{"rect": [5, 9, 8, 12]}]
+        trapped = [6.3, 10.7]
+    d["nets"] = [
+        {"name": "a", "pins": [{"at": [1.5, 2.5]}, {"at": [28.5, 2.5]}]},
+        {"name": "trapped", "pins": [{"at": trapped}, {"at": [25.5, 10.5]}]},
+        {"name": "b", "pins": [{"at": [1.5, 17.5]}, {"rect": [27, 17, 29, 18]}]},
+        {"name": "c", "pins": [{"at": [15.5, 5.5]}, {"at": [15.3, 15.6]}]},
+    ]
+    return d
+
+
+@pytest.mark.parametrize("inside_obstacle", [False, True], ids=["walled-in", "inside-obstacle"])
+@pytest.mark.parametrize("algorithm", ["era", "astar"])
+def test_impossible_net_fails_alone(tmp_path, inside_obstacle, algorithm):
+    design = er.load_design(walled_design(inside_obstacle))
+    result = er.route(design, algorithm=algorithm)
+    assert_consistent(design, result)
+    status = {n.name: n for n in result.nets}
+    assert status["trapped"].status == "failed"
+    assert status["trapped"].reason and status["trapped"].reason.strip()
+    assert not status["trapped"].wires and not status["trapped"].vias
+    assert [n.name for n in result.failed] == ["trapped"]
+    gds, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+    # the checker does report the open when not told that the net failed
+    assert not check_gds(design, gds).ok
+    rep = report_dict(result, timings=False)
+    assert rep["totals"]["failed"] == 1
+    assert rep["failed"] == [{"name": "trapped", "reason": status["trapped"].reason}]
+    assert grid_problems(design, result) == []
+
+
+def multipin_design() -> dict:
+    d = base("multipin", die=(0, 0, 40, 40))
+    d["obstacles"] = [{"rect": [14, 14, 26, 26]}, {"polygon": [[30, 2], [38, 2], [30, 10]]}]
+    d["nets"] = [
+        {"name": "star", "pins": [{"at": [2.5, 2.5]}, {"at": [37.5, 37.5]}, {"at": [2.5, 37.5]},
+                                  {"at": [36.5, 14.5]}, {"rect": [19, 28, 21, 30]}]},
+        {"name": "tri", "pins": [{"at": [8.5, 8.5]}, {"at": [8.35, 30.2]}, {"at": [30.5, 12.5]}]},
+    ]
+    return d
+
+
+def test_multipin_nets_form_a_tree(tmp_path):
+    design = er.load_design(multipin_design())
+    result = er.route(design)
+    assert_consistent(design, result)
+    assert not result.failed, [(n.name, n.reason) for n in result.failed]
+    gds, report = check(design, result, tmp_path)
+    assert report.ok and not report.opens, report.summary()
+    assert grid_problems(design, result) == []
+    # a tree: k pins are joined by k - 1 searches, so there are at least k - 1 wires
+    for nr in result.nets:
+        assert len([w for w in nr.wires if not w.stub]) >= nr.pins - 1
+    # the checker's opens would catch a missing branch: drop the last one and look
+    broken = copy.deepcopy(result)
+    star = next(n for n in broken.nets if n.name == "star")
+    star.wires.pop()
+    report2 = check_gds(design, er.write_gds(broken, tmp_path / "broken.gds"))
+    assert any(o.net == "star" for o in report2.opens), report2.summary()
+
+
+def split_design(layers: int) -> dict:
+    d = base("split", die=(0, 0, 40, 20), layers=layers)
+    # a wall on M1 across the whole die (and past its edges): only M2 crosses
+    d["obstacles"] = [{"rect": [19, -1, 21, 21], **({"layer": "M1"} if layers > 1 else {})}]
+    d["nets"] = [
+        {"name": "x", "pins": [{"at": [5.5, 10.5]}, {"at": [35.5, 10.5]}]},
+        {"name": "y", "pins": [{"at": [5.5, 4.5]}, {"at": [35.2, 4.7]}]},
+        {"name": "z", "pins": [{"at": [3.5, 16.5]}, {"at": [12.5, 16.5]}]},
+    ]
+    return d
+
+
+def test_vias_cross_a_single_layer_wall(tmp_path):
+    design = er.load_design(split_design(2))
+    result = er.route(design)
+    assert_consistent(design, result)
+    assert not result.failed, [(n.name, n.reason) for n in result.failed]
+    nets = {n.name: n for n in result.nets}
+    for name in ("x", "y"):  # M1 to M1 across the wall: down and up again
+        assert len(nets[name].vias) >= 2, name
+        assert {w.layer for w in nets[name].wires} == {"M1", "M2"}
+    assert result.total_vias > 0
+    gds, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+    assert grid_problems(design, result) == []
+    # with one layer the same wall cannot be crossed
+    one = er.route(er.load_design(split_design(1)))
+    assert sorted(n.name for n in one.failed) == ["x", "y"]
+    _, report1 = check(er.load_design(split_design(1)), one, tmp_path / "one")
+    assert report1.ok, report1.summary()
+
+
+def test_pin_on_upper_layer_uses_a_via(tmp_path):
+    d = base("updown", die=(0, 0, 20, 20), layers=2)
+    d["nets"] = [{"name": "n", "pins": [{"at": [2.5, 2.5], "layer": "M1"}, {"at": [17.5, 17.5], "layer": "M2"}]}]
+    design = er.load_design(d)
+    result = er.route(design)
+    assert not result.failed
+    assert result.total_vias == 1
+    _, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+
+
+# --------------------------------------------------------------------------- options
+
+
+@pytest.mark.parametrize("order", ["file", "name", "-hpwl", "hpwl", "pins"])
+@pytest.mark.parametrize("name", ["tiny", "board2"])
+def test_net_orders(tmp_path, name, order):
+    design, result = routed(name, "era", order)
+    assert result.order == order
+    assert_consistent(design, result)
+    if order == "file":
+        assert [n.name for n in result.nets] == [n.name for n in design.nets]
+    if order == "name":
+        assert [n.name for n in result.nets] == sorted(n.name for n in design.nets)
+    _, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+    if name == "tiny":
+        assert not result.failed
+    assert grid_problems(design, result) == []
+
+
+def test_bad_order_and_algorithm_raise():
+    design = er.load_design(ROOT / "designs" / "tiny.json")
+    with pytest.raises(ValueError, match="order"):
+        er.route(design, order="bogus")
+    with pytest.raises(ValueError, match="algorithm"):
+        er.route(design, algorithm="bogus")
+
+
+def test_empty_net_list(tmp_path):
+    d = base("empty")
+    design = er.load_design(d)
+    result = er.route(design)
+    assert result.nets == [] and result.total_length == 0
+    _, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+
+
+# --------------------------------------------------------------------------- random designs
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_designs())
+def test_random_designs_check_clean(raw):
+    design = er.load_design(raw)
+    result = er.route(design)
+    assert_consistent(design, result)
+    with tempfile.TemporaryDirectory() as tmp:
+        gds, report = check(design, result, Path(tmp))
+        assert report.ok, report.summary()
+        lengths = gds_wire_lengths(design, gds)
+    for nr in result.nets:
+        if nr.status == "routed":
+            assert lengths.get(nr.name, 0.0) == pytest.approx(nr.length, abs=1e-3)
+    assert grid_problems(design, result) == []
+
+
+def test_designgen_is_valid_and_deterministic():
+    from designgen import random_design
+
+    for seed in range(30):
+        raw = random_design(seed)
+        assert raw == random_design(seed)
+        design = er.load_design(raw)
+        assert 1 <= len(design.layers) <= 2
+        assert len(design.nets) >= 1 or not raw["nets"]
+        x0, y0, x1, y1 = design.die
+        assert 20 <= x1 - x0 <= 60 and 20 <= y1 - y0 <= 60
