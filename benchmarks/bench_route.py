@@ -282,7 +282,7 @@ def _fmt_table(headers: list[str], rows: list[list[str]]) -> tuple[str, str]:
 
 def _is_num(s: str) -> bool:
     try:
-        float(s.rstrip("x%"))
+        float(s.rstrip("x%M"))
         return True
     except ValueError:
         return s in ("-", "nan")
@@ -350,6 +350,8 @@ def main(argv: list[str] | None = None) -> int:
                 # per-net time: median over repetitions; everything else is deterministic
                 r["per_net"] = {k: (statistics.median(x["per_net"][k][0] for x in reps),) + v[1:]
                                 for k, v in reps[0]["per_net"].items()}
+                # min over repetitions: robust to preemption by other jobs (noisy machine)
+                r["per_net_min"] = {k: min(x["per_net"][k][0] for x in reps) for k in reps[0]["per_net"]}
                 times = [v[0] for v in r["per_net"].values()]
                 r["t_med"] = statistics.median(times)
                 r["t_p90"] = _pct(times, 90)
@@ -416,20 +418,25 @@ def main(argv: list[str] | None = None) -> int:
                 r = flat[(n, a)]
                 ratios = [r["per_net"][k][0] / base["per_net"][k][0] for k in base["per_net"]
                           if base["per_net"][k][0] > 0]
+                mratios = [r["per_net_min"][k] / base["per_net_min"][k] for k in base["per_net_min"]
+                           if base["per_net_min"][k] > 0]
                 eratios = [r["per_net"][k][1] / base["per_net"][k][1] for k in base["per_net"]
                            if base["per_net"][k][1] > 0]
                 frows.append([a, str(n), _ms(r["t_med"]), f"{statistics.median(ratios):.2f}",
                               f"{_pct(ratios, 10):.2f}", f"{_pct(ratios, 90):.2f}",
+                              f"{statistics.median(mratios):.2f}", f"{_pct(mratios, 90):.2f}",
                               f"{r['exp_med']:.0f}", f"{min(eratios):.3f}-{max(eratios):.3f}",
                               f"{r['t_raster']:.2f}", f"{r['t_route'] * 1e3:.1f}", f"{r['faults']:.0f}"])
             r1 = flat[(n1, a)]
             ratios = [r1["per_net"][k][0] / base["per_net"][k][0] for k in base["per_net"]]
+            mratios = [r1["per_net_min"][k] / base["per_net_min"][k] for k in base["per_net_min"]]
             flat_summary.append(
                 f"{a}: per-net time({n1})/time({n0}) median {statistics.median(ratios):.2f} "
                 f"(p10 {_pct(ratios, 10):.2f}, p90 {_pct(ratios, 90):.2f}); ratio of median net times "
-                f"{r1['t_med'] / base['t_med']:.2f}; median expansions {base['exp_med']:.0f} -> {r1['exp_med']:.0f}")
+                f"{r1['t_med'] / base['t_med']:.2f}; with min-of-repetitions per net: median "
+                f"{statistics.median(mratios):.2f}, p90 {_pct(mratios, 90):.2f}; median expansions {base['exp_med']:.0f} -> {r1['exp_med']:.0f}")
         flat_plain, flat_md = _fmt_table(
-            ["alg", "N", "med ms/net", f"t/t({n0}) med", "p10", "p90", "med exp/net",
+            ["alg", "N", "med ms/net", f"t/t({n0}) med", "p10", "p90", "min-of-reps: med", "p90", "med exp/net",
              f"exp/exp({n0})", "raster s", "route ms (50 nets)", "faults"], frows)
 
     now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
@@ -499,7 +506,9 @@ def main(argv: list[str] | None = None) -> int:
     if flat_md:
         md += ["## Flat per-net cost (same nets, growing die)", "",
                f"Per-net time = median over {repeats} repetitions; `t/t({min(sizes)})` = per-net ratio against "
-               f"the {min(sizes)} x {min(sizes)} die (median, p10, p90 over the {FLAT_NETS} nets).", "",
+               f"the {min(sizes)} x {min(sizes)} die (median, p10, p90 over the {FLAT_NETS} nets); `min-of-reps` uses "
+               f"each net's fastest repetition instead (robust to preemption: on this machine a net's wall time "
+               f"jumps from ~1 ms to ~9 ms when another job takes the core, with unchanged CPU time).", "",
                flat_md, "", *[f"* {s}" for s in flat_summary], ""]
     args.out.write_text("\n".join(md) + "\n", encoding="utf-8")
     print(f"\nwrote {args.out}")

@@ -532,7 +532,7 @@ def make_tables(summ, peer_names):
                      fmt(s.get("astar_vs_scen_maxdiff"), ".1e") + (f' ({s["astar_vs_scen_bad"]} bad)' if s.get("astar_vs_scen_bad") else "")])
     T.append(("Path quality (optimal = within 1e-6 of our A*; extra length over non-optimal paths)",
               ["category", "maps", "queries", "A* len", "paper", "ERA* %opt", "paper", "RA* %opt", "paper",
-               "ERA* extra mean/max %", "RA* extra mean/max %", "ERA*=RA* %", "A* vs .scen max|d|"], rows))
+               "ERA* extra mean/max %", "RA* extra mean/max %", "ERA*=RA* %", "A* vs .scen max abs diff"], rows))
     rows = []
     for c, s in summ.items():
         rows.append([c] + [fmt(s[a]["t_med"] * 1e3, ".3f") for a in KERNELS]
@@ -621,10 +621,12 @@ def make_plots(recs, peer_names, out: Path):
 
     ratio = [r["ra"]["t"] / r["era"]["t"] for r in recs]
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.hist(ratio, bins=60, color="tab:blue", edgecolor="white")
+    lo, hi = 1 / 16, 16  # log bins; ratios outside are clipped into the end bins
+    ax.hist(np.clip(ratio, lo, hi), bins=np.geomspace(lo, hi, 49), color="tab:blue", edgecolor="white")
+    ax.set_xscale("log")
     ax.axvline(1.0, color="k", lw=1)
     ax.axvline(statistics.median(ratio), color="tab:red", ls="--", label=f"median {statistics.median(ratio):.2f}")
-    ax.set_xlabel("time RA* / time ERA* (per query)")
+    ax.set_xlabel("time RA* / time ERA* (per query; > 1: ERA* faster)")
     ax.set_ylabel("queries")
     ax.legend()
     ax.set_title(f"RA*/ERA* time ratio, {len(recs)} queries")
@@ -678,11 +680,12 @@ def machine_info():
             pass
     import numba
     info["numpy"], info["numba"] = np.__version__, numba.__version__
-    for mod in ("tcod", "pyastar2d", "skimage", "matplotlib"):
+    from importlib import metadata
+    for mod, dist in (("tcod", "tcod"), ("pyastar2d", "pyastar2d"), ("skimage", "scikit-image"),
+                      ("matplotlib", "matplotlib")):
         try:
-            m = __import__(mod)
-            info[mod] = getattr(m, "__version__", "?")
-        except ImportError:
+            info[mod] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
             info[mod] = None
     return info
 
@@ -772,8 +775,19 @@ def main(argv=None):
                   maps=[{k: v for k, v in m.items() if k not in ("blocked", "pairs")} | dict(shape=list(m["blocked"].shape))
                         for m in maps],
                   summary=summ, plots=plots, queries=recs)
+    def clean(x):  # strict JSON: NaN / inf -> null
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        if isinstance(x, np.generic):
+            return clean(x.item())
+        return x
+
     with open(out / "results.json", "w") as f:
-        json.dump(result, f, indent=1, default=float)
+        json.dump(clean(result), f, indent=1, allow_nan=False)
     cols = ["category", "map", "pair", "start", "goal", "ref"]
     fields = cols + [f"{a}_{k}" for a in KERNELS for k in ("t", "len", "exp")] + ["bfs_t", "bfs_visited"] + \
         [f"{pn}_{k}" for pn in peer_names for k in ("t", "len", "cuts", "ok")]

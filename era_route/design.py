@@ -363,7 +363,7 @@ def _build(data: Any, source: str | None) -> Design:
         pins = []
         for j, p in enumerate(raw_pins):
             ppath = f"{npath}.pins[{j}]"
-            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s)
+            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s, wire_width / 2.0)
             pins.append(pin)
             raw_pin_boxes.append((pin.layer, raw_box, i, ppath))
             net_of_pin[ppath] = net_name
@@ -535,6 +535,7 @@ def _pin(
     layer_names: set[str],
     names_text: str,
     s: Any,
+    half_width: float,
 ) -> tuple[Pin, tuple[float, float, float, float]]:
     d = _obj(item, path, (), ("at", "rect", "layer"), "a pin")
     kind = _one_of(d, path, ("at", "rect"), "a pin")
@@ -546,6 +547,14 @@ def _pin(
         if not _inside(x, y, x, y, die):
             raise DesignError(
                 f"{path}.at", f"pin at ({_fmt(x)}, {_fmt(y)}) is outside the die {_die_text(die)}"
+            )
+        # a point pin is a disc of the wire width: it must not stick out of the die
+        hw = half_width - 1e-9 * max(1.0, abs(half_width))
+        if not _inside(x - hw, y - hw, x + hw, y + hw, die):
+            raise DesignError(
+                f"{path}.at",
+                f"pin at ({_fmt(x)}, {_fmt(y)}) is closer than half the wire width "
+                f"({_fmt(half_width)}) to the edge of the die {_die_text(die)}: its wire would leave the die",
             )
         return Pin(layer=layer, at=(s(x), s(y)), path=path), (x, y, x, y)
     x0, y0, x1, y1 = _rect(d["rect"], f"{path}.rect", "a pin rectangle")

@@ -100,6 +100,62 @@ def _mst_length(points: list[np.ndarray]) -> float:
     return total
 
 
+class _StubClearance:
+    """What a pin stub must keep clear of, per layer: obstacles, other nets' pins and the
+    stubs already chosen for other nets (the same spacing rule as everywhere)."""
+
+    TOL = 1e-6
+
+    def __init__(self, design: Design) -> None:
+        w, s = design.rules.wire_width, design.rules.spacing
+        self.reach = w + s  # the largest clearance below
+        names = [layer.name for layer in design.layers]
+        self.geoms: list[list] = [[] for _ in names]
+        self.clr: list[list[float]] = [[] for _ in names]
+        self.owner: list[list[int]] = [[] for _ in names]  # -1: an obstacle
+        for o in design.obstacles:
+            for li in (range(len(names)) if o.layer is None else [names.index(o.layer)]):
+                self._add(li, o.polygon, s + w / 2.0, -1)
+        for i, net in enumerate(design.nets):
+            for pin in net.pins:
+                li = names.index(pin.layer)
+                if pin.rect is not None:
+                    self._add(li, box(*pin.rect), s + w / 2.0, i)
+                else:
+                    self._add(li, Point(*pin.at), w + s, i)
+        self.trees = [shapely.STRtree(g) for g in self.geoms]
+        # stubs chosen so far, hashed by cells of `cell` um so a check looks only nearby
+        self.cell = 4.0 * design.grid.pitch + self.reach
+        self.stubs: dict[tuple[int, int, int], list[tuple[LineString, int]]] = {}
+        self.w_s = w + s
+
+    def _cells(self, layer: int, geom, margin: float):
+        x0, y0, x1, y1 = geom.bounds
+        c = self.cell
+        for ix in range(int(np.floor((x0 - margin) / c)), int(np.floor((x1 + margin) / c)) + 1):
+            for iy in range(int(np.floor((y0 - margin) / c)), int(np.floor((y1 + margin) / c)) + 1):
+                yield (layer, ix, iy)
+
+    def _add(self, layer: int, geom, clearance: float, owner: int) -> None:
+        self.geoms[layer].append(geom)
+        self.clr[layer].append(clearance)
+        self.owner[layer].append(owner)
+
+    def clear(self, layer: int, stub, net: int) -> bool:
+        """Whether a stub (centreline) of `net` on `layer` keeps its spacing."""
+        for k in self.trees[layer].query(stub, predicate="dwithin", distance=self.reach):
+            if self.owner[layer][k] != net and \
+                    shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - self.TOL:
+                return False
+        return all(owner == net or shapely.distance(stub, other) >= self.w_s - self.TOL
+                   for key in self._cells(layer, stub, self.reach)
+                   for other, owner in self.stubs.get(key, ()))
+
+    def add_stub(self, layer: int, stub, net: int) -> None:
+        for key in self._cells(layer, stub, 0.0):
+            self.stubs.setdefault(key, []).append((stub, net))
+
+
 class Router:
     """Routes one design; `route()` is the public entry point."""
 
@@ -130,7 +186,9 @@ class Router:
         self._owner = np.zeros(self.shape, dtype=np.int32)
         self._forb_owner = np.zeros(self.shape, dtype=np.int32)
         self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
-        self.sites: list[list[_PinSite]] = [[self._site(p) for p in net.pins] for net in design.nets]
+        self._foreign = _StubClearance(design)
+        self.sites: list[list[_PinSite]] = [[self._site(i, p) for p in net.pins]
+                                            for i, net in enumerate(design.nets)]
         self._halo_nodes: list[np.ndarray] = []
         self._halo_forb: list[np.ndarray] = []
         for i, sites in enumerate(self.sites):
@@ -138,9 +196,10 @@ class Router:
         self.timings["rasterise"] = time.perf_counter() - t0
 
     # pins --------------------------------------------------------------------------------
-    def _site(self, pin: Pin) -> _PinSite:
+    def _site(self, net: int, pin: Pin) -> _PinSite:
         """Entry nodes of a pin: the free nodes inside a rect pin; for a point pin (or a rect
-        holding no free node) the nearest free node whose straight stub is clear."""
+        holding no free node) the nearest free node whose straight stub keeps clear of
+        obstacles and of other nets' pins and stubs."""
         d, g = self.design, self.grid
         layer = d.layer_index(pin.layer)
         if pin.rect is not None:
@@ -152,23 +211,35 @@ class Router:
                 nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1)
                 return _PinSite(pin, layer, nodes.astype(np.int64), None)
         x, y = pin.centre
-        clearance = d.rules.spacing + d.rules.wire_width / 2.0
-        obstacles = [o.polygon for o in d.obstacles if o.layer is None or o.layer == pin.layer]
         r, c = g.nearest(x, y)
         reach = 3
-        cand = [(rr, cc) for rr in range(max(r - reach, 0), min(r + reach + 1, g.rows))
-                for cc in range(max(c - reach, 0), min(c + reach + 1, g.cols))
-                if not self.hard_blocked[layer, rr, cc]]
-        cand.sort(key=lambda rc: (math.hypot(*(np.array(g.xy(*rc)) - (x, y))), rc))
-        for rr, cc in cand:
-            nx, ny = (float(v) for v in g.xy(rr, cc))
+        rr, cc = np.mgrid[max(r - reach, 0):min(r + reach + 1, g.rows),
+                          max(c - reach, 0):min(c + reach + 1, g.cols)]
+        rr, cc = rr.ravel(), cc.ravel()
+        free = ~self.hard_blocked[layer, rr, cc]
+        rr, cc = rr[free], cc[free]
+        xs, ys = g.xy(rr, cc)
+        if pin.rect is not None:  # a rect too small for a node: the stub leaves its edge
+            px = np.clip(xs, pin.rect[0], pin.rect[2])
+            py = np.clip(ys, pin.rect[1], pin.rect[3])
+        else:
+            px, py = np.full(len(xs), x), np.full(len(ys), y)
+        order = np.lexsort((cc, rr, np.hypot(xs - px, ys - py)))  # nearest first, ties by row/col
+        for k in order:
+            rr_k, cc_k = int(rr[k]), int(cc[k])
+            nx, ny = float(xs[k]), float(ys[k])
+            x, y = float(px[k]), float(py[k])
             stub = LineString([(x, y), (nx, ny)]) if (nx, ny) != (x, y) else Point(x, y)
-            if all(shapely.distance(stub, o) >= clearance - 1e-6 for o in obstacles):
+            if self._foreign.clear(layer, stub, net):
                 s = None if (nx, ny) == (x, y) else ((x, y), (nx, ny))
-                return _PinSite(pin, layer, np.array([[layer, rr, cc]], dtype=np.int64), s)
+                if s is not None:
+                    self._foreign.add_stub(layer, stub, net)
+                return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), s)
+        cx, cy = pin.centre
         return _PinSite(pin, layer, np.zeros((0, 3), dtype=np.int64), None,
-                        f"pin {pin.path} at ({x:g}, {y:g}) has no free grid node within "
-                        f"{reach} pitches that a stub can reach clear of obstacles")
+                        f"pin {pin.path} at ({cx:g}, {cy:g}) has no free grid node within "
+                        f"{reach} pitches that a stub can reach clear of obstacles and "
+                        f"other nets' pins")
 
     def _pin_copper(self, site: _PinSite):
         """(geometry, is_centreline) of a pin's copper on its layer."""

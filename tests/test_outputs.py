@@ -31,6 +31,8 @@ from era_route.outputs.atomic import atomic_path, atomic_write, temp_name
 from era_route.outputs.report import report_json
 from era_route.result import NetResult, RoutingResult, Via, Wire
 
+from defcompare import compare_def_gds, dbu, load_def, per_net_regions
+
 R2 = math.sqrt(2.0)
 WW = 0.2  # wire width um
 VIA = 0.3
@@ -76,13 +78,6 @@ def make_result() -> RoutingResult:
 @pytest.fixture()
 def result() -> RoutingResult:
     return make_result()
-
-
-def dbu(v: float) -> int:
-    return int(round(v * 1000))
-
-
-# ---------------------------------------------------------------- GDS
 
 
 def read(path, options=None) -> db.Layout:
@@ -179,97 +174,6 @@ def test_byte_identical_rerun(tmp_path, result):
 
 
 # ---------------------------------------------------------------- DEF / LEF
-
-
-def load_def(def_path: Path, lef_path: Path) -> db.Layout:
-    opt = db.LoadLayoutOptions()
-    cfg = opt.lefdef_config  # a copy: assign back
-    cfg.read_lef_with_def = False
-    cfg.lef_files = [str(lef_path.resolve())]
-    opt.lefdef_config = cfg
-    return read(def_path, opt)
-
-
-def per_net_regions(layout: db.Layout, li: int, recursive: bool = False) -> dict[str, db.Region]:
-    out: dict[str, db.Region] = {}
-    top = layout.top_cell()
-    if recursive:
-        return {"*": db.Region(top.begin_shapes_rec(li))}
-    for s in top.shapes(li).each():
-        if s.is_text():
-            continue
-        out.setdefault(s.property(1), db.Region()).insert(s.polygon)
-    return {k: r.merged() for k, r in out.items()}
-
-
-def model_wire(result: RoutingResult, layer: str, net: str) -> tuple[db.Region, db.Region, int]:
-    """(ideal wire, vertex neighbourhoods, vertex count) of `net` on `layer`, in dbu.
-
-    The ideal wire is the geometry model itself: every segment swept by a disc of the wire
-    width (a union of round-ended two-point paths, i.e. round ends *and* round joins).
-    """
-    w = dbu(result.design.rules.wire_width)
-    ideal, near, vertices = db.Region(), db.Region(), 0
-    for nr in result.nets:
-        if nr.name != net:
-            continue
-        for wire in nr.wires:
-            if wire.layer != layer:
-                continue
-            pts = [db.Point(dbu(x), dbu(y)) for x, y in wire.points]
-            vertices += len(pts)
-            for p in pts:
-                near.insert(db.Box(p.x - w, p.y - w, p.x + w, p.y + w))
-            for p, q in zip(pts, pts[1:]):
-                ideal.insert(db.Path([p, q], w, w // 2, w // 2, True).polygon())
-    return ideal.merged(), near, vertices
-
-
-def compare_def_gds(result: RoutingResult, def_layout: db.Layout, gds_layout: db.Layout) -> list[str]:
-    """Differences of the DEF-loaded and the GDS wires from the geometry model (empty = agree).
-
-    Per layer and net (both files carry the net name as property 1): each file's wire must
-    cover the ideal wire (2 nm tolerance for the polygonised circles) and may exceed it only
-    within one wire width of a polyline vertex, where the end caps (round in GDS, square in
-    DEF) and the joins (KLayout draws round paths with mitred joins; the DEF reader splits
-    at direction changes) differ; the excess area is bounded per vertex. So a wrong
-    coordinate, a wrong layer or a missing / extra segment in either file shows up.
-    Vias: the DEF cut shapes equal the GDS via boxes.
-    """
-    d = result.design
-    w = dbu(d.rules.wire_width)
-    problems = []
-    for layer in d.layers:
-        li_def = def_layout.find_layer(db.LayerInfo(layer.name))
-        li_gds = gds_layout.find_layer(*layer.gds)
-        files = {
-            "DEF": per_net_regions(def_layout, li_def) if li_def is not None else {},
-            "GDS": per_net_regions(gds_layout, li_gds) if li_gds is not None else {},
-        }
-        want = sorted({nr.name for nr in result.nets for wr in nr.wires if wr.layer == layer.name})
-        for kind, regions in files.items():
-            if sorted(regions) != want:
-                problems.append(f"{layer.name}: nets {sorted(regions)} in {kind}, {want} expected")
-            for net in sorted(set(regions) | set(want)):
-                got = regions.get(net, db.Region())
-                ideal, near, vertices = model_wire(result, layer.name, net)
-                missing = ideal - got.sized(2)
-                extra = ((got - ideal) - near).sized(-2)
-                if not missing.is_empty():
-                    problems.append(f"{kind} {layer.name}/{net}: wire missing at {missing.bbox()}")
-                if not extra.is_empty():
-                    problems.append(f"{kind} {layer.name}/{net}: extra wire at {extra.bbox()}")
-                excess = got.area() - ideal.area()
-                if not -0.01 * ideal.area() <= excess <= 0.3 * w * w * vertices:
-                    problems.append(f"{kind} {layer.name}/{net}: area {got.area()} vs ideal {ideal.area()}")
-    for vd in d.vias:
-        li_def = def_layout.find_layer(db.LayerInfo(f"{vd.name}_CUT"))
-        cuts = per_net_regions(def_layout, li_def, recursive=True)["*"] if li_def is not None else db.Region()
-        li_gds = gds_layout.find_layer(*vd.gds)  # KLayout does not write empty layers
-        boxes = db.Region(gds_layout.top_cell().begin_shapes_rec(li_gds)) if li_gds is not None else db.Region()
-        if not (cuts ^ boxes).is_empty():
-            problems.append(f"{vd.name}: DEF vias {cuts} != GDS vias {boxes}")
-    return problems
 
 
 def test_def_lef_load_and_match_gds(tmp_path, result):

@@ -15,7 +15,6 @@ import tempfile
 from pathlib import Path
 
 import klayout.db as db
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
@@ -27,6 +26,7 @@ from era_route.outputs.report import report_json
 from era_route.raster import rasterise
 
 from designgen import designs as random_designs
+from defcompare import compare_def_gds, load_def
 
 ROOT = Path(__file__).resolve().parent.parent
 DESIGNS = sorted(p.stem for p in (ROOT / "designs").glob("*.json"))
@@ -48,6 +48,7 @@ def failed_names(result) -> list[str]:
 
 
 def check(design, result, directory: Path):
+    Path(directory).mkdir(parents=True, exist_ok=True)
     gds = er.write_gds(result, Path(directory) / f"{design.name}.gds")
     return gds, check_gds(design, gds, failed_nets=failed_names(result))
 
@@ -92,7 +93,7 @@ def grid_problems(design, result) -> list[str]:
     vertical or 45-degree step; no node on a wire is blocked by an obstacle or the die
     edge, no unit move along a wire is forbidden, no via sits where a via is forbidden;
     wires of different nets never share a node on a layer; stubs run from a point pin of
-    the net to a node centre.
+    the net (a point pin, or the centre of a pad without a free node) to a node centre.
     """
     g = GridGeometry.of(design)
     raster = rasterise(design, g)
@@ -126,10 +127,18 @@ def grid_problems(design, result) -> list[str]:
             if wire.stub:
                 assert len(wire.points) == 2
                 start, end = wire.points
-                pins = [pin.at for pin in nets[nr.name].pins if pin.at is not None and pin.layer == wire.layer]
-                if not any(math.isclose(start[0], a[0], abs_tol=1e-9) and math.isclose(start[1], a[1], abs_tol=1e-9)
-                           for a in pins):
-                    problems.append(f"{nr.name}: stub {wire.points} does not start at a point pin")
+                # from a point pin, or from the edge of a pad that holds no free node
+                def on_pin(pin) -> bool:
+                    if pin.layer != wire.layer:
+                        return False
+                    if pin.rect is None:
+                        return math.isclose(start[0], pin.at[0], abs_tol=1e-9) and \
+                            math.isclose(start[1], pin.at[1], abs_tol=1e-9)
+                    x0, y0, x1, y1 = pin.rect
+                    return x0 - 1e-9 <= start[0] <= x1 + 1e-9 and y0 - 1e-9 <= start[1] <= y1 + 1e-9
+
+                if not any(on_pin(pin) for pin in nets[nr.name].pins):
+                    problems.append(f"{nr.name}: stub {wire.points} does not start at a pin of the net")
                 if node(*end) is None:
                     problems.append(f"{nr.name}: stub {wire.points} does not end on a node")
                 continue
@@ -231,119 +240,10 @@ def test_def_agrees_with_gds_board2(tmp_path):
     files = write_all(result, tmp_path, ["gds", "def"])
     gds = db.Layout()
     gds.read(str(files["gds"]))
-    try:
-        from test_outputs import compare_def_gds, load_def
-    except ImportError:  # the helpers moved: a compact version of the same comparison
-        compare_def_gds, load_def = _compare_def_gds, _load_def
     layout = load_def(files["def"], files["lef"])
     assert layout.top_cell().name == design.name
-    # test_outputs' area bound (0.3 w^2 per vertex) does not allow for the sub-nm widening
-    # KLayout's integer polygons give long 45-degree wires (about 0.7 dbu per side along
-    # the whole length, e.g. 130000 dbu^2 on a 90 um diagonal); use a length-aware bound
-    problems = [p for p in compare_def_gds(result, layout, gds) if ": area " not in p]
-    problems += _area_problems(result, layout, gds)
+    problems = compare_def_gds(result, layout, gds)
     assert problems == []
-
-
-def _net_regions(layout: db.Layout, li) -> dict[str, db.Region]:
-    out: dict[str, db.Region] = {}
-    if li is None:
-        return out
-    for s in layout.top_cell().shapes(li).each():
-        if not s.is_text():
-            out.setdefault(s.property(1), db.Region()).insert(s.polygon)
-    return {k: r.merged() for k, r in out.items()}
-
-
-def _ideal(result, layer: str, net: str):
-    """(ideal wire region, vertex neighbourhoods, vertex count, centreline length) in dbu."""
-    w = int(round(result.design.rules.wire_width / DBU))
-    ideal, near, vertices, length = db.Region(), db.Region(), 0, 0.0
-    for nr in result.nets:
-        if nr.name != net:
-            continue
-        for wire in nr.wires:
-            if wire.layer != layer:
-                continue
-            pts = [db.Point(round(x / DBU), round(y / DBU)) for x, y in wire.points]
-            vertices += len(pts)
-            for p in pts:
-                near.insert(db.Box(p.x - w, p.y - w, p.x + w, p.y + w))
-            for a, b in zip(pts, pts[1:]):
-                ideal.insert(db.Path([a, b], w, w // 2, w // 2, True).polygon())
-                length += a.distance(b)
-    return ideal.merged(), near, vertices, length
-
-
-def _area_problems(result, def_layout: db.Layout, gds_layout: db.Layout) -> list[str]:
-    d = result.design
-    w = int(round(d.rules.wire_width / DBU))
-    problems = []
-    for layer in d.layers:
-        for kind, regs in (("DEF", _net_regions(def_layout, def_layout.find_layer(db.LayerInfo(layer.name)))),
-                           ("GDS", _net_regions(gds_layout, gds_layout.find_layer(*layer.gds)))):
-            for net, got in regs.items():
-                ideal, _, vertices, length = _ideal(result, layer.name, net)
-                excess = got.area() - ideal.area()
-                if not -0.01 * ideal.area() <= excess <= 0.3 * w * w * vertices + 2.0 * length:
-                    problems.append(f"{kind} {layer.name}/{net}: area {got.area()} vs ideal {ideal.area()}")
-    return problems
-
-
-def _load_def(def_path: Path, lef_path: Path) -> db.Layout:
-    opt = db.LoadLayoutOptions()
-    cfg = opt.lefdef_config
-    cfg.read_lef_with_def = False
-    cfg.lef_files = [str(Path(lef_path).resolve())]
-    opt.lefdef_config = cfg
-    layout = db.Layout()
-    layout.read(str(def_path), opt)
-    return layout
-
-
-def _compare_def_gds(result, def_layout: db.Layout, gds_layout: db.Layout) -> list[str]:
-    """Per layer and net: both files cover the ideal wire and exceed it only near vertices;
-    the DEF via cuts equal the GDS via boxes."""
-    d = result.design
-    problems = []
-    for layer in d.layers:
-        want = sorted({nr.name for nr in result.nets for wr in nr.wires if wr.layer == layer.name})
-        for kind, regs in (("DEF", _net_regions(def_layout, def_layout.find_layer(db.LayerInfo(layer.name)))),
-                           ("GDS", _net_regions(gds_layout, gds_layout.find_layer(*layer.gds)))):
-            if sorted(regs) != want:
-                problems.append(f"{layer.name}: nets {sorted(regs)} in {kind}, {want} expected")
-            for net in want:
-                ideal, near, _, _ = _ideal(result, layer.name, net)
-                got = regs.get(net, db.Region())
-                if not (ideal - got.sized(2)).is_empty():
-                    problems.append(f"{kind} {layer.name}/{net}: wire missing")
-                if not ((got - ideal) - near).sized(-2).is_empty():
-                    problems.append(f"{kind} {layer.name}/{net}: extra wire")
-    for vd in d.vias:
-        li = def_layout.find_layer(db.LayerInfo(f"{vd.name}_CUT"))
-        cuts = db.Region(def_layout.top_cell().begin_shapes_rec(li)) if li is not None else db.Region()
-        li = gds_layout.find_layer(*vd.gds)
-        boxes = db.Region(gds_layout.top_cell().begin_shapes_rec(li)) if li is not None else db.Region()
-        if not (cuts ^ boxes).is_empty():
-            problems.append(f"{vd.name}: DEF vias differ from GDS vias")
-    return problems
-
-
-def test_def_comparison_fallback_agrees(tmp_path):
-    """The compact fallback comparison passes on board2 and catches a moved wire."""
-    design, result = routed("board2")
-    files = write_all(result, tmp_path, ["gds", "def"])
-    gds = db.Layout()
-    gds.read(str(files["gds"]))
-    layout = _load_def(files["def"], files["lef"])
-    assert _compare_def_gds(result, layout, gds) == []
-    text = files["def"].read_text()
-    nr = next(n for n in result.nets if any(not w.stub and len(w.points) >= 2 for w in n.wires))
-    x, y = next(w for w in nr.wires if not w.stub).points[0]
-    token = f"( {round(x / DBU)} {round(y / DBU)} )"
-    assert token in text
-    files["def"].write_text(text.replace(token, f"( {round(x / DBU) + 1000} {round(y / DBU)} )", 1))
-    assert _compare_def_gds(result, _load_def(files["def"], files["lef"]), gds) != []
 
 
 @pytest.mark.parametrize("name", ["tiny", "board2"])
@@ -497,6 +397,41 @@ def test_pin_on_upper_layer_uses_a_via(tmp_path):
     assert result.total_vias == 1
     _, report = check(design, result, tmp_path)
     assert report.ok, report.summary()
+
+
+EDGE_PINS = {
+    "point-w/2-from-edge": (1, {"at": [0.2, 15.5]}),  # its disc just fits inside the die
+    "point-w/2-from-corner": (2, {"at": [39.8, 0.2]}),
+    # a pad on the die edge too thin to hold a node: the stub leaves the pad's nearest point
+    "thin-pad-on-edge": (3, {"rect": [39.8, 18, 40, 20]}),
+}
+
+
+@pytest.mark.parametrize("case", list(EDGE_PINS))
+def test_pin_at_die_edge(tmp_path, case):
+    """Copper stays inside the die: a pin at the edge routes (or its net fails), never
+    drawing outside it."""
+    ni, pin = EDGE_PINS[case]
+    d = json.loads((ROOT / "designs" / "tiny.json").read_text())
+    d["nets"][ni]["pins"][0] = pin
+    design = er.load_design(d)
+    result = er.route(design)
+    assert_consistent(design, result)
+    _, report = check(design, result, tmp_path)
+    assert report.ok, report.summary()
+    assert grid_problems(design, result) == []
+
+
+@pytest.mark.parametrize("at", [[0, 15.5], [0.1, 15.5], [3.5, 30], [40, 0]])
+def test_point_pin_sticking_out_of_the_die_is_rejected(at):
+    """A point pin is a disc of the wire width; closer than w/2 to the edge it would leave
+    the die, so the loader refuses it, naming the pin."""
+    d = json.loads((ROOT / "designs" / "tiny.json").read_text())
+    d["nets"][1]["pins"][0] = {"at": at}
+    with pytest.raises(er.DesignError) as exc:
+        er.load_design(d)
+    assert exc.value.path == "nets[1].pins[0].at"
+    assert "half the wire width" in str(exc.value)
 
 
 # --------------------------------------------------------------------------- options
