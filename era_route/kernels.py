@@ -6,8 +6,9 @@ Arrays in, status codes and arrays out; this module imports only numpy and numba
 Grid. The caller pads every layer of the (layers, rows, cols) grid with a ring of blocked
 cells, so a node is a flat index into (layers, rows + 2, cols + 2) and a planar neighbour is
 node + delta with no bounds check. Moves 0..7 are planar (numbering of `era_route.grid`),
-8 is up a layer and 9 down (checked against the layer count). `blocked` is uint8 (1 = blocked); `forbidden` is uint16 with bit k forbidding
-the move k out of a node (a length-1 array when there is none).
+8 is up a layer and 9 down (checked against the layer count). `blocked` is uint8 (1 = blocked);
+`forbidden` is uint16 with bit k forbidding the move k out of a node (a length-1 array when
+there is none).
 
 Costs, held exactly. A cost is p + q*sqrt(2) + v*via_cost for int32 counters p, q, v
 (orthogonal units, diagonal units, vias). The float key that orders the queue is computed
@@ -15,16 +16,34 @@ afresh from the counters each time, never accumulated, so there is no drift: for
 |p|, |q| < 2**22, distinct p + q*sqrt(2) differ by more than 1e-7 while the float error is
 below 1e-9, so comparing keys is comparing exact values (exactly so for integer via costs).
 
+Node state. `mark[n] = gen << MARK_SHIFT | closed << 4 | (pred + 1)` (int32) holds the
+query stamp (n belongs to the current query only if `mark >> MARK_SHIFT == gen`, so nothing
+proportional to the grid is cleared between queries), A*'s closed flag and the move that
+reached n (pred = -1 at a start). It is the only per-node array read for every neighbour,
+so it is kept compact. The rest lives in one int32 record `rec[n] = (next, p, q, v)`, one
+cache line touched per push and per pop: `next` links n into its queue bucket, p, q, v are
+ERA*'s D or RA*/A*'s g.
+
 Queue. Keys never decrease while a query runs and a push exceeds the last pop by at most
 `window` (2*sqrt(2) for ERA*/RA*, 4*sqrt(2) for A*, or the via cost), so the open list is a
-circular array of buckets of width 1/K, each a doubly linked list of nodes kept in key
-order (ties in insertion order: FIFO). Pops are O(1) amortised; a push appends at a
-bucket's tail unless keys in one bucket differ (rare), then walks back from the tail.
-Starts are handed over sorted by key and fed in lazily, so their keys may spread over
-any range.
+circular array of buckets of width 1/BUCKET_SCALE, each a singly linked list of nodes kept
+in key order with ties in insertion order (FIFO). `tkey[b]` is the key of bucket b's tail,
+so a push appends in O(1) unless keys in one bucket differ (rare, only for keys that agree
+to within a bucket width), then it walks the bucket from its head, recomputing the keys
+from the counters. With BUCKET_SCALE = 512 two different p + q*sqrt(2) share a bucket
+only if their q differ by >= 408 (the convergents of sqrt(2)), so on grids of up to a few
+hundred cells per side the walk never happens; buckets come in groups of 64 with a node
+count each (`gcount`), so the scan for the next non-empty bucket skips empty groups whole.
+A* also keeps `prv` (a doubly linked list) to unlink a node whose g
+improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. Starts are
+handed over sorted by key and fed in lazily, so their keys may spread over any range; a
+start is fed as soon as the queue minimum reaches its FEED_SCALE bucket, which makes the
+order (and so the returned path) independent of BUCKET_SCALE.
 
-Per-query cost. A node belongs to the current query only if its stamp equals the query's
-generation number, so nothing proportional to the grid is cleared between queries.
+Coordinates. Row, column and layer come from the flat index by multiplying with a
+precomputed reciprocal, not by integer division: for t = r*C + c with 0 <= c < C,
+(t + 0.5) * (1/C) lies strictly inside (r, r + 1) with a margin of 0.5/C, far above the
+rounding error while t*C < 2**50.
 """
 
 from __future__ import annotations
@@ -35,6 +54,8 @@ from numba import njit
 from .tables import CASE_OF_CODE, INC_P, INC_Q
 
 NUMBA_OPTS = dict(cache=True, nogil=True)  # no fastmath: path choice needs exact comparisons
+INLINE = dict(NUMBA_OPTS, inline="always")  # scalar helpers only: array arguments of an
+# inlined or called function cost atomic reference counting in the hot loop
 
 FOUND = 0
 NOT_FOUND = 1
@@ -45,11 +66,29 @@ ALG_RA = 1
 ALG_ASTAR = 2
 
 SQRT2 = np.sqrt(2.0)
-BUCKET_SCALE = 64.0  # K: buckets per unit of cost
+BUCKET_SCALE = 512.0  # K: buckets per unit of cost (any value gives the same results)
+GROUP_SHIFT = 6  # buckets come in groups of 64 with a node count each, to skip empty ones
+GROUP_MASK = (1 << GROUP_SHIFT) - 1
+FEED_SCALE = 64.0  # granularity at which the starts join the queue (fixes the tie order)
+
+# node record fields, and the layout of mark = gen << MARK_SHIFT | closed << 4 | (pred + 1)
+F_NEXT = 0
+F_P = 1
+F_Q = 2
+F_V = 3
+REC_FIELDS = 4
+MARK_SHIFT = 5
+CLOSED_BIT = 16
+GEN_LIMIT = 2**26 - 1  # gen must stay below this (mark is int32)
 
 # planar moves (dr, dc) in era_route.grid's numbering
 DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+
+# ERA* increments by feature code and move: INC_PQ[code, k] = (p, q), the 28 matrices of
+# `era_route.tables` indexed directly by the feature code (one table look-up, not two)
+INC_P_CODE = np.ascontiguousarray(INC_P[CASE_OF_CODE]).astype(np.int32)
+INC_Q_CODE = np.ascontiguousarray(INC_Q[CASE_OF_CODE]).astype(np.int32)
 
 
 def n_buckets(window: float) -> int:
@@ -61,192 +100,281 @@ def n_buckets(window: float) -> int:
     return nb
 
 
-@njit(**NUMBA_OPTS)
+def new_node_state(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(mark, rec) for a grid of n nodes; the marks hold generation 0, never a query's."""
+    return np.full(n, 0, dtype=np.int32), np.full((n, REC_FIELDS), 0, dtype=np.int32)
+
+
+# --- small helpers ------------------------------------------------------------------------
+
+@njit(**INLINE)
 def _key(p, q, v, via_cost):
     return (p + v * via_cost) + q * SQRT2
 
 
+@njit(**INLINE)
+def _bucket(key, scale):
+    return np.int64(np.floor(key * scale))
+
+
+@njit(**INLINE)
+def _div(t, inv):
+    """t // d for 0 <= t, given inv = 1 / d (see Coordinates in the module docstring)."""
+    return np.int64((t + 0.5) * inv)
+
+
+@njit(**INLINE)
+def _octile_key(node, p, q, v, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """g + h(node) for g = (p, q, v): the RA*/A* key."""
+    t = node - _div(node, inv_sl) * SL
+    r = _div(t, inv_sr)
+    a = abs(gc - (t - r * SR))
+    b = abs(gr - r)
+    lo = min(a, b)
+    return _key(p + (max(a, b) - lo), q + lo, v, via_cost)
+
+
+@njit(**INLINE)
+def _no_corner_cutting(free):
+    """Clear the diagonal bits of `free` (bit k: planar move k is free) whose two
+    orthogonal neighbours are not both free."""
+    o = free & 0x55
+    return free & (0x55 | (((o << 1) & ((o >> 1) | (o << 7))) & 0xAA))
+
+
+@njit(**INLINE)
+def _era_code(dx, dy):
+    """Feature code (0..215) of the goal offset: selects ERA*'s increment matrix."""
+    a = abs(dx)
+    b = abs(dy)
+    sx = np.int64(dx > 0) - np.int64(dx < 0)
+    sy = np.int64(dy > 0) - np.int64(dy < 0)
+    sab = np.int64(a > b) - np.int64(a < b)
+    code = ((sx + 1) * 3 + (sy + 1)) * 3 + (sab + 1)
+    return ((code * 2 + np.int64(a == 1)) * 2 + np.int64(b == 1)) * 2 + np.int64(abs(a - b) == 1)
+
+
+# --- the bucket queue (the hot paths, pop and append, are written out in `search`: a call,
+# inlined or not, would pass every array and pay for reference counting) ------------------
+
 @njit(**NUMBA_OPTS)
-def _push(node, key, kf, head, tail, nxt, prv, mask):
-    kf[node] = key
-    s = np.int64(np.floor(key * BUCKET_SCALE)) & mask
+def _key_of(node, era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """The queue key of an open node, recomputed from its counters."""
+    p = rec[node, F_P]
+    q = rec[node, F_Q]
+    v = rec[node, F_V]
+    if era:
+        return _key(p, q, v, via_cost)
+    return _octile_key(node, p, q, v, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+
+
+@njit(**NUMBA_OPTS)
+def _push(node, key, rec, head, tail, tkey, gcount, prv, dbl, mask,
+          era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """Insert node with `key` after every queued node whose key is <= key (dbl: keep prv)."""
+    s = _bucket(key, BUCKET_SCALE) & mask
+    gcount[s >> GROUP_SHIFT] += 1
     t = tail[s]
-    if t == -1:
-        head[s] = node
+    if t == -1 or tkey[s] <= key:  # append
+        if t == -1:
+            head[s] = node
+        else:
+            rec[t, F_NEXT] = node
+        rec[node, F_NEXT] = -1
+        if dbl:
+            prv[node] = t
         tail[s] = node
-        nxt[node] = -1
-        prv[node] = -1
+        tkey[s] = key
         return
-    if kf[t] <= key:
-        nxt[t] = node
-        prv[node] = t
-        nxt[node] = -1
-        tail[s] = node
-        return
-    # keys in this bucket differ: walk back to the last node with key <= ours
-    m = prv[t]
-    while m != -1 and kf[m] > key:
-        m = prv[m]
-    if m == -1:
-        h = head[s]
-        nxt[node] = h
-        prv[node] = -1
-        prv[h] = node
+    # keys in this bucket differ: find the last node with key <= ours (the tail's is larger)
+    m = head[s]
+    if _key_of(m, era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr) > key:
+        rec[node, F_NEXT] = m
         head[s] = node
-    else:
-        after = nxt[m]
-        nxt[m] = node
+        if dbl:
+            prv[node] = -1
+            prv[m] = node
+        return
+    while True:
+        nx = rec[m, F_NEXT]
+        if _key_of(nx, era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr) > key:
+            break
+        m = nx
+    rec[m, F_NEXT] = node
+    rec[node, F_NEXT] = nx
+    if dbl:
         prv[node] = m
-        nxt[node] = after
-        prv[after] = node
+        prv[nx] = node
 
 
 @njit(**NUMBA_OPTS)
-def _unlink(node, kf, head, tail, nxt, prv, mask):
-    s = np.int64(np.floor(kf[node] * BUCKET_SCALE)) & mask
+def _unlink(node, key, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """Remove an open node whose key is `key` (A* only: needs prv)."""
+    s = _bucket(key, BUCKET_SCALE) & mask
+    gcount[s >> GROUP_SHIFT] -= 1
     a = prv[node]
-    b = nxt[node]
+    b = rec[node, F_NEXT]
     if a == -1:
         head[s] = b
     else:
-        nxt[a] = b
+        rec[a, F_NEXT] = b
     if b == -1:
         tail[s] = a
+        if a != -1:
+            tkey[s] = _key_of(a, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
     else:
         prv[b] = a
 
 
+# --- the search ---------------------------------------------------------------------------
+
 @njit(**NUMBA_OPTS)
 def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
            starts, start_key, start_p, start_q, goal, max_expansions,
-           stamp, closed, gen, pred, cp, cq, cv, kf, nxt, prv, head, tail):
+           gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q):
     """One query. Returns (status, expanded, pushed).
 
     shape: padded (L, R, C). starts: flat indices sorted by start_key = h(start), the key
     they enter the queue with; start_p/q: their initial counters (ERA*: D = h(start), so that
     with several starts D orders the queue like f = g + h; RA*/A*: g = 0).
-    cp/cq/cv: ERA* D, or RA*/A* g. pred[n]: the move that reached n, -1 at a start.
+    mark, rec: the node state (see the module docstring); prv: A*'s back links (any
+    length-1 array otherwise); head/tail/tkey: the buckets; gcount: nodes queued per group
+    of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s increments by feature code and move
+    (INC_P_CODE, INC_Q_CODE; passed in rather than read as globals, which numba would freeze
+    into its on-disk cache, stale if the tables module changed).
     """
     L = shape[0]
-    R = shape[1]
-    C = shape[2]
-    SR = C
-    SL = R * C
+    SR = shape[2]
+    SL = shape[1] * SR
+    inv_sr = 1.0 / SR
+    inv_sl = 1.0 / SL
     mask = head.shape[0] - 1
     has_forb = forbidden.shape[0] > 1
+    has_v = L > 1
     astar = alg == ALG_ASTAR
     era = alg == ALG_ERA
+    mark0 = np.int32(gen << MARK_SHIFT)
 
     delta = np.empty(10, dtype=np.int64)
     for k in range(8):
         delta[k] = DR[k] * SR + DC[k]
     delta[8] = SL
     delta[9] = -SL
-    goal_t = goal % SL
-    gr = goal_t // SR
+    goal_t = goal - _div(goal, inv_sl) * SL
+    gr = _div(goal_t, inv_sr)
     gc = goal_t - gr * SR
 
     head[:] = -1
     tail[:] = -1
+    gcount[:] = 0
 
     n_starts = starts.shape[0]
     for i in range(n_starts):
         s = starts[i]
-        stamp[s] = gen
-        pred[s] = -1
-        cp[s] = start_p[i]
-        cq[s] = start_q[i]
-        cv[s] = 0
+        mark[s] = mark0  # pred = -1
+        rec[s, F_P] = start_p[i]
+        rec[s, F_Q] = start_q[i]
+        rec[s, F_V] = 0
         if s == goal and not astar:
             return FOUND, 0, 0
     next_start = 0
     qsize = 0
-    cur = np.int64(np.floor(start_key[0] * BUCKET_SCALE))
+    cur = _bucket(start_key[0], BUCKET_SCALE)
     expanded = 0
     pushed = 0
 
     while True:
         # feed the starts that are due, then find the lowest non-empty bucket
         while True:
-            while next_start < n_starts and np.int64(np.floor(start_key[next_start] * BUCKET_SCALE)) <= cur:
-                _push(starts[next_start], start_key[next_start], kf, head, tail, nxt, prv, mask)
-                qsize += 1
-                next_start += 1
-            if head[cur & mask] != -1:
+            if qsize > 0:
+                while head[cur & mask] == -1:  # skip empty buckets, whole groups at a time
+                    if gcount[(cur & mask) >> GROUP_SHIFT] == 0:
+                        cur = (cur | GROUP_MASK) + 1
+                    else:
+                        cur += 1
+            if next_start >= n_starts:
                 break
-            if qsize == 0:
-                if next_start >= n_starts:
-                    return NOT_FOUND, expanded, pushed
-                cur = np.int64(np.floor(start_key[next_start] * BUCKET_SCALE))
-            else:
-                cur += 1
-        node = head[cur & mask]
-        b = nxt[node]
-        head[cur & mask] = b
+            sk = start_key[next_start]
+            if qsize > 0:
+                m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
+                    break
+            _push(starts[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
+                  era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+            b = _bucket(sk, BUCKET_SCALE)
+            if qsize == 0 or b < cur:
+                cur = b
+            qsize += 1
+            next_start += 1
+        if qsize == 0:
+            return NOT_FOUND, expanded, pushed
+
+        # pop the head of bucket cur
+        s = cur & mask
+        node = head[s]
+        gcount[s >> GROUP_SHIFT] -= 1
+        b = rec[node, F_NEXT]
+        head[s] = b
         if b == -1:
-            tail[cur & mask] = -1
-        else:
+            tail[s] = -1
+        elif astar:
             prv[b] = -1
         qsize -= 1
 
         if astar:
-            closed[node] = gen
+            mark[node] |= CLOSED_BIT
             if node == goal:
                 return FOUND, expanded, pushed
         expanded += 1
         if max_expansions > 0 and expanded > max_expansions:
             return LIMIT, expanded, pushed
 
-        t = node % SL
-        r = t // SR
-        c = t - r * SR
-        dx = gc - c
-        dy = gr - r
-        np_ = cp[node]
-        nq = cq[node]
-        nv = cv[node]
-        case = 0
-        if era:
-            a = abs(dx)
-            bb = abs(dy)
-            sx = np.int64(dx > 0) - np.int64(dx < 0)
-            sy = np.int64(dy > 0) - np.int64(dy < 0)
-            sab = np.int64(a > bb) - np.int64(a < bb)
-            code = ((sx + 1) * 3 + (sy + 1)) * 3 + (sab + 1)
-            code = ((code * 2 + np.int64(a == 1)) * 2 + np.int64(bb == 1)) * 2 + np.int64(abs(a - bb) == 1)
-            case = CASE_OF_CODE[code]
-        forb = np.uint16(0)
-        if has_forb:
-            forb = forbidden[node]
         layer = 0
-        kmax = 8
-        if L > 1:
-            layer = node // SL
-            kmax = 10
-        for k in range(kmax):
-            if k == 8 and layer == L - 1:
-                continue
-            if k == 9 and layer == 0:
+        t = node
+        if has_v:
+            layer = _div(node, inv_sl)
+            t = node - layer * SL
+        r = _div(t, inv_sr)
+        c = t - r * SR
+        np_ = rec[node, F_P]
+        nq = rec[node, F_Q]
+        nv = rec[node, F_V]
+        code = _era_code(gc - c, gr - r) if era else 0
+
+        # the moves that lead to free cells, as bits 0..9
+        moves = 0
+        for k in range(8):
+            moves |= (1 - np.int64(blocked[node + delta[k]])) << k
+        if not corner_cutting:
+            moves = _no_corner_cutting(moves)
+        if has_v:
+            if layer < L - 1 and not blocked[node + SL]:
+                moves |= 1 << 8
+            if layer > 0 and not blocked[node - SL]:
+                moves |= 1 << 9
+        if has_forb:
+            moves &= ~np.int64(forbidden[node])
+
+        k = -1
+        while moves != 0:
+            k += 1
+            bit = moves & 1
+            moves >>= 1
+            if bit == 0:
                 continue
             n = node + delta[k]
-            if blocked[n]:
-                continue
-            if has_forb and (forb >> k) & 1:
-                continue
-            if k < 8 and (k & 1) and not corner_cutting:
-                if blocked[node + delta[k - 1]] or blocked[node + delta[(k + 1) & 7]]:
-                    continue
-            seen = stamp[n] == gen
+            mk = mark[n]
+            seen = (mk >> MARK_SHIFT) == gen
             if seen and not astar:
                 continue
-            if astar and seen and closed[n] == gen:
+            if astar and seen and (mk & CLOSED_BIT):
                 continue
-            # cost counters of n
+            # cost counters and key of n
+            v2 = nv
             if era:
                 if k < 8:
-                    p2 = np_ + INC_P[case, k]
-                    q2 = nq + INC_Q[case, k]
-                    v2 = nv
+                    p2 = np_ + inc_p[code, k]
+                    q2 = nq + inc_q[code, k]
                 else:
                     p2 = np_
                     q2 = nq
@@ -255,7 +383,6 @@ def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
             else:
                 p2 = np_
                 q2 = nq
-                v2 = nv
                 if k >= 8:
                     v2 += 1
                 elif k & 1:
@@ -263,9 +390,10 @@ def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
                 else:
                     p2 += 1
                 if astar and seen:
-                    if _key(p2, q2, v2, via_cost) >= _key(cp[n], cq[n], cv[n], via_cost):
+                    if _key(p2, q2, v2, via_cost) >= _key(rec[n, F_P], rec[n, F_Q], rec[n, F_V], via_cost):
                         continue
-                    _unlink(n, kf, head, tail, nxt, prv, mask)
+                    okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    _unlink(n, okey, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     qsize -= 1
                 if k < 8:
                     rr = r + DR[k]
@@ -277,39 +405,60 @@ def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
                 bb = abs(gr - rr)
                 lo = min(a, bb)
                 key = _key(p2 + (max(a, bb) - lo), q2 + lo, v2, via_cost)
-            stamp[n] = gen
-            pred[n] = k
-            cp[n] = p2
-            cq[n] = q2
-            cv[n] = v2
+            mark[n] = mark0 | (k + 1)
+            rec[n, F_P] = p2
+            rec[n, F_Q] = q2
+            rec[n, F_V] = v2
             if n == goal and not astar:
                 return FOUND, expanded, pushed + 1
-            _push(n, key, kf, head, tail, nxt, prv, mask)
             qsize += 1
             pushed += 1
+            # push n: append when its bucket is empty or the bucket's tail key is <= key
+            # (written out here: the common case); otherwise _push inserts it in order
+            s = _bucket(key, BUCKET_SCALE) & mask
+            t = tail[s]
+            if t != -1 and tkey[s] > key:
+                _push(n, key, rec, head, tail, tkey, gcount, prv, astar, mask,
+                      era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                continue
+            if t == -1:
+                head[s] = n
+            else:
+                rec[t, F_NEXT] = n
+            gcount[s >> GROUP_SHIFT] += 1
+            rec[n, F_NEXT] = -1
+            if astar:
+                prv[n] = t
+            tail[s] = n
+            tkey[s] = key
 
 
 @njit(**NUMBA_OPTS)
-def path_length_nodes(pred, goal, shape):
+def _step_back(n, k, SR, SL):
+    if k < 8:
+        return n - (DR[k] * SR + DC[k])
+    if k == 8:
+        return n - SL
+    return n + SL
+
+
+@njit(**NUMBA_OPTS)
+def path_length_nodes(mark, goal, shape):
     """Number of nodes on the path that ends at goal (walking predecessors)."""
     SR = shape[2]
     SL = shape[1] * shape[2]
     n = goal
     count = 1
-    while pred[n] != -1:
-        k = pred[n]
-        if k < 8:
-            n -= DR[k] * SR + DC[k]
-        elif k == 8:
-            n -= SL
-        else:
-            n += SL
+    k = (mark[n] & 15) - 1
+    while k != -1:
+        n = _step_back(n, k, SR, SL)
+        k = (mark[n] & 15) - 1
         count += 1
     return count
 
 
 @njit(**NUMBA_OPTS)
-def reconstruct(pred, goal, shape, out):
+def reconstruct(mark, goal, shape, out):
     """Fill out (n, 3) with unpadded (layer, row, col) from start to goal."""
     SR = shape[2]
     SL = shape[1] * shape[2]
@@ -322,13 +471,8 @@ def reconstruct(pred, goal, shape, out):
         out[i, 0] = layer
         out[i, 1] = r - 1
         out[i, 2] = t - r * SR - 1
-        k = pred[n]
+        k = (mark[n] & 15) - 1
         if k == -1:
             break
-        if k < 8:
-            n -= DR[k] * SR + DC[k]
-        elif k == 8:
-            n -= SL
-        else:
-            n += SL
+        n = _step_back(n, k, SR, SL)
         i -= 1

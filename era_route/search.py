@@ -103,17 +103,13 @@ class Searcher:
             self.forbidden[...] = fm if fm.ndim == 3 else fm[None]
 
         n = self._flat_blocked.size
-        self._stamp = np.zeros(n, dtype=np.int32)
-        self._closed: np.ndarray | None = None
         self._gen = 0
-        self._pred = np.empty(n, dtype=np.int8)
-        self._cp = np.empty(n, dtype=np.int32)
-        self._cq = np.empty(n, dtype=np.int32)
-        self._cv = np.empty(n, dtype=np.int32)
-        self._kf = np.empty(n, dtype=np.float64)
-        self._nxt = np.empty(n, dtype=np.int32)
-        self._prv = np.empty(n, dtype=np.int32)
-        self._heads: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # per node: mark = stamp + pred; rec = queue link + cost counters; A*'s back links.
+        # All are written now (np.full): otherwise the first query to reach a region of a
+        # large grid pays the page faults, and per-query time grows with the grid
+        self._mark, self._rec = K.new_node_state(n)
+        self._prv = np.full(n, 0, dtype=np.int32)
+        self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     # the grid, as writable views -------------------------------------------------------
     @property
@@ -160,11 +156,13 @@ class Searcher:
             raise SearchError(f"{name} {shown(int(np.argmax(blocked)))} is a blocked cell")
         return arr
 
-    def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray]:
+    def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         window = max(4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2, self.via_cost) + 1.0
         nb = K.n_buckets(window)
         if nb not in self._heads:
-            self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32))
+            self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32),
+                               np.empty(nb, dtype=np.float64),
+                               np.empty(nb >> K.GROUP_SHIFT, dtype=np.int32))
         return self._heads[nb]
 
     def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0) -> Path:
@@ -200,29 +198,24 @@ class Searcher:
             sq = np.zeros(len(flat), dtype=np.int32)
 
         self._gen += 1
-        if self._gen >= 2**31 - 1:
-            self._stamp[:] = 0
-            if self._closed is not None:
-                self._closed[:] = 0
+        if self._gen >= K.GEN_LIMIT:
+            self._mark[:] = 0
             self._gen = 1
-        if alg == K.ALG_ASTAR and self._closed is None:
-            self._closed = np.zeros_like(self._stamp)
-        closed = self._closed if self._closed is not None else self._stamp
-        head, tail = self._buckets(alg)
+        head, tail, tkey, gcount = self._buckets(alg)
         forb = self._no_forbidden if self._forbidden is None else self._forbidden.reshape(-1)
         goal_flat = int(self.flat_index(goal_cell[None])[0])
         status, expanded, _pushed = K.search(
             alg, self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
             flat, hkey.astype(np.float64), sp, sq, goal_flat, int(max_expansions),
-            self._stamp, closed, self._gen, self._pred, self._cp, self._cq, self._cv, self._kf,
-            self._nxt, self._prv, head, tail)
+            self._gen, self._mark, self._rec, self._prv, head, tail, tkey, gcount,
+            K.INC_P_CODE, K.INC_Q_CODE)
         if status != K.FOUND:
             cells = np.empty((0, self.ndim), dtype=np.int64)
             return Path(False, cells, 0.0, 0, 0.0, int(expanded), algorithm,
                         "limit" if status == K.LIMIT else "unreachable")
-        n = K.path_length_nodes(self._pred, goal_flat, self.padded_shape)
+        n = K.path_length_nodes(self._mark, goal_flat, self.padded_shape)
         out = np.empty((n, 3), dtype=np.int64)
-        K.reconstruct(self._pred, goal_flat, self.padded_shape, out)
+        K.reconstruct(self._mark, goal_flat, self.padded_shape, out)
         if self.ndim == 2:
             out = np.ascontiguousarray(out[:, 1:])
         length, vias = path_metrics(out)
