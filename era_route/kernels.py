@@ -228,209 +228,220 @@ def _unlink(node, key, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, g
 
 # --- the search ---------------------------------------------------------------------------
 
-@njit(**NUMBA_OPTS)
-def search(alg, blocked, forbidden, shape, corner_cutting, via_cost,
-           starts, start_key, start_p, start_q, goal, max_expansions,
-           gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q):
-    """One query. Returns (status, expanded, pushed).
+def _make_search(alg: int):
+    """The search kernel for one algorithm. `alg` is a constant of the compiled code, so the
+    branches of the other algorithms fold away (one kernel for all three was measurably
+    slower: more registers live in the hot loop)."""
 
-    shape: padded (L, R, C). starts: flat indices sorted by start_key = h(start), the key
-    they enter the queue with; start_p/q: their initial counters (ERA*: D = h(start), so that
-    with several starts D orders the queue like f = g + h; RA*/A*: g = 0).
-    mark, rec: the node state (see the module docstring); prv: A*'s back links (any
-    length-1 array otherwise); head/tail/tkey: the buckets; gcount: nodes queued per group
-    of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s increments by feature code and move
-    (INC_P_CODE, INC_Q_CODE; passed in rather than read as globals, which numba would freeze
-    into its on-disk cache, stale if the tables module changed).
-    """
-    L = shape[0]
-    SR = shape[2]
-    SL = shape[1] * SR
-    inv_sr = 1.0 / SR
-    inv_sl = 1.0 / SL
-    mask = head.shape[0] - 1
-    has_forb = forbidden.shape[0] > 1
-    has_v = L > 1
-    astar = alg == ALG_ASTAR
-    era = alg == ALG_ERA
-    mark0 = np.int32(gen << MARK_SHIFT)
+    @njit(**NUMBA_OPTS)
+    def search(blocked, forbidden, shape, corner_cutting, via_cost,
+               starts, start_key, start_p, start_q, goal, max_expansions,
+               gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q):
+        """One query. Returns (status, expanded, pushed).
 
-    delta = np.empty(10, dtype=np.int64)
-    for k in range(8):
-        delta[k] = DR[k] * SR + DC[k]
-    delta[8] = SL
-    delta[9] = -SL
-    goal_t = goal - _div(goal, inv_sl) * SL
-    gr = _div(goal_t, inv_sr)
-    gc = goal_t - gr * SR
+        shape: padded (L, R, C). starts: flat indices sorted by start_key = h(start), the key
+        they enter the queue with; start_p/q: their initial counters (ERA*: D = h(start), so that
+        with several starts D orders the queue like f = g + h; RA*/A*: g = 0).
+        mark, rec: the node state (see the module docstring); prv: A*'s back links (any
+        length-1 array otherwise); head/tail/tkey: the buckets; gcount: nodes queued per group
+        of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s increments by feature code and move
+        (INC_P_CODE, INC_Q_CODE; passed in rather than read as globals, which numba would freeze
+        into its on-disk cache, stale if the tables module changed).
+        """
+        L = shape[0]
+        SR = shape[2]
+        SL = shape[1] * SR
+        inv_sr = 1.0 / SR
+        inv_sl = 1.0 / SL
+        mask = head.shape[0] - 1
+        has_forb = forbidden.shape[0] > 1
+        has_v = L > 1
+        astar = alg == ALG_ASTAR
+        era = alg == ALG_ERA
+        mark0 = np.int32(gen << MARK_SHIFT)
 
-    head[:] = -1
-    tail[:] = -1
-    gcount[:] = 0
-
-    n_starts = starts.shape[0]
-    for i in range(n_starts):
-        s = starts[i]
-        mark[s] = mark0  # pred = -1
-        rec[s, F_P] = start_p[i]
-        rec[s, F_Q] = start_q[i]
-        rec[s, F_V] = 0
-        if s == goal and not astar:
-            return FOUND, 0, 0
-    next_start = 0
-    qsize = 0
-    cur = _bucket(start_key[0], BUCKET_SCALE)
-    expanded = 0
-    pushed = 0
-
-    while True:
-        # feed the starts that are due, then find the lowest non-empty bucket
-        while True:
-            if qsize > 0:
-                while head[cur & mask] == -1:  # skip empty buckets, whole groups at a time
-                    if gcount[(cur & mask) >> GROUP_SHIFT] == 0:
-                        cur = (cur | GROUP_MASK) + 1
-                    else:
-                        cur += 1
-            if next_start >= n_starts:
-                break
-            sk = start_key[next_start]
-            if qsize > 0:
-                m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
-                    break
-            _push(starts[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
-                  era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-            b = _bucket(sk, BUCKET_SCALE)
-            if qsize == 0 or b < cur:
-                cur = b
-            qsize += 1
-            next_start += 1
-        if qsize == 0:
-            return NOT_FOUND, expanded, pushed
-
-        # pop the head of bucket cur
-        s = cur & mask
-        node = head[s]
-        gcount[s >> GROUP_SHIFT] -= 1
-        b = rec[node, F_NEXT]
-        head[s] = b
-        if b == -1:
-            tail[s] = -1
-        elif astar:
-            prv[b] = -1
-        qsize -= 1
-
-        if astar:
-            mark[node] |= CLOSED_BIT
-            if node == goal:
-                return FOUND, expanded, pushed
-        expanded += 1
-        if max_expansions > 0 and expanded > max_expansions:
-            return LIMIT, expanded, pushed
-
-        layer = 0
-        t = node
-        if has_v:
-            layer = _div(node, inv_sl)
-            t = node - layer * SL
-        r = _div(t, inv_sr)
-        c = t - r * SR
-        np_ = rec[node, F_P]
-        nq = rec[node, F_Q]
-        nv = rec[node, F_V]
-        code = _era_code(gc - c, gr - r) if era else 0
-
-        # the moves that lead to free cells, as bits 0..9
-        moves = 0
+        delta = np.empty(10, dtype=np.int64)
         for k in range(8):
-            moves |= (1 - np.int64(blocked[node + delta[k]])) << k
-        if not corner_cutting:
-            moves = _no_corner_cutting(moves)
-        if has_v:
-            if layer < L - 1 and not blocked[node + SL]:
-                moves |= 1 << 8
-            if layer > 0 and not blocked[node - SL]:
-                moves |= 1 << 9
-        if has_forb:
-            moves &= ~np.int64(forbidden[node])
+            delta[k] = DR[k] * SR + DC[k]
+        delta[8] = SL
+        delta[9] = -SL
+        goal_t = goal - _div(goal, inv_sl) * SL
+        gr = _div(goal_t, inv_sr)
+        gc = goal_t - gr * SR
 
-        k = -1
-        while moves != 0:
-            k += 1
-            bit = moves & 1
-            moves >>= 1
-            if bit == 0:
-                continue
-            n = node + delta[k]
-            mk = mark[n]
-            seen = (mk >> MARK_SHIFT) == gen
-            if seen and not astar:
-                continue
-            if astar and seen and (mk & CLOSED_BIT):
-                continue
-            # cost counters and key of n
-            v2 = nv
-            if era:
-                if k < 8:
-                    p2 = np_ + inc_p[code, k]
-                    q2 = nq + inc_q[code, k]
+        head[:] = -1
+        tail[:] = -1
+        gcount[:] = 0
+
+        n_starts = starts.shape[0]
+        for i in range(n_starts):
+            s = starts[i]
+            mark[s] = mark0  # pred = -1
+            rec[s, F_P] = start_p[i]
+            rec[s, F_Q] = start_q[i]
+            rec[s, F_V] = 0
+            if s == goal and not astar:
+                return FOUND, 0, 0
+        next_start = 0
+        qsize = 0
+        cur = _bucket(start_key[0], BUCKET_SCALE)
+        expanded = 0
+        pushed = 0
+
+        while True:
+            # feed the starts that are due, then find the lowest non-empty bucket
+            while True:
+                if qsize > 0:
+                    while head[cur & mask] == -1:  # skip empty buckets, whole groups at a time
+                        if gcount[(cur & mask) >> GROUP_SHIFT] == 0:
+                            cur = (cur | GROUP_MASK) + 1
+                        else:
+                            cur += 1
+                if next_start >= n_starts:
+                    break
+                sk = start_key[next_start]
+                if qsize > 0:
+                    m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
+                        break
+                _push(starts[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
+                      era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                b = _bucket(sk, BUCKET_SCALE)
+                if qsize == 0 or b < cur:
+                    cur = b
+                qsize += 1
+                next_start += 1
+            if qsize == 0:
+                return NOT_FOUND, expanded, pushed
+
+            # pop the head of bucket cur
+            s = cur & mask
+            node = head[s]
+            gcount[s >> GROUP_SHIFT] -= 1
+            b = rec[node, F_NEXT]
+            head[s] = b
+            if b == -1:
+                tail[s] = -1
+            elif astar:
+                prv[b] = -1
+            qsize -= 1
+
+            if astar:
+                mark[node] |= CLOSED_BIT
+                if node == goal:
+                    return FOUND, expanded, pushed
+            expanded += 1
+            if max_expansions > 0 and expanded > max_expansions:
+                return LIMIT, expanded, pushed
+
+            layer = 0
+            t = node
+            if has_v:
+                layer = _div(node, inv_sl)
+                t = node - layer * SL
+            r = _div(t, inv_sr)
+            c = t - r * SR
+            np_ = rec[node, F_P]
+            nq = rec[node, F_Q]
+            nv = rec[node, F_V]
+            code = _era_code(gc - c, gr - r) if era else 0
+
+            # the moves that lead to free cells, as bits 0..9
+            moves = 0
+            for k in range(8):
+                moves |= (1 - np.int64(blocked[node + delta[k]])) << k
+            if not corner_cutting:
+                moves = _no_corner_cutting(moves)
+            if has_v:
+                if layer < L - 1 and not blocked[node + SL]:
+                    moves |= 1 << 8
+                if layer > 0 and not blocked[node - SL]:
+                    moves |= 1 << 9
+            if has_forb:
+                moves &= ~np.int64(forbidden[node])
+
+            k = -1
+            while moves != 0:
+                k += 1
+                bit = moves & 1
+                moves >>= 1
+                if bit == 0:
+                    continue
+                n = node + delta[k]
+                mk = mark[n]
+                seen = (mk >> MARK_SHIFT) == gen
+                if seen and not astar:
+                    continue
+                if astar and seen and (mk & CLOSED_BIT):
+                    continue
+                # cost counters and key of n
+                v2 = nv
+                if era:
+                    if k < 8:
+                        p2 = np_ + inc_p[code, k]
+                        q2 = nq + inc_q[code, k]
+                    else:
+                        p2 = np_
+                        q2 = nq
+                        v2 = nv + 1
+                    key = _key(p2, q2, v2, via_cost)
                 else:
                     p2 = np_
                     q2 = nq
-                    v2 = nv + 1
-                key = _key(p2, q2, v2, via_cost)
-            else:
-                p2 = np_
-                q2 = nq
-                if k >= 8:
-                    v2 += 1
-                elif k & 1:
-                    q2 += 1
+                    if k >= 8:
+                        v2 += 1
+                    elif k & 1:
+                        q2 += 1
+                    else:
+                        p2 += 1
+                    if astar and seen:
+                        if _key(p2, q2, v2, via_cost) >= _key(rec[n, F_P], rec[n, F_Q], rec[n, F_V], via_cost):
+                            continue
+                        okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                        _unlink(n, okey, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                        qsize -= 1
+                    if k < 8:
+                        rr = r + DR[k]
+                        cc = c + DC[k]
+                    else:
+                        rr = r
+                        cc = c
+                    a = abs(gc - cc)
+                    bb = abs(gr - rr)
+                    lo = min(a, bb)
+                    key = _key(p2 + (max(a, bb) - lo), q2 + lo, v2, via_cost)
+                mark[n] = mark0 | (k + 1)
+                rec[n, F_P] = p2
+                rec[n, F_Q] = q2
+                rec[n, F_V] = v2
+                if n == goal and not astar:
+                    return FOUND, expanded, pushed + 1
+                qsize += 1
+                pushed += 1
+                # push n: append when its bucket is empty or the bucket's tail key is <= key
+                # (written out here: the common case); otherwise _push inserts it in order
+                s = _bucket(key, BUCKET_SCALE) & mask
+                t = tail[s]
+                if t != -1 and tkey[s] > key:
+                    _push(n, key, rec, head, tail, tkey, gcount, prv, astar, mask,
+                          era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    continue
+                if t == -1:
+                    head[s] = n
                 else:
-                    p2 += 1
-                if astar and seen:
-                    if _key(p2, q2, v2, via_cost) >= _key(rec[n, F_P], rec[n, F_Q], rec[n, F_V], via_cost):
-                        continue
-                    okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                    _unlink(n, okey, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                    qsize -= 1
-                if k < 8:
-                    rr = r + DR[k]
-                    cc = c + DC[k]
-                else:
-                    rr = r
-                    cc = c
-                a = abs(gc - cc)
-                bb = abs(gr - rr)
-                lo = min(a, bb)
-                key = _key(p2 + (max(a, bb) - lo), q2 + lo, v2, via_cost)
-            mark[n] = mark0 | (k + 1)
-            rec[n, F_P] = p2
-            rec[n, F_Q] = q2
-            rec[n, F_V] = v2
-            if n == goal and not astar:
-                return FOUND, expanded, pushed + 1
-            qsize += 1
-            pushed += 1
-            # push n: append when its bucket is empty or the bucket's tail key is <= key
-            # (written out here: the common case); otherwise _push inserts it in order
-            s = _bucket(key, BUCKET_SCALE) & mask
-            t = tail[s]
-            if t != -1 and tkey[s] > key:
-                _push(n, key, rec, head, tail, tkey, gcount, prv, astar, mask,
-                      era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                continue
-            if t == -1:
-                head[s] = n
-            else:
-                rec[t, F_NEXT] = n
-            gcount[s >> GROUP_SHIFT] += 1
-            rec[n, F_NEXT] = -1
-            if astar:
-                prv[n] = t
-            tail[s] = n
-            tkey[s] = key
+                    rec[t, F_NEXT] = n
+                gcount[s >> GROUP_SHIFT] += 1
+                rec[n, F_NEXT] = -1
+                if astar:
+                    prv[n] = t
+                tail[s] = n
+                tkey[s] = key
+
+    return search
+
+
+SEARCH = {alg: _make_search(alg) for alg in (ALG_ERA, ALG_RA, ALG_ASTAR)}
+"""SEARCH[alg](blocked, forbidden, shape, ...): one query, see `_make_search`."""
 
 
 @njit(**NUMBA_OPTS)

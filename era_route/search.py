@@ -204,8 +204,8 @@ class Searcher:
         head, tail, tkey, gcount = self._buckets(alg)
         forb = self._no_forbidden if self._forbidden is None else self._forbidden.reshape(-1)
         goal_flat = int(self.flat_index(goal_cell[None])[0])
-        status, expanded, _pushed = K.search(
-            alg, self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
+        status, expanded, _pushed = K.SEARCH[alg](
+            self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
             flat, hkey.astype(np.float64), sp, sq, goal_flat, int(max_expansions),
             self._gen, self._mark, self._rec, self._prv, head, tail, tkey, gcount,
             K.INC_P_CODE, K.INC_Q_CODE)
