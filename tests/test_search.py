@@ -72,14 +72,26 @@ def problems(draw, max_starts=1, three_d=None, forbidden=None):
     n_starts = draw(st.integers(1, max_starts))
     starts = [random_cell(rng, shape) for _ in range(n_starts)]
     goal = random_cell(rng, shape)
-    for c in starts + [goal]:
-        blocked[c] = False
     fb = None
     use_forb = draw(st.booleans()) if forbidden is None else forbidden
     if use_forb:
         pf = draw(st.sampled_from([0.05, 0.15, 0.3, 0.6]))
         bits = rng.random(shape + (10,)) < pf
         fb = (bits * (1 << np.arange(10))).sum(axis=-1).astype(np.uint16)
+    if is3d and draw(st.booleans()):
+        # stress the goal's own row/column on the other layers (planar offset (0, 0) to the
+        # goal, the ERA* case outside the paper's 28): make the cells there reachable but
+        # the direct via into the goal awkward, so they get expanded
+        gl, gr, gc = goal
+        column = blocked[:, gr, gc]
+        column[:] = False
+        if fb is None:
+            fb = np.zeros(shape, dtype=np.uint16)
+        for l in range(shape[0]):
+            if l != gl:
+                fb[l, gr, gc] |= (1 << 8) | (1 << 9)
+    for c in starts + [goal]:
+        blocked[c] = False
     return Problem(blocked, starts, goal, draw(st.booleans()), fb, draw(VIA_COSTS))
 
 
@@ -97,7 +109,7 @@ def run(p: Problem, alg: str, searcher: Searcher | None = None):
 # --------------------------------------------------------------------------------------
 # properties on random grids
 # --------------------------------------------------------------------------------------
-@settings(max_examples=250, **FAST)
+@settings(max_examples=1500, **FAST)
 @given(problems())
 def test_astar_equals_dijkstra(p):
     ref = dijkstra(p.blocked, p.starts, p.goal, **p.vkw)
@@ -108,7 +120,7 @@ def test_astar_equals_dijkstra(p):
         assert abs(chk.cost - ref) < TOL
 
 
-@settings(max_examples=250, **FAST)
+@settings(max_examples=1500, **FAST)
 @given(problems())
 def test_era_and_ra_found_iff_reachable_never_shorter_and_identical(p):
     ref = dijkstra(p.blocked, p.starts, p.goal, **p.vkw)
@@ -126,7 +138,7 @@ def test_era_and_ra_found_iff_reachable_never_shorter_and_identical(p):
     assert era.cost == ra.cost and era.vias == ra.vias
 
 
-@settings(max_examples=150, **FAST)
+@settings(max_examples=800, **FAST)
 @given(problems(max_starts=4))
 def test_several_starts(p):
     per_start = [dijkstra(p.blocked, s, p.goal, **p.vkw) for s in p.starts]
@@ -147,7 +159,7 @@ def test_several_starts(p):
             assert res.cost >= best - TOL
 
 
-@settings(max_examples=80, **FAST)
+@settings(max_examples=300, **FAST)
 @given(problems(), st.data())
 def test_searcher_reuse_and_determinism(p, data):
     """Many queries on one Searcher == fresh find_path each time; repeats are identical."""
@@ -179,7 +191,7 @@ def test_searcher_reuse_and_determinism(p, data):
         assert np.array_equal(other.cells, before.cells)
 
 
-@settings(max_examples=60, **FAST)
+@settings(max_examples=200, **FAST)
 @given(problems(), st.data())
 def test_searcher_grid_edits_between_queries(p, data):
     """Editing Searcher.blocked between queries behaves like a fresh search on the edited grid."""
@@ -205,6 +217,76 @@ def test_searcher_grid_edits_between_queries(p, data):
                 assert abs(r.cost - ref) < TOL
 
 
+@settings(max_examples=600, **FAST)
+@given(problems(max_starts=3, three_d=True))
+def test_era_equals_ra_3d(p):
+    """3-D grids, half of them with the goal's row/column on the other layers made awkward
+    (vias there forbidden): nodes at planar offset (0, 0) from the goal get expanded, the
+    ERA* case that is not among the paper's 28 matrices."""
+    era, echk = run(p, "era")
+    ra, _ = run(p, "ra")
+    assert np.array_equal(era.cells, ra.cells)
+    assert era.found == reachable(p.blocked, p.starts, p.goal, corner_cutting=p.corner_cutting,
+                                  forbidden=p.forbidden)
+
+
+def test_era_equals_ra_seeded_sweep():
+    """Many small 3-D grids (seeded): ERA* and RA* return the same cells."""
+    rng = np.random.default_rng(20240601)
+    mismatches = []
+    for i in range(3000):
+        shape = (int(rng.integers(2, 5)), int(rng.integers(1, 12)), int(rng.integers(1, 16)))
+        blocked = rng.random(shape) < rng.choice([0.0, 0.1, 0.2, 0.3, 0.4])
+        s, t = random_cell(rng, shape), random_cell(rng, shape)
+        blocked[s] = blocked[t] = False
+        fb = None
+        if rng.random() < 0.5:
+            fb = ((rng.random(shape + (10,)) < 0.2) * (1 << np.arange(10))).sum(-1).astype(np.uint16)
+        kw = dict(corner_cutting=bool(rng.random() < 0.5), via_cost=float(rng.choice([0.0, 0.5, 1.0, 2.0, 4.5])))
+        era = find_path(blocked, s, t, algorithm="era", forbidden_moves=fb, **kw)
+        ra = find_path(blocked, s, t, algorithm="ra", forbidden_moves=fb, **kw)
+        check_result(era, blocked, s, t, forbidden=fb, **kw)
+        check_result(ra, blocked, s, t, forbidden=fb, **kw)
+        if not np.array_equal(era.cells, ra.cells):
+            mismatches.append((i, shape, s, t))
+    assert not mismatches, mismatches[:5]
+
+
+def _grid(layers):
+    return np.array([[[ch == "#" for ch in row] for row in layer] for layer in layers])
+
+
+# minimal ERA*/RA* mismatches found while the kernels gave the nodes at planar offset (0, 0)
+# from the goal (right above / below it) one of the 28 matrices instead of 2 * dist
+REGRESSIONS = [
+    dict(blocked=_grid([["..", "#.", ".."], ["..", "..", ".."], ["..", "..", ".."]]),
+         start=(0, 0, 1), goal=(2, 2, 1), via_cost=1.0,
+         forbidden={(0, 2, 1): 928, (1, 1, 1): 100}),
+    dict(blocked=_grid([["............", ".........#.."], ["............", "..........##"],
+                        ["............", "..........#."], ["............", "............"]]),
+         start=(1, 1, 0), goal=(0, 1, 11), via_cost=0.0, forbidden={}),
+]
+
+
+@pytest.mark.parametrize("case", REGRESSIONS, ids=["forbidden-3x3x2", "blocked-4x2x12"])
+def test_era_equals_ra_regressions(case):
+    g = case["blocked"]
+    fb = None
+    if case["forbidden"]:
+        fb = np.zeros(g.shape, dtype=np.uint16)
+        for c, m in case["forbidden"].items():
+            fb[c] = m
+    kw = dict(via_cost=case["via_cost"])
+    ref = dijkstra(g, case["start"], case["goal"], forbidden=fb, **kw)
+    out = {}
+    for alg in ALGS:
+        out[alg] = find_path(g, case["start"], case["goal"], algorithm=alg, forbidden_moves=fb, **kw)
+        check_result(out[alg], g, case["start"], case["goal"], forbidden=fb, **kw)
+    assert abs(out["astar"].cost - ref) < TOL
+    assert np.array_equal(out["era"].cells, out["ra"].cells), (out["era"].cells.tolist(), out["ra"].cells.tolist())
+    assert out["era"].cost == out["ra"].cost
+
+
 def test_generation_counter_wraparound():
     """Queries across the stamp reset (generation near 2**31) still give fresh results."""
     rng = np.random.default_rng(7)
@@ -214,7 +296,8 @@ def test_generation_counter_wraparound():
     if not hasattr(s, "_gen"):
         pytest.skip("Searcher has no generation counter")
     expect = {alg: find_path(blocked, (0, 0), (11, 11), algorithm=alg) for alg in ALGS}
-    s._gen = 2**31 - 4
+    import era_route.kernels as K
+    s._gen = getattr(K, "GEN_LIMIT", 2**31 - 1) - 4  # the next queries cross the reset
     for i in range(8):
         for alg in ALGS:
             goal = (11, 11) if i % 2 == 0 else (0, 11)
@@ -228,7 +311,7 @@ def test_generation_counter_wraparound():
                 assert np.array_equal(r.cells, f.cells)
 
 
-@settings(max_examples=40, **FAST)
+@settings(max_examples=400, **FAST)
 @given(problems(three_d=True))
 def test_three_d_astar_and_era(p):
     ref = dijkstra(p.blocked, p.starts, p.goal, **p.vkw)
@@ -479,6 +562,65 @@ def test_max_expansions_limit(alg):
     assert np.array_equal(r.cells, r2.cells)
     with pytest.raises(ValueError, match="max_expansions"):
         find_path(g, (0, 0), (29, 29), algorithm=alg, max_expansions=-1)
+
+
+def test_validator_rejects_bad_paths():
+    """The validator every test relies on must itself catch bad paths."""
+    g = np.zeros((3, 4), dtype=bool)
+    g[1, 1] = True
+    ok = [(0, 0), (0, 1), (0, 2), (1, 2), (2, 3)]
+    chk = validate_path(g, ok, (0, 0), (2, 3))
+    assert abs(chk.length - (3 + ROOT2)) < TOL and chk.vias == 0
+    bad = [
+        dict(cells=[(0, 1), (0, 2)], starts=(0, 0), goal=(0, 2)),  # wrong start
+        dict(cells=[(0, 0), (0, 1)], starts=(0, 0), goal=(0, 2)),  # wrong goal
+        dict(cells=[(0, 0), (0, 2)], starts=(0, 0), goal=(0, 2)),  # jump
+        dict(cells=[(0, 0), (1, 1), (2, 2)], starts=(0, 0), goal=(2, 2)),  # blocked cell
+        dict(cells=[(0, 0), (1, 0), (2, 1)], starts=(0, 0), goal=(2, 1)),  # corner cut at (1, 1)
+        dict(cells=[(0, 0), (0, 1), (0, 0), (0, 1)], starts=(0, 0), goal=(0, 1)),  # revisit
+        dict(cells=[(0, 0), (0, -1)], starts=(0, 0), goal=(0, -1)),  # outside
+        dict(cells=[], starts=(0, 0), goal=(0, 0)),  # empty
+    ]
+    for b in bad:
+        cells = np.array(b["cells"], dtype=np.int64).reshape(-1, 2)
+        with pytest.raises(AssertionError):
+            validate_path(g, cells, b["starts"], b["goal"])
+    # corner cut is fine when allowed
+    validate_path(g, [(0, 0), (1, 0), (2, 1)], (0, 0), (2, 1), corner_cutting=True)
+    # forbidden move 0 (dc = +1) out of (0, 0)
+    fb = np.zeros((3, 4), dtype=np.uint16)
+    fb[0, 0] = 1
+    with pytest.raises(AssertionError):
+        validate_path(g, [(0, 0), (0, 1)], (0, 0), (0, 1), forbidden=fb)
+    validate_path(g, [(0, 1), (0, 0)], (0, 1), (0, 0), forbidden=fb)
+    # vias: same row/col, adjacent layer; bit 8 = up, 9 = down
+    g3 = np.zeros((3, 2, 2), dtype=bool)
+    chk = validate_path(g3, [(0, 0, 0), (1, 0, 0), (1, 0, 1)], (0, 0, 0), (1, 0, 1), via_cost=2.5)
+    assert chk.vias == 1 and abs(chk.cost - 3.5) < TOL
+    for cells in ([(0, 0, 0), (2, 0, 0)], [(0, 0, 0), (1, 0, 1)]):
+        with pytest.raises(AssertionError):
+            validate_path(g3, cells, (0, 0, 0), cells[-1])
+    fb3 = np.zeros((3, 2, 2), dtype=np.uint16)
+    fb3[0, 0, 0] = 1 << 8
+    fb3[1, 0, 0] = 1 << 9
+    with pytest.raises(AssertionError):
+        validate_path(g3, [(0, 0, 0), (1, 0, 0)], (0, 0, 0), (1, 0, 0), forbidden=fb3)
+    with pytest.raises(AssertionError):
+        validate_path(g3, [(1, 0, 0), (0, 0, 0)], (1, 0, 0), (0, 0, 0), forbidden=fb3)
+    validate_path(g3, [(1, 0, 0), (2, 0, 0)], (1, 0, 0), (2, 0, 0), forbidden=fb3)
+
+
+def test_reference_dijkstra_small_cases():
+    """Hand-checked answers for the reference search itself."""
+    g = np.zeros((3, 3), dtype=bool)
+    assert abs(dijkstra(g, (0, 0), (2, 2)) - 2 * ROOT2) < TOL
+    g[1, 1] = True
+    assert abs(dijkstra(g, (0, 0), (2, 2)) - 4) < TOL
+    assert abs(dijkstra(g, (0, 0), (2, 2), corner_cutting=True) - (2 + ROOT2)) < TOL
+    assert dijkstra(np.array([[False, True], [True, False]]), (0, 0), (1, 1)) is None
+    g3 = via_bridge_grid()
+    assert abs(dijkstra(g3, (0, 2, 0), (0, 2, 6), via_cost=1.5) - 9) < TOL
+    assert dijkstra(np.zeros((2, 2), bool), [(0, 0), (1, 1)], (1, 0)) == 1.0
 
 
 # --------------------------------------------------------------------------------------
