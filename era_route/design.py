@@ -32,6 +32,7 @@ __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"
 
 FORMAT_VERSION = 1
 DEFAULT_VIA_COST = 3.0
+MAX_NODES = 200_000_000  # grid nodes over all layers: about 45 bytes each in the router
 DEFAULT_LAYERS: tuple[dict[str, Any], ...] = ({"name": "M1", "gds": [10, 0]},)
 UNITS = {"um": 1.0, "nm": 1.0 / 1000.0}
 
@@ -305,6 +306,7 @@ def _build(data: Any, source: str | None) -> Design:
                 "expected a point inside it",
             )
         origin = (s(ox), s(oy))
+        origin_raw = (ox, oy)
     else:
         ox, oy = die[0] + pitch / 2.0, die[1] + pitch / 2.0
         if not _inside(ox, oy, ox, oy, die):
@@ -314,6 +316,7 @@ def _build(data: Any, source: str | None) -> Design:
                 "node fits (the default origin is the die lower-left corner + pitch/2)",
             )
         origin = (s(die[0]) + s(pitch) / 2.0, s(die[1]) + s(pitch) / 2.0)
+        origin_raw = (ox, oy)
 
     # rules ----------------------------------------------------------------
     r = _obj(data["rules"], "rules", ("wire_width", "spacing"), ("via_cost",), "the rules")
@@ -329,6 +332,16 @@ def _build(data: Any, source: str | None) -> Design:
     layers = _layers(data.get("layers", DEFAULT_LAYERS), "layers" in data, gds_used)
     layer_names = {layer.name for layer in layers}
     names_text = ", ".join(layer.name for layer in layers)
+
+    # the grid must fit in memory (and in the kernels' int32 node indices)
+    nodes = len(layers) * (math.floor((die[2] - origin_raw[0]) / pitch + 1e-9) + 1) * \
+        (math.floor((die[3] - origin_raw[1]) / pitch + 1e-9) + 1)
+    if nodes > MAX_NODES:
+        raise DesignError(
+            "grid.pitch",
+            f"pitch {_fmt(pitch)} gives {nodes:.3g} grid nodes over {len(layers)} layer(s), more than "
+            f"the {MAX_NODES:.3g} era-route can hold (about 45 bytes of memory each); use a coarser pitch",
+        )
 
     # vias -----------------------------------------------------------------
     vias = _vias(data, layers, wire_width, s, gds_used)

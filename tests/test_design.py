@@ -474,3 +474,13 @@ def test_one_layer_with_empty_vias():
     with pytest.raises(DesignError) as ei:
         load_design(d)
     assert ei.value.path == "vias"
+
+
+def test_grid_too_large_for_memory():
+    d = base()
+    d["die"] = [0, 0, 1e6, 1e6]
+    d["grid"] = {"pitch": 0.01}
+    with pytest.raises(DesignError) as ei:
+        load_design(d)
+    assert ei.value.path == "grid.pitch"
+    assert "coarser pitch" in str(ei.value)
