@@ -7,18 +7,21 @@
     path = er.find_path(blocked, (0, 0), (9, 9))   # the search core on its own
 """
 
+from .check import CheckReport, check_gds
 from .design import load_design
 from .errors import DesignError, EraRouteError, SearchError
 from .model import Design
-from .outputs import write_all, write_def, write_gds, write_lef, write_report, write_svg
+from .outputs import (FORMATS, print_summary, report_dict, write_all, write_def, write_gds, write_lef,
+                      write_report, write_svg, write_timings)
 from .result import NetResult, RoutingResult, Via, Wire
-from .router import route
-from .search import Path, Searcher, find_path, path_metrics, warmup
+from .router import ORDERS, route
+from .search import ALGORITHMS, Path, Searcher, find_path, path_metrics, warmup
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Design", "DesignError", "EraRouteError", "NetResult", "Path", "RoutingResult", "SearchError",
-    "Searcher", "Via", "Wire", "find_path", "load_design", "path_metrics", "route", "warmup",
-    "write_all", "write_def", "write_gds", "write_lef", "write_report", "write_svg",
+    "ALGORITHMS", "CheckReport", "Design", "DesignError", "EraRouteError", "FORMATS", "NetResult", "ORDERS",
+    "Path", "RoutingResult", "SearchError", "Searcher", "Via", "Wire", "check_gds", "find_path",
+    "load_design", "path_metrics", "print_summary", "report_dict", "route", "warmup", "write_all",
+    "write_def", "write_gds", "write_lef", "write_report", "write_svg", "write_timings",
 ]

@@ -33,6 +33,9 @@ __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"
 FORMAT_VERSION = 1
 DEFAULT_VIA_COST = 3.0
 MAX_NODES = 200_000_000  # grid nodes over all layers: about 45 bytes each in the router
+MAX_COORD_UM = 1_000_000.0  # |coordinate| limit: GDS/DEF hold nanometres in 32-bit integers
+MAX_VIA_COST = 1000.0  # the search's bucket queue spans the largest step cost
+LAYER_DATATYPES = 3  # a layer's gds (L, D) also uses (L, D+1) for pins, (L, D+2) for obstacles
 DEFAULT_LAYERS: tuple[dict[str, Any], ...] = ({"name": "M1", "gds": [10, 0]},)
 UNITS = {"um": 1.0, "nm": 1.0 / 1000.0}
 
@@ -293,6 +296,10 @@ def _build(data: Any, source: str | None) -> Design:
 
     # die ------------------------------------------------------------------
     die = _die(data["die"])
+    for i, v in enumerate(die):
+        if abs(s(v)) > MAX_COORD_UM:
+            raise DesignError(f"die[{i}]", f"{_fmt(v)} {units} is beyond the +-{MAX_COORD_UM:g} um that "
+                              "GDS and DEF coordinates (nanometres, 32-bit) can hold")
 
     # grid -----------------------------------------------------------------
     grid = _obj(data["grid"], "grid", ("pitch",), ("origin",), "the grid")
@@ -325,6 +332,9 @@ def _build(data: Any, source: str | None) -> Design:
     via_cost = DEFAULT_VIA_COST
     if "via_cost" in r:
         via_cost = _non_negative(r["via_cost"], "rules.via_cost", "via_cost")
+        if via_cost > MAX_VIA_COST:
+            raise DesignError("rules.via_cost", f"via_cost {_fmt(via_cost)} is above the limit "
+                              f"{MAX_VIA_COST:g} (it is in units of one pitch step)")
     rules = Rules(wire_width=s(wire_width), spacing=s(spacing), via_cost=via_cost)
 
     # layers ---------------------------------------------------------------
@@ -334,9 +344,8 @@ def _build(data: Any, source: str | None) -> Design:
     names_text = ", ".join(layer.name for layer in layers)
 
     # the grid must fit in memory (and in the kernels' int32 node indices)
-    nodes = len(layers) * (math.floor((die[2] - origin_raw[0]) / pitch + 1e-9) + 1) * \
-        (math.floor((die[3] - origin_raw[1]) / pitch + 1e-9) + 1)
-    if nodes > MAX_NODES:
+    nodes = len(layers) * ((die[2] - origin_raw[0]) / pitch + 1.0) * ((die[3] - origin_raw[1]) / pitch + 1.0)
+    if not math.isfinite(nodes) or nodes > MAX_NODES:
         raise DesignError(
             "grid.pitch",
             f"pitch {_fmt(pitch)} gives {nodes:.3g} grid nodes over {len(layers)} layer(s), more than "
@@ -425,11 +434,18 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tu
             raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
         seen[lname] = path
         gds = _gds(d["gds"], f"{path}.gds")
-        if gds in gds_used:
-            raise DesignError(
-                f"{path}.gds", f"GDS {gds[0]}/{gds[1]} is already used by {gds_used[gds]}; each layer needs its own"
-            )
-        gds_used[gds] = path
+        if gds[1] > 65535 - (LAYER_DATATYPES - 1):
+            raise DesignError(f"{path}.gds", f"datatype {gds[1]} is too large: a layer also uses datatypes "
+                              f"D+1 (pins) and D+2 (obstacles), so D must be at most {65535 - LAYER_DATATYPES + 1}")
+        own = [(gds[0], gds[1] + k) for k in range(LAYER_DATATYPES)]
+        for pair in own:
+            if pair in gds_used:
+                raise DesignError(
+                    f"{path}.gds", f"GDS {pair[0]}/{pair[1]} is already used by {gds_used[pair]}; a layer "
+                    f"at {gds[0]}/{gds[1]} takes datatypes {gds[1]}..{gds[1] + LAYER_DATATYPES - 1} "
+                    "(wires, pins, obstacles)")
+        for pair in own:
+            gds_used[pair] = path
         out.append(Layer(name=lname, gds=gds))
     return tuple(out)
 
@@ -537,6 +553,10 @@ def _obstacle(item: Any, path: str, layer_names: set[str], names_text: str, s: A
         poly = Polygon([(s(x), s(y)) for x, y in pts])
         if not poly.is_valid:  # only conceivable through rounding in the nm -> um conversion
             raise DesignError(ppath, f"invalid polygon after unit conversion ({explain_validity(poly)})")
+    x0, y0, x1, y1 = poly.bounds
+    if max(abs(x0), abs(y0), abs(x1), abs(y1)) > MAX_COORD_UM:
+        raise DesignError(path, f"coordinates beyond the +-{MAX_COORD_UM:g} um that GDS and DEF "
+                          "(nanometres, 32-bit) can hold")
     return Obstacle(polygon=poly, layer=layer, path=path)
 
 

@@ -27,6 +27,7 @@ from . import kernels as K
 from .errors import SearchError
 
 ALGORITHMS = {"era": K.ALG_ERA, "ra": K.ALG_RA, "astar": K.ALG_ASTAR}
+MAX_VIA_COST = 1000.0  # the bucket queue spans the largest step cost
 SQRT2 = math.sqrt(2.0)
 
 
@@ -80,8 +81,9 @@ class Searcher:
         if blocked.ndim not in (2, 3) or 0 in blocked.shape:
             raise SearchError(f"blocked must be a non-empty 2-D (rows, cols) or 3-D (layers, rows, cols) array, "
                               f"got shape {blocked.shape}")
-        if not (isinstance(via_cost, (int, float)) and math.isfinite(via_cost) and via_cost >= 0):
-            raise SearchError(f"via_cost must be a finite number >= 0, got {via_cost!r}")
+        if isinstance(via_cost, bool) or not isinstance(via_cost, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(via_cost) and 0 <= via_cost <= MAX_VIA_COST):
+            raise SearchError(f"via_cost must be a number in 0..{MAX_VIA_COST:g}, got {via_cost!r}")
         self.ndim = blocked.ndim
         grid = blocked if blocked.ndim == 3 else blocked[None]
         self.shape = grid.shape  # (layers, rows, cols), unpadded
@@ -108,7 +110,8 @@ class Searcher:
         # All are written now (np.full): otherwise the first query to reach a region of a
         # large grid pays the page faults, and per-query time grows with the grid
         self._mark, self._rec = K.new_node_state(n)
-        self._prv = np.full(n, 0, dtype=np.int32)
+        self._prv: np.ndarray | None = None  # A*'s back links, allocated by the first A* query
+        self._no_prv = np.zeros(1, dtype=np.int32)
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     # the grid, as writable views -------------------------------------------------------
@@ -157,7 +160,8 @@ class Searcher:
         return arr
 
     def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        window = max(4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2, self.via_cost) + 1.0
+        step = 4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2
+        window = max(step, self.via_cost if self.shape[0] > 1 else 0.0) + 1.0
         nb = K.n_buckets(window)
         if nb not in self._heads:
             self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32),
@@ -202,12 +206,15 @@ class Searcher:
             self._mark[:] = 0
             self._gen = 1
         head, tail, tkey, gcount = self._buckets(alg)
+        if alg == K.ALG_ASTAR and self._prv is None:
+            self._prv = np.full(self._mark.size, 0, dtype=np.int32)
+        prv = self._prv if alg == K.ALG_ASTAR else self._no_prv
         forb = self._no_forbidden if self._forbidden is None else self._forbidden.reshape(-1)
         goal_flat = int(self.flat_index(goal_cell[None])[0])
         status, expanded, _pushed = K.SEARCH[alg](
             self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
             flat, hkey.astype(np.float64), sp, sq, goal_flat, int(max_expansions),
-            self._gen, self._mark, self._rec, self._prv, head, tail, tkey, gcount,
+            self._gen, self._mark, self._rec, prv, head, tail, tkey, gcount,
             K.INC_P_CODE, K.INC_Q_CODE)
         if status != K.FOUND:
             cells = np.empty((0, self.ndim), dtype=np.int64)

@@ -22,7 +22,7 @@ from era_route.design import load_design
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ROOT / "designs" / "tiny.json"
-ALL_FILES = {"tiny.gds", "tiny.def", "tiny.lef", "tiny.report.json", "tiny.svg"}
+ALL_FILES = {"tiny.gds", "tiny.def", "tiny.lef", "tiny.report.json", "tiny.timings.json", "tiny.svg"}
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -86,7 +86,7 @@ def test_algorithms(tmp_path, algorithm):
 def test_formats_subset(tmp_path):
     r = invoke(TINY, "-o", tmp_path, "--formats", "gds,json")
     assert r.exit_code == 0, r.output
-    assert {p.name for p in tmp_path.iterdir()} == {"tiny.gds", "tiny.report.json"}
+    assert {p.name for p in tmp_path.iterdir()} == {"tiny.gds", "tiny.report.json", "tiny.timings.json"}
 
 
 def test_formats_def_brings_lef(tmp_path):
@@ -110,9 +110,38 @@ def test_check_prints_ok(tmp_path):
 
 
 def test_check_needs_gds(tmp_path):
-    r = invoke(TINY, "-o", tmp_path, "-q", "--check", "--formats", "json")
+    out = tmp_path / "out"
+    r = invoke(TINY, "-o", out, "-q", "--check", "--formats", "json")
     assert r.exit_code == 2
     assert "gds" in r.stderr
+    assert not out.exists()  # refused before anything was routed or written
+
+
+def test_cli_outputs_are_byte_identical(tmp_path):
+    """The files a user gets from two runs are the same bytes (times go to timings.json)."""
+    runs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        r = invoke(TINY, "-o", out, "-q")
+        assert r.exit_code == 0, r.output
+        runs.append({p.name: p.read_bytes() for p in out.iterdir() if p.name != "tiny.timings.json"})
+    assert runs[0] == runs[1]
+    assert set(runs[0]) == ALL_FILES - {"tiny.timings.json"}
+    timings = json.loads((tmp_path / "run0" / "tiny.timings.json").read_text())
+    assert set(timings["phases"]) == {"load", "rasterise", "route", "write"}
+    assert set(timings["nets"]) == {"clk", "data_a", "data_b", "sense"}
+
+
+def test_internal_error_is_one_line_exit_4(tmp_path, monkeypatch):
+    import era_route
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(era_route, "route", broken)
+    r = invoke(TINY, "-o", tmp_path / "out", "-q")
+    assert r.exit_code == 4
+    assert r.stderr.strip().count("\n") == 0 and "internal error" in r.stderr and "boom" in r.stderr
 
 
 def test_help():
@@ -278,7 +307,7 @@ def test_unroutable_net_exits_1_and_writes(tmp_path):
     out = tmp_path / "out"
     r = invoke(src, "-o", out, "--check")
     assert r.exit_code == 1, r.output
-    names = {"walled.gds", "walled.def", "walled.lef", "walled.report.json", "walled.svg"}
+    names = {"walled.gds", "walled.def", "walled.lef", "walled.report.json", "walled.timings.json", "walled.svg"}
     assert {p.name for p in out.iterdir()} == names
     assert leftovers(out) == []
     assert "check: OK" in r.stdout  # the failed net is not an open
@@ -296,4 +325,4 @@ def test_unroutable_net_quiet_subprocess(tmp_path):
     assert proc.stdout == ""
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip() == "era-route: 1 of 4 nets failed"
-    assert len(list(out.iterdir())) == 5 and leftovers(out) == []
+    assert len(list(out.iterdir())) == 6 and leftovers(out) == []

@@ -484,3 +484,25 @@ def test_grid_too_large_for_memory():
         load_design(d)
     assert ei.value.path == "grid.pitch"
     assert "coarser pitch" in str(ei.value)
+
+
+@pytest.mark.parametrize("edit, path, words", [
+    # a layer's pins and obstacles go on datatypes D+1 and D+2: they may not collide
+    (lambda d: d["layers"][1].update(gds=[10, 1]), "layers[1].gds", "already used"),
+    (lambda d: d["layers"][1].update(gds=[10, 2]), "layers[1].gds", "already used"),
+    (lambda d: d.update(vias=[{"name": "V1", "gds": [10, 2]}]), "vias[0].gds", "already used"),
+    (lambda d: d["layers"][0].update(gds=[10, 65534]), "layers[0].gds", "too large"),
+    # GDS/DEF hold nanometres in 32-bit integers
+    (lambda d: d.update(die=[0, 0, 1e7, 1e7], grid={"pitch": 1e5}), "die[2]", "can hold"),
+    (lambda d: d["obstacles"].append({"rect": [0, 0, 5e6, 10]}), "obstacles[2]", "can hold"),
+    (lambda d: d["rules"].update(via_cost=1e12), "rules.via_cost", "above the limit"),
+    # no overflow on the way to the node-count check
+    (lambda d: d.update(die=[0, 0, 1e5, 1e5], grid={"pitch": 1e-300}), "grid.pitch", "coarser pitch"),
+])
+def test_limits(edit, path, words):
+    d = base()
+    edit(d)
+    with pytest.raises(DesignError) as ei:
+        load_design(d)
+    assert ei.value.path == path
+    assert words in str(ei.value)

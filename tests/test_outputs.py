@@ -20,6 +20,7 @@ from era_route.model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, 
 from era_route.outputs import (
     print_summary,
     report_dict,
+    timings_dict,
     write_all,
     write_def,
     write_gds,
@@ -162,14 +163,12 @@ def test_gds_no_timestamp(tmp_path, result):
 def test_byte_identical_rerun(tmp_path, result):
     d1 = write_all(result, tmp_path / "one")
     d2 = write_all(make_result(), tmp_path / "two")
-    assert set(d1) == {"gds", "def", "lef", "json", "svg"}
-    for fmt in ("gds", "def", "lef", "svg"):
+    assert set(d1) == {"gds", "def", "lef", "json", "timings", "svg"}
+    for fmt in ("gds", "def", "lef", "json", "svg"):  # timings.json holds wall-clock times
         assert d1[fmt].read_bytes() == d2[fmt].read_bytes(), fmt
     assert d1["gds"].name == "demo.gds" and d1["json"].name == "demo.report.json"
-    # the report is identical apart from the wall-clock fields
-    r1, r2 = json.loads(d1["json"].read_text()), json.loads(d2["json"].read_text())
-    assert r1 == r2
-    assert report_json(result, timings=False) == report_json(make_result(), timings=False)
+    assert d1["timings"].name == "demo.timings.json"
+    assert "time_s" not in d1["json"].read_text()
     assert not [p for p in (tmp_path / "one").iterdir() if p.name.startswith(".")]
 
 
@@ -295,7 +294,7 @@ def test_svg(tmp_path, result):
 
 
 def test_report(tmp_path, result):
-    rep = report_dict(result)
+    rep = report_dict(result, timings=True)
     assert list(rep) == ["design", "units", "algorithm", "order", "totals", "failed", "timings", "nets"]
     t = rep["totals"]
     assert (t["nets"], t["routed"], t["failed"], t["vias"], t["expanded"]) == (3, 2, 1, 1, 1095)
@@ -306,10 +305,14 @@ def test_report(tmp_path, result):
     assert a["ratio"] == round((5 + 2 * R2) / 7.0, 6)
     assert rep["nets"][2]["ratio"] is None and rep["nets"][2]["status"] == "failed"
     assert rep["timings"] == {"load": 0.01, "route": 0.512, "write": 0.03}
-    text = write_report(result, tmp_path / "r.json").read_text()
+    text = write_report(result, tmp_path / "r.json", timings=True).read_text()
     assert text.endswith("}\n") and json.loads(text) == rep
-    quiet = report_dict(result, timings=False)
+    quiet = report_dict(result)  # the default: reproducible, no wall-clock times
     assert "timings" not in quiet and "time_s" not in quiet["nets"][0] and "time_s" not in quiet["totals"]
+    assert json.loads(write_report(result, tmp_path / "q.json").read_text()) == quiet
+    times = timings_dict(result)
+    assert times["phases"] == {"load": 0.01, "route": 0.512, "write": 0.03}
+    assert times["nets"]["a"] == 0.012346 and list(times["nets"]) == ["a", "b", "c"]
 
 
 def test_print_summary_truncates(result):
@@ -371,6 +374,6 @@ def test_writer_failure_keeps_target(tmp_path, result, monkeypatch):
 
 def test_write_all_formats(tmp_path, result):
     files = write_all(result, tmp_path / "sub" / "dir", formats=("json",))
-    assert list(files) == ["json"] and files["json"].exists()
+    assert list(files) == ["json", "timings"] and files["json"].exists() and files["timings"].exists()
     with pytest.raises(ValueError):
         write_all(result, tmp_path, formats=("pdf",))

@@ -1,8 +1,9 @@
 """Output writers: GDS, LEF/DEF, SVG and the JSON report; all write atomically.
 
 `write_all(result, out_dir)` writes `<name>.gds`, `<name>.def` + `<name>.lef`,
-`<name>.report.json` and `<name>.svg` (name = design name, characters other than
-letters, digits, '_', '-', '.' replaced by '_') and returns them by format.
+`<name>.report.json` + `<name>.timings.json` and `<name>.svg` (name = design name,
+characters other than letters, digits, '_', '-', '.' replaced by '_') and returns them by
+format.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from ..result import RoutingResult
 from .atomic import atomic_path, atomic_write
 from .def_lef import write_def, write_lef
 from .gds import write_gds
-from .report import format_table, print_summary, report_dict, write_report
+from .report import format_table, print_summary, report_dict, timings_dict, write_report, write_timings
 from .svg import write_svg
 
 __all__ = [
@@ -25,12 +26,14 @@ __all__ = [
     "format_table",
     "print_summary",
     "report_dict",
+    "timings_dict",
     "write_all",
     "write_def",
     "write_gds",
     "write_lef",
     "write_report",
     "write_svg",
+    "write_timings",
 ]
 
 FORMATS = ("gds", "def", "json", "svg")
@@ -43,7 +46,8 @@ def write_all(
 ) -> dict[str, Path]:
     """Write the chosen formats into `out_dir` (created if needed).
 
-    Returns {format: path}; "def" also yields "lef" (the DEF needs its LEF).
+    Returns {format: path}; "def" also yields "lef" (the DEF needs its LEF), "json" also
+    "timings" (the wall-clock times, kept out of the reproducible report).
     Unknown formats raise ValueError before anything is written.
     """
     unknown = [f for f in formats if f not in FORMATS]
@@ -63,6 +67,7 @@ def write_all(
             written["def"] = write_def(result, out / f"{name}.def")
         elif fmt == "json":
             written["json"] = write_report(result, out / f"{name}.report.json")
+            written["timings"] = write_timings(result, out / f"{name}.timings.json")
         elif fmt == "svg":
             written["svg"] = write_svg(result, out / f"{name}.svg")
     return written

@@ -3,17 +3,16 @@
 `report_dict(result)` gives, in this key order::
 
     design, units ("um"), algorithm, order,
-    totals:  nets, routed, failed, length_um, vias, expanded, time_s
+    totals:  nets, routed, failed, length_um, vias, expanded
     failed:  [{name, reason}]
-    timings: {phase: seconds}            (load, rasterise, route, write, ... as given)
     nets:    [{name, pins, status, reason, length_um, vias, bends45, bends90,
-               lower_bound_um, ratio, expanded, time_s}]   (in routing order)
+               lower_bound_um, ratio, expanded}]   (in routing order)
 
-Floats are rounded with `round(x, 6)` (and -0.0 becomes 0.0), so the JSON text is
-deterministic for a given result. Wall-clock values -- per-net `time_s`, `totals.time_s`
-and `timings` -- naturally differ between runs, so two reports of the same routing are
-byte-identical only apart from those fields; pass `timings=False` to leave them out
-(e.g. for golden files), which makes the report fully reproducible.
+Floats are rounded with `round(x, 6)` (and -0.0 becomes 0.0), so the report of a design is
+byte-identical from run to run. Wall-clock times are measurements, not results, and differ
+between runs: they go to a file of their own (`timings_dict`, `write_timings`: per-net
+`time_s` and the phases load, rasterise, route, write), and `report_dict(result,
+timings=True)` puts them back into one dict for callers who want everything together.
 """
 
 from __future__ import annotations
@@ -31,9 +30,8 @@ from rich.text import Text
 from ..result import RoutingResult
 from .atomic import atomic_write
 
-__all__ = ["report_dict", "report_json", "write_report", "format_table", "print_summary"]
-
-TIMING_KEYS = ("time_s", "timings")
+__all__ = ["report_dict", "report_json", "write_report", "timings_dict", "write_timings",
+           "format_table", "print_summary"]
 
 
 def _f(v: float | None) -> float | None:
@@ -46,7 +44,7 @@ def _f(v: float | None) -> float | None:
     return 0.0 if r == 0 else r
 
 
-def report_dict(result: RoutingResult, timings: bool = True) -> dict[str, Any]:
+def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
     """The report as plain dicts/lists/str/int/float; `timings=False` omits wall-clock times."""
     nets = []
     for n in result.nets:
@@ -91,13 +89,28 @@ def report_dict(result: RoutingResult, timings: bool = True) -> dict[str, Any]:
     return out
 
 
-def report_json(result: RoutingResult, timings: bool = True) -> str:
+def report_json(result: RoutingResult, timings: bool = False) -> str:
     return json.dumps(report_dict(result, timings=timings), indent=2, ensure_ascii=False) + "\n"
 
 
-def write_report(result: RoutingResult, path: str | os.PathLike[str], timings: bool = True) -> Path:
+def write_report(result: RoutingResult, path: str | os.PathLike[str], timings: bool = False) -> Path:
     """Write the JSON report (indent 2, fixed key order, trailing newline) atomically."""
     return atomic_write(path, report_json(result, timings=timings))
+
+
+def timings_dict(result: RoutingResult) -> dict[str, Any]:
+    """Wall-clock times: {design, phases: {phase: s}, total_s, nets: {name: s}}."""
+    return {
+        "design": result.design.name,
+        "phases": {k: _f(v) for k, v in result.timings.items()},
+        "total_s": _f(sum(result.timings.values())),
+        "nets": {n.name: _f(n.time_s) for n in result.nets},
+    }
+
+
+def write_timings(result: RoutingResult, path: str | os.PathLike[str]) -> Path:
+    """Write `timings_dict` as JSON atomically (differs between runs, unlike the report)."""
+    return atomic_write(path, json.dumps(timings_dict(result), indent=2, ensure_ascii=False) + "\n")
 
 
 def _fmt(v: float | None, nd: int = 3) -> str:
