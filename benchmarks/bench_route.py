@@ -198,30 +198,6 @@ def make_flat(n: int, seed: int = SEED) -> dict[str, Any]:
     return d
 
 
-class pretouched:
-    """Diagnostic (benchmark-side only, the router is not changed): while active, every new
-    `Searcher` writes its scratch arrays once at construction, so their pages are mapped
-    before the first search instead of being faulted in by whichever net first reaches them."""
-
-    def __enter__(self):
-        from era_route import search as S
-        self.S, self.orig = S, S.Searcher.__init__
-        orig = self.orig
-
-        def init(obj, *a, **k):
-            orig(obj, *a, **k)
-            obj._closed = np.zeros_like(obj._stamp)
-            for arr in (obj._stamp, obj._closed, obj._pred, obj._cp, obj._cq, obj._cv, obj._kf,
-                        obj._nxt, obj._prv):
-                arr.fill(0)
-
-        S.Searcher.__init__ = init
-        return self
-
-    def __exit__(self, *exc):
-        self.S.Searcher.__init__ = self.orig
-
-
 # --------------------------------------------------------------------------------------
 # running
 # --------------------------------------------------------------------------------------
@@ -299,8 +275,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default=None, help="comma list of die sizes (nodes per side)")
     ap.add_argument("--families", default="scale,flat", help="comma list of scale, flat")
     ap.add_argument("--repeats", type=int, default=None, help="flat family repetitions")
-    ap.add_argument("--no-pretouch-check", action="store_true",
-                    help="skip the flat-family diagnostic run with pre-touched searcher arrays")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "bench" / "route_table.md")
     args = ap.parse_args(argv)
 
@@ -332,20 +306,11 @@ def main(argv: list[str] | None = None) -> int:
 
     flat: dict[tuple[int, str], dict[str, Any]] = {}
     flat_algs = list(algs)
-    if "flat" in families and not args.no_pretouch_check:
-        flat_algs.append(algs[0] + "+pretouch")
     if "flat" in families:
         for n in sizes:
             data = make_flat(n)
             for a in flat_algs:
-                base_alg, _, variant = a.partition("+")
-                if variant:
-                    with pretouched():
-                        reps = [run_one(data, base_alg) for _ in range(repeats)]
-                    for x in reps:
-                        x["algorithm"] = a
-                else:
-                    reps = [run_one(data, a) for _ in range(repeats)]
+                reps = [run_one(data, a) for _ in range(repeats)]
                 r = dict(reps[0])
                 # per-net time: median over repetitions; everything else is deterministic
                 r["per_net"] = {k: (statistics.median(x["per_net"][k][0] for x in reps),) + v[1:]
@@ -488,10 +453,8 @@ def main(argv: list[str] | None = None) -> int:
         "Columns: `nodes` = routing nodes (both layers); `med/p90 ms/net` from `NetResult.time_s`; `nets/s` and "
         "`exp/s` over the routing phase only (`timings['route']`); `load` = `load_design` of the dict, "
         "`raster` = `Router` setup (rasterise obstacles, searcher arrays, pin sites and reservation), "
-        "`route` = routing all nets; `faults` = minor page faults during `route()` (setup + routing). "
-        "`era+pretouch` (flat family only) is a diagnostic: the same run with the `Searcher`'s scratch arrays "
-        "written once at construction (a benchmark-side patch, the router is unchanged), to show how much of "
-        "the per-net cost is first-touch page faults.",
+        "`route` = routing all nets; `faults` = minor page faults during `route()` (setup + routing; the "
+        "`Searcher` writes its scratch arrays at construction, so routing itself no longer faults pages in).",
         "",
         "## Per design and algorithm",
         "",
