@@ -9,9 +9,11 @@ are blocked for every other net, and unblocked only while their own net routes.
 Blocking has three sources, kept apart so that a net can see its own pins as free:
   * hard: obstacles, the die edge, and routed copper of earlier nets (never undone);
   * pin halos, owned by the net whose pins cause them: `_owner[node]` is 0 (none),
-    i + 1 (only net i) or -1 (several nets); likewise `_forb_owner` for forbidden moves.
-The searcher's arrays are always hard | pin halos; while net i routes, the nodes and moves
-owned by net i alone are set back to their hard state.
+    i + 1 (only net i) or -1 (several nets); likewise `_forb_owner` for forbidden moves,
+    with each net's own bits kept (`_shared_forb`) where several nets forbid moves at a node.
+The searcher's arrays are always hard | pin halos; while net i routes, what net i's pins
+alone block is set back to its hard state (a node blocked by two nets' pins stays blocked:
+a wire there would be too close to the other net's pin).
 """
 
 from __future__ import annotations
@@ -81,16 +83,33 @@ def _octile(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (hi - lo) + lo * SQRT2
 
 
+def _nearest(points: np.ndarray, targets: np.ndarray) -> tuple[float, int]:
+    """(octile distance, index into points) of the point nearest to any target, (row, col)
+    pairs; in chunks, so that two large pads never build a huge distance matrix."""
+    best, where = math.inf, 0
+    step = max(1, 1_000_000 // max(len(targets), 1))
+    for i0 in range(0, len(points), step):
+        d = _octile(points[i0:i0 + step, None, :], targets[None, :, :]).min(axis=1)
+        k = int(np.argmin(d))
+        if d[k] < best:
+            best, where = float(d[k]), i0 + k
+    return best, where
+
+
 def _mst_length(points: list[np.ndarray]) -> float:
-    """Octile minimum spanning tree over point sets (distance = closest pair), grid units."""
+    """Octile minimum spanning tree over node sets, grid units. The distance of two sets is
+    that of their bounding boxes: exact for full rectangles, and never more than the true
+    closest pair, so the result stays a lower bound for two-pin nets."""
     n = len(points)
     if n < 2:
         return 0.0
+    lo = np.array([p.min(axis=0) for p in points])
+    hi = np.array([p.max(axis=0) for p in points])
     dist = np.zeros((n, n))
     for i in range(n):
         for j in range(i + 1, n):
-            d = _octile(points[i][:, None, :], points[j][None, :, :]).min()
-            dist[i, j] = dist[j, i] = d
+            gap = np.maximum(0, np.maximum(lo[j] - hi[i], lo[i] - hi[j]))
+            dist[i, j] = dist[j, i] = _octile(gap, np.zeros(2))
     inside = {0}
     total = 0.0
     while len(inside) < n:
@@ -186,6 +205,7 @@ class Router:
         self._owner = np.zeros(self.shape, dtype=np.int32)
         self._forb_owner = np.zeros(self.shape, dtype=np.int32)
         self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
+        self._shared_forb: dict[int, dict[int, int]] = {}  # node -> {net: its pin-halo bits}
         self._foreign = _StubClearance(design)
         self.sites: list[list[_PinSite]] = [[self._site(i, p) for p in net.pins]
                                             for i, net in enumerate(design.nets)]
@@ -288,13 +308,20 @@ class Router:
 
         if mflat:
             flat = np.concatenate(mflat).astype(np.int64)
-            bits = (np.uint16(1) << np.concatenate(mbits).astype(np.uint16)).astype(np.uint16)
+            uf, inv = np.unique(flat, return_inverse=True)
+            mine = np.zeros(len(uf), dtype=np.uint16)  # net i's bits per node
+            np.bitwise_or.at(mine, inv, (np.uint16(1) << np.concatenate(mbits).astype(np.uint16)).astype(np.uint16))
             pf = self._pin_forb.reshape(-1)
-            np.bitwise_or.at(pf, flat, bits)
-            uf = np.unique(flat)
             fo = self._forb_owner.reshape(-1)
             cur = fo[uf]
-            fo[uf] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
+            shared = (cur != 0) & (cur != i + 1)
+            for n, b, c in zip(uf[shared].tolist(), mine[shared].tolist(), cur[shared].tolist()):
+                per_net = self._shared_forb.setdefault(n, {})
+                if c > 0:  # the node's single owner so far: its bits are all of pf there
+                    per_net[c - 1] = int(pf[n])
+                per_net[i] = per_net.get(i, 0) | b
+            fo[uf] = np.where(shared, -1, i + 1)
+            pf[uf] |= mine
             ix = np.unravel_index(uf, self.shape)
             self.searcher.forbidden[ix] |= pf[uf]
             self._halo_forb.append(uf)
@@ -308,9 +335,20 @@ class Router:
         ix = np.unravel_index(mine, self.shape)
         self.searcher.blocked[ix] = self.hard_blocked[ix] if on else True
         forb = self._halo_forb[i]
-        mine = forb[self._forb_owner.reshape(-1)[forb] == i + 1]
+        owner = self._forb_owner.reshape(-1)[forb]
+        mine = forb[owner == i + 1]
         ix = np.unravel_index(mine, self.shape)
         self.searcher.forbidden[ix] = self.hard_forb[ix] if on else (self.hard_forb[ix] | self._pin_forb[ix])
+        # moves at nodes near several nets' pins: net i may take those that only its own forbid
+        for n in forb[owner == -1].tolist():
+            others = self._pin_forb.reshape(-1)[n]
+            if on:
+                others = 0
+                for j, b in self._shared_forb[n].items():
+                    if j != i:
+                        others |= b
+            at = np.unravel_index(n, self.shape)
+            self.searcher.forbidden[at] = self.hard_forb[at] | others
 
     def _commit(self, paths: list[np.ndarray]) -> None:
         """Make a routed net's copper an obstacle for all later nets."""
@@ -374,9 +412,8 @@ class Router:
             for j in range(len(sites)):
                 if done[j]:
                     continue
-                dist = _octile(entries[j][:, None, 1:], tree[None, :, 1:])
-                a, b = np.unravel_index(int(np.argmin(dist)), dist.shape)
-                key = (float(dist[a, b]), j)
+                d, a = _nearest(entries[j][:, 1:], tree[:, 1:])
+                key = (d, j)
                 if best is None or key < best[0]:
                     best = (key, j, a)
             _, j, a = best

@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 import klayout.db as db
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
@@ -501,3 +502,48 @@ def test_designgen_is_valid_and_deterministic():
         assert len(design.nets) >= 1 or not raw["nets"]
         x0, y0, x1, y1 = design.die
         assert 20 <= x1 - x0 <= 60 and 20 <= y1 - y0 <= 60
+
+
+def test_pin_reservations_release_exactly_the_own_net():
+    """While a net routes, the grid is blocked exactly by everything but its own pins: the
+    obstacles plus the other nets' pin halos, computed here afresh net by net (including
+    nodes where two nets' pin halos overlap and each forbids different moves)."""
+    from era_route.raster import moves_near, nodes_near
+    from era_route.router import Router
+
+    d = base("close", die=(0, 0, 20, 12))
+    # pins 1.5 pitches apart: their halos overlap, with different moves forbidden at shared nodes
+    d["nets"] = [
+        {"name": "a", "pins": [{"at": [5.5, 5.5]}, {"at": [15.5, 2.5]}]},
+        {"name": "b", "pins": [{"at": [7.0, 6.5]}, {"at": [15.5, 9.5]}]},
+    ]
+    design = er.load_design(d)
+    router = Router(design)
+    w, s = design.rules.wire_width, design.rules.spacing
+    L, R, C = router.shape
+
+    def halo(net_index):
+        blocked = np.zeros(router.shape, dtype=bool)
+        forb = np.zeros(router.shape, dtype=np.uint16)
+        for site in router.sites[net_index]:
+            geom, centreline = router._pin_copper(site)
+            clr = w + s if centreline else s + w / 2
+            rr, cc = nodes_near(geom, router.grid, clr)
+            blocked[site.layer, rr, cc] = True
+            mr, mc, mk = moves_near(geom, router.grid, clr)
+            np.bitwise_or.at(forb[site.layer], (mr, mc), (1 << mk).astype(np.uint16))
+        return blocked, forb
+
+    halos = [halo(i) for i in range(2)]
+    shared = (halos[0][1] != 0) & (halos[1][1] != 0)
+    assert shared.any() and (halos[0][1][shared] != halos[1][1][shared]).any()
+    for i in range(2):
+        other_b, other_f = halos[1 - i]
+        router._release(i, True)
+        assert np.array_equal(router.searcher.blocked, router.hard_blocked | other_b)
+        assert np.array_equal(router.searcher.forbidden, router.hard_forb | other_f)
+        router._release(i, False)
+        both_b = halos[0][0] | halos[1][0]
+        both_f = halos[0][1] | halos[1][1]
+        assert np.array_equal(router.searcher.blocked, router.hard_blocked | both_b)
+        assert np.array_equal(router.searcher.forbidden, router.hard_forb | both_f)
