@@ -63,11 +63,9 @@ def neighbours(grid, forbidden, node, corner_cutting, via_cost):
             yield (l2, r, c), float(via_cost)
 
 
-def dijkstra(blocked, starts, goal, *, corner_cutting=False, forbidden=None, via_cost=1.0):
-    """Optimal cost from the nearest of `starts` (a cell or a sequence of cells) to `goal`,
-    or None if unreachable. Cells are (row, col) for 2-D `blocked`, (layer, row, col) for 3-D."""
+def _settled(blocked, starts, *, corner_cutting=False, forbidden=None, via_cost=1.0):
+    """Yield (cell, optimal cost) in Dijkstra's settling order from the nearest start."""
     ndim, grid, forbidden = _norm(blocked, forbidden)
-    goal3 = _cells(goal, ndim)[0]
     dist = {}
     heap = []
     for s in _cells(starts, ndim):
@@ -80,39 +78,30 @@ def dijkstra(blocked, starts, goal, *, corner_cutting=False, forbidden=None, via
         d, node = heapq.heappop(heap)
         if node in done:
             continue
-        if node == goal3:
-            return d
         done.add(node)
+        yield node, d
         for nb, w in neighbours(grid, forbidden, node, corner_cutting, via_cost):
             nd = d + w
             if nb not in done and nd < dist.get(nb, math.inf):
                 dist[nb] = nd
                 heapq.heappush(heap, (nd, nb))
+
+
+def dijkstra(blocked, starts, goal, *, corner_cutting=False, forbidden=None, via_cost=1.0):
+    """Optimal cost from the nearest of `starts` (a cell or a sequence of cells) to `goal`,
+    or None if unreachable. Cells are (row, col) for 2-D `blocked`, (layer, row, col) for 3-D."""
+    goal3 = _cells(goal, np.asarray(blocked).ndim)[0]
+    for node, d in _settled(blocked, starts, corner_cutting=corner_cutting, forbidden=forbidden,
+                            via_cost=via_cost):
+        if node == goal3:
+            return d
     return None
 
 
 def dijkstra_all(blocked, starts, *, corner_cutting=False, forbidden=None, via_cost=1.0):
     """Optimal cost to every reachable cell (dict keyed by (layer, row, col))."""
-    ndim, grid, forbidden = _norm(blocked, forbidden)
-    dist = {}
-    heap = []
-    for s in _cells(starts, ndim):
-        if s not in dist:
-            dist[s] = 0.0
-            heap.append((0.0, s))
-    heapq.heapify(heap)
-    done = {}
-    while heap:
-        d, node = heapq.heappop(heap)
-        if node in done:
-            continue
-        done[node] = d
-        for nb, w in neighbours(grid, forbidden, node, corner_cutting, via_cost):
-            nd = d + w
-            if nb not in done and nd < dist.get(nb, math.inf):
-                dist[nb] = nd
-                heapq.heappush(heap, (nd, nb))
-    return done
+    return dict(_settled(blocked, starts, corner_cutting=corner_cutting, forbidden=forbidden,
+                         via_cost=via_cost))
 
 
 def reachable(blocked, starts, goal, *, corner_cutting=False, forbidden=None):
