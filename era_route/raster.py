@@ -320,6 +320,62 @@ def squares_near(geom, grid: GridGeometry, half: float, clearance: float, fast: 
     return rr[m], cc[m]
 
 
+class Near(NamedTuple):
+    """What one piece of geometry blocks: nodes (rows, cols), planar moves (rows, cols, ks,
+    both directions) and, per requested via size, via sites (rows, cols)."""
+
+    nodes: tuple[np.ndarray, np.ndarray]
+    moves: tuple[np.ndarray, np.ndarray, np.ndarray]
+    squares: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+
+_PATTERNS: dict[tuple, Near] = {}
+_PATTERNS_MAX = 4096
+
+
+def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[float, float]] = ()) -> Near:
+    """`nodes_near`, `moves_near` and, for each (half, clearance) in `squares`,
+    `squares_near` of one geometry, clipped to the grid.
+
+    The rules only see the geometry relative to the grid, so the result is computed once per
+    shape and offset to the grid (on an unbounded grid) and translated: the many pins of one
+    shape in a design cost one computation. Shapes whose coordinates agree to 1e-9 um share
+    a result (far inside TOL).
+    """
+    p = grid.pitch
+    ox, oy = grid.origin
+    x0, y0 = geom.bounds[:2]
+    c0 = int(math.floor((x0 - ox) / p))
+    r0 = int(math.floor((y0 - oy) / p))
+    shift = np.array([ox + c0 * p, oy + r0 * p])
+    local = shapely.get_coordinates(geom) - shift
+    key = (geom.geom_type, p, clearance, tuple(squares), np.round(local, 9).tobytes())
+    pat = _PATTERNS.get(key)
+    if pat is None:
+        shape = shapely.transform(geom, lambda xy: xy - shift)
+        frame = _InfiniteGrid(p)
+        pat = Near(nodes_near(shape, frame, clearance), moves_near(shape, frame, clearance),
+                   tuple(squares_near(shape, frame, h, c) for h, c in squares))
+        if len(_PATTERNS) >= _PATTERNS_MAX:
+            _PATTERNS.clear()
+        _PATTERNS[key] = pat
+    R, C = grid.rows, grid.cols
+
+    def inside(rr, cc):
+        return (rr >= 0) & (rr < R) & (cc >= 0) & (cc < C)
+
+    nr, nc = pat.nodes[0] + r0, pat.nodes[1] + c0
+    ok = inside(nr, nc)
+    mr, mc, mk = pat.moves[0] + r0, pat.moves[1] + c0, pat.moves[2]
+    mok = inside(mr, mc) & inside(mr + DIRS[mk, 0], mc + DIRS[mk, 1])
+    sq = []
+    for sr, sc in pat.squares:
+        sr, sc = sr + r0, sc + c0
+        sok = inside(sr, sc)
+        sq.append((sr[sok], sc[sok]))
+    return Near((nr[ok], nc[ok]), (mr[mok], mc[mok], mk[mok]), tuple(sq))
+
+
 # --------------------------------------------------------------------------------------
 # rasterising a design
 # --------------------------------------------------------------------------------------

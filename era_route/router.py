@@ -29,8 +29,7 @@ from shapely.geometry import LineString, Point, box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net, Pin
-from .raster import (Stencils, moves_near, nodes_near, path_halo, rasterise, squares_near,
-                     via_defs_by_pair)
+from .raster import Stencils, near, path_halo, rasterise, via_defs_by_pair
 from .result import NetResult, RoutingResult, Via, Wire
 from .search import ALGORITHMS, Searcher, warmup
 
@@ -285,20 +284,21 @@ class Router:
             else:
                 geoms = [(geom, centreline)]
             lay = site.layer
+            pairs = [j for j in (lay - 1, lay)  # vias with metal on this layer
+                     if 0 <= j < L - 1 and self.via_pairs[j] is not None]
             for gm, cl in geoms:
                 clr = w + s if cl else s + w / 2.0
-                rr, cc = nodes_near(gm, g, clr)
+                got = near(gm, g, clr, [(self.via_pairs[j].size / 2.0, s + w / 2.0 if cl else s)
+                                        for j in pairs])
+                rr, cc = got.nodes
                 nodes.append(lay * RC + rr * C + cc)
-                mr, mc, mk = moves_near(gm, g, clr)
+                mr, mc, mk = got.moves
                 mflat.append(lay * RC + mr * C + mc)
                 mbits.append(mk)
-                for j in (lay - 1, lay):  # vias with metal on this layer
-                    if 0 <= j < L - 1 and self.via_pairs[j] is not None:
-                        half = self.via_pairs[j].size / 2.0
-                        vr, vc = squares_near(gm, g, half, s + w / 2.0 if cl else s)
-                        v = vr * C + vc
-                        mflat += [j * RC + v, (j + 1) * RC + v]
-                        mbits += [np.full(len(v), UP), np.full(len(v), DOWN)]
+                for j, (vr, vc) in zip(pairs, got.squares):
+                    v = vr * C + vc
+                    mflat += [j * RC + v, (j + 1) * RC + v]
+                    mbits += [np.full(len(v), UP), np.full(len(v), DOWN)]
         node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, np.int64)
         own = self._owner.reshape(-1)
         cur = own[node_idx]

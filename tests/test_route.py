@@ -16,6 +16,7 @@ from pathlib import Path
 
 import klayout.db as db
 import numpy as np
+from shapely.geometry import box
 import pytest
 from hypothesis import HealthCheck, given, settings
 
@@ -504,46 +505,83 @@ def test_designgen_is_valid_and_deterministic():
         assert 20 <= x1 - x0 <= 60 and 20 <= y1 - y0 <= 60
 
 
-def test_pin_reservations_release_exactly_the_own_net():
-    """While a net routes, the grid is blocked exactly by everything but its own pins: the
-    obstacles plus the other nets' pin halos, computed here afresh net by net (including
-    nodes where two nets' pin halos overlap and each forbids different moves)."""
-    from era_route.raster import moves_near, nodes_near
-    from era_route.router import Router
-
+def _close_pins_design():
     d = base("close", die=(0, 0, 20, 12))
     # pins 1.5 pitches apart: their halos overlap, with different moves forbidden at shared nodes
     d["nets"] = [
         {"name": "a", "pins": [{"at": [5.5, 5.5]}, {"at": [15.5, 2.5]}]},
         {"name": "b", "pins": [{"at": [7.0, 6.5]}, {"at": [15.5, 9.5]}]},
     ]
-    design = er.load_design(d)
+    return er.load_design(d)
+
+
+@pytest.mark.parametrize("which", ["close", "dense"])
+def test_pin_reservations_release_exactly_the_own_net(which):
+    """While a net routes, the grid is blocked exactly by everything but its own pins: the
+    obstacles plus the other nets' pin halos, computed here afresh and directly on the grid,
+    net by net (the router computes each pin shape once and translates it; where two nets'
+    halos overlap each keeps its own forbidden moves)."""
+    from era_route.grid import DOWN, UP
+    from era_route.raster import moves_near, nodes_near, squares_near
+    from era_route.router import Router
+
+    design = _close_pins_design() if which == "close" else er.load_design(ROOT / "designs" / "dense.json")
     router = Router(design)
     w, s = design.rules.wire_width, design.rules.spacing
-    L, R, C = router.shape
+    L = router.shape[0]
 
     def halo(net_index):
+        """(blocked nodes, forbidden bits) of one net's pins, as dicts flat index -> value."""
         blocked = np.zeros(router.shape, dtype=bool)
         forb = np.zeros(router.shape, dtype=np.uint16)
         for site in router.sites[net_index]:
             geom, centreline = router._pin_copper(site)
-            clr = w + s if centreline else s + w / 2
-            rr, cc = nodes_near(geom, router.grid, clr)
-            blocked[site.layer, rr, cc] = True
-            mr, mc, mk = moves_near(geom, router.grid, clr)
-            np.bitwise_or.at(forb[site.layer], (mr, mc), (1 << mk).astype(np.uint16))
-        return blocked, forb
+            pieces = [(geom, centreline)]
+            if site.pin.rect is not None and site.stub is not None:
+                pieces.append((box(*site.pin.rect), False))
+            for gm, cl in pieces:
+                clr = w + s if cl else s + w / 2
+                rr, cc = nodes_near(gm, router.grid, clr)
+                blocked[site.layer, rr, cc] = True
+                mr, mc, mk = moves_near(gm, router.grid, clr)
+                np.bitwise_or.at(forb[site.layer], (mr, mc), (1 << mk).astype(np.uint16))
+                for j in (site.layer - 1, site.layer):
+                    if 0 <= j < L - 1:
+                        vr, vc = squares_near(gm, router.grid, design.vias[j].size / 2, s + w / 2 if cl else s)
+                        forb[j, vr, vc] |= 1 << UP
+                        forb[j + 1, vr, vc] |= 1 << DOWN
+        return np.flatnonzero(blocked), np.flatnonzero(forb), forb.reshape(-1)[np.flatnonzero(forb)]
 
-    halos = [halo(i) for i in range(2)]
-    shared = (halos[0][1] != 0) & (halos[1][1] != 0)
-    assert shared.any() and (halos[0][1][shared] != halos[1][1][shared]).any()
-    for i in range(2):
-        other_b, other_f = halos[1 - i]
+    halos = [halo(i) for i in range(len(design.nets))]
+    n = int(np.prod(router.shape))
+    block_count = np.zeros(n, dtype=np.int32)
+    bit_count = np.zeros((10, n), dtype=np.int32)
+    for nodes, fidx, fbits in halos:
+        block_count[nodes] += 1
+        for k in range(10):
+            bit_count[k, fidx[(fbits >> k) & 1 == 1]] += 1
+    if which == "close":
+        shared = [set(h[1].tolist()) for h in halos]
+        assert shared[0] & shared[1]  # the case this test is about
+
+    def expected(counts_b, counts_bits):
+        b = router.hard_blocked.reshape(-1) | (counts_b > 0)
+        f = router.hard_forb.reshape(-1).copy()
+        for k in range(10):
+            f |= ((counts_bits[k] > 0).astype(np.uint16) << k)
+        return b.reshape(router.shape), f.reshape(router.shape)
+
+    all_b, all_f = expected(block_count, bit_count)
+    for i, (nodes, fidx, fbits) in enumerate(halos):
+        own_b = np.zeros(n, dtype=np.int32)
+        own_b[nodes] = 1
+        own_bits = np.zeros((10, n), dtype=np.int32)
+        for k in range(10):
+            own_bits[k, fidx[(fbits >> k) & 1 == 1]] = 1
+        want_b, want_f = expected(block_count - own_b, bit_count - own_bits)
         router._release(i, True)
-        assert np.array_equal(router.searcher.blocked, router.hard_blocked | other_b)
-        assert np.array_equal(router.searcher.forbidden, router.hard_forb | other_f)
+        assert np.array_equal(router.searcher.blocked, want_b), design.nets[i].name
+        assert np.array_equal(router.searcher.forbidden, want_f), design.nets[i].name
         router._release(i, False)
-        both_b = halos[0][0] | halos[1][0]
-        both_f = halos[0][1] | halos[1][1]
-        assert np.array_equal(router.searcher.blocked, router.hard_blocked | both_b)
-        assert np.array_equal(router.searcher.forbidden, router.hard_forb | both_f)
+        assert np.array_equal(router.searcher.blocked, all_b)
+        assert np.array_equal(router.searcher.forbidden, all_f)
