@@ -29,7 +29,9 @@ from shapely.geometry import LineString, Point, box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net, Pin
-from .raster import Stencils, near, path_halo, rasterise, via_defs_by_pair
+from .halo import stamp_path
+from .halo import warmup as halo_warmup
+from .raster import Stencils, near, rasterise, via_defs_by_pair
 from .result import NetResult, RoutingResult, Via, Wire
 from .search import ALGORITHMS, Searcher, warmup
 
@@ -352,16 +354,9 @@ class Router:
 
     def _commit(self, paths: list[np.ndarray]) -> None:
         """Make a routed net's copper an obstacle for all later nets."""
-        flat_b = self.hard_blocked.reshape(-1)
-        flat_f = self.hard_forb.reshape(-1)
-        for path in paths:
-            halo = path_halo(path, self.stencils, self.shape)
-            flat_b[halo.nodes] = True
-            self.searcher.blocked[np.unravel_index(halo.nodes, self.shape)] = True
-            bits = (np.uint16(1) << halo.move_k.astype(np.uint16)).astype(np.uint16)
-            np.bitwise_or.at(flat_f, halo.move_index, bits)
-            ix = np.unravel_index(halo.move_index, self.shape)
-            self.searcher.forbidden[ix] |= bits
+        for path in paths:  # into the hard state and the searcher's grid alike
+            stamp_path(path, self.stencils, self.hard_blocked, self.hard_forb,
+                       self.searcher.blocked, self.searcher.forbidden)
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:
@@ -487,6 +482,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     progress(done, total, net_result) is called after each net (the CLI's progress bar).
     """
     warmup()  # load the compiled kernels now, so the first net's time is its own
+    halo_warmup()
     router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting)
     t0 = time.perf_counter()
     results = []

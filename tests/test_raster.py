@@ -404,6 +404,30 @@ def test_path_halo_brute_force(path, ws, vias):
     assert got_moves == exp_moves
 
 
+@pytest.mark.nojit
+@settings(max_examples=60, deadline=None)
+@given(paths(), st.sampled_from([(0.4, 0.4), (0.5, 0.5), (0.3, 0.6), (0.6, 0.3)]),
+       st.sampled_from([(0.6, 0.8), (0.2, 0.5)]))
+def test_stamp_path_equals_path_halo(path, ws, vias):
+    """The router's in-place Numba stamping blocks exactly what path_halo lists."""
+    from era_route.halo import stamp_path
+
+    shape = (3, 7, 7)
+    S = Stencils.build(1.0, *ws, list(vias))
+    halo = path_halo(path, S, shape)
+    want_b = np.zeros(shape, dtype=bool)
+    want_b.reshape(-1)[halo.nodes] = True
+    want_f = np.zeros(shape, dtype=np.uint16)
+    np.bitwise_or.at(want_f.reshape(-1), halo.move_index, (1 << halo.move_k).astype(np.uint16))
+    # the second pair of arrays is a strided view, as the searcher's padded grid is
+    b, f = np.zeros(shape, dtype=bool), np.zeros(shape, dtype=np.uint16)
+    pb, pf = np.zeros((3, 9, 9), dtype=bool), np.zeros((3, 9, 9), dtype=np.uint16)
+    stamp_path(np.array(path), S, b, f, pb[:, 1:-1, 1:-1], pf[:, 1:-1, 1:-1])
+    assert np.array_equal(b, want_b) and np.array_equal(f, want_f)
+    assert np.array_equal(pb[:, 1:-1, 1:-1], want_b) and np.array_equal(pf[:, 1:-1, 1:-1], want_f)
+    assert not pb[:, 0].any() and not pb[:, -1].any() and not pb[:, :, 0].any() and not pb[:, :, -1].any()
+
+
 def test_apply_offsets_clip():
     offs = np.array([[0, 0], [0, 1], [-1, 0], [5, 5]])
     flat = apply_offsets([0, 0], [0, 2], offs, (3, 3))

@@ -1,0 +1,157 @@
+"""Stamping a routed path's halo into the grid: a Numba kernel over `raster.Stencils`.
+
+`raster.path_halo` is the reference (numpy, returns index arrays); `stamp_path` applies the
+same stencils in place, without temporaries, because the router does it for every net.
+The stencils are packed into one offset table (`pack`) so the kernel takes plain arrays.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from .grid import DIRS, DOWN, UP
+from .raster import Stencils
+
+NUMBA_OPTS = dict(cache=True, nogil=True)
+_DR = np.ascontiguousarray(DIRS[:, 0])
+_DC = np.ascontiguousarray(DIRS[:, 1])
+
+# stencil ids in the packed table; per via pair j the ids start at _PAIR0 + j * _PER_PAIR
+SEG_NODES, SEG_MOVES, NODE_NODES, NODE_MOVES = 0, 8, 16, 17
+_PAIR0, _PER_PAIR = 18, 11  # seg_vias[j][k] (8), node_vias[j], via_nodes[j], via_moves[j]
+
+
+@lru_cache(maxsize=16)
+def pack(stencils: Stencils) -> tuple[np.ndarray, np.ndarray]:
+    """(off (n, 3) int64 rows (dr, dc, k), start (ids + 1,) int64): stencil `i` is
+    off[start[i]:start[i + 1]]; node and via stencils carry k = -1."""
+    P = len(stencils.via_sizes)
+    parts: list[np.ndarray] = []
+
+    def nodes(a):
+        a = np.asarray(a, dtype=np.int64).reshape(-1, 2)
+        return np.concatenate([a, np.full((len(a), 1), -1, dtype=np.int64)], axis=1)
+
+    def moves(a):
+        return np.asarray(a, dtype=np.int64).reshape(-1, 3)
+
+    parts += [nodes(stencils.seg_nodes[k]) for k in range(8)]
+    parts += [moves(stencils.seg_moves[k]) for k in range(8)]
+    parts += [nodes(stencils.node_nodes), moves(stencils.node_moves)]
+    for j in range(P):
+        parts += [nodes(stencils.seg_vias[j][k]) for k in range(8)]
+        parts += [nodes(stencils.node_vias[j]), nodes(stencils.via_nodes[j]), moves(stencils.via_moves[j])]
+    for j in range(P):
+        parts += [nodes(stencils.via_vias[j][j2]) for j2 in range(P)]
+    start = np.zeros(len(parts) + 1, dtype=np.int64)
+    start[1:] = np.cumsum([len(p) for p in parts])
+    return np.ascontiguousarray(np.concatenate(parts)), start
+
+
+@njit(**NUMBA_OPTS)
+def _block(sid, lay, r, c, off, start, blocked, blocked2):
+    R = blocked.shape[1]
+    C = blocked.shape[2]
+    for i in range(start[sid], start[sid + 1]):
+        rr = r + off[i, 0]
+        cc = c + off[i, 1]
+        if 0 <= rr < R and 0 <= cc < C:
+            blocked[lay, rr, cc] = True
+            blocked2[lay, rr, cc] = True
+
+
+@njit(**NUMBA_OPTS)
+def _forbid(sid, lay, r, c, off, start, forb, forb2, dr, dc):
+    R = forb.shape[1]
+    C = forb.shape[2]
+    for i in range(start[sid], start[sid + 1]):
+        rr = r + off[i, 0]
+        cc = c + off[i, 1]
+        k = off[i, 2]
+        er = rr + dr[k]
+        ec = cc + dc[k]
+        if 0 <= rr < R and 0 <= cc < C and 0 <= er < R and 0 <= ec < C:
+            bit = np.uint16(1 << k)
+            forb[lay, rr, cc] |= bit
+            forb2[lay, rr, cc] |= bit
+
+
+@njit(**NUMBA_OPTS)
+def _vias(sid, i, r, c, off, start, forb, forb2):
+    """Forbid the via between layers i and i + 1 at each stencil position."""
+    R = forb.shape[1]
+    C = forb.shape[2]
+    up = np.uint16(1 << UP)
+    down = np.uint16(1 << DOWN)
+    for n in range(start[sid], start[sid + 1]):
+        rr = r + off[n, 0]
+        cc = c + off[n, 1]
+        if 0 <= rr < R and 0 <= cc < C:
+            forb[i, rr, cc] |= up
+            forb2[i, rr, cc] |= up
+            forb[i + 1, rr, cc] |= down
+            forb2[i + 1, rr, cc] |= down
+
+
+@njit(**NUMBA_OPTS)
+def _end(lay, r, c, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
+    """The round wire end at a node: the single-node stencils."""
+    _block(NODE_NODES, lay, r, c, off, start, blocked, blocked2)
+    _forbid(NODE_MOVES, lay, r, c, off, start, forb, forb2, dr, dc)
+    for i in (lay - 1, lay):
+        if 0 <= i < L - 1 and i < n_pairs:
+            _vias(_PAIR0 + i * _PER_PAIR + 8, i, r, c, off, start, forb, forb2)
+
+
+@njit(**NUMBA_OPTS)
+def _stamp(path, n_pairs, off, start, blocked, forb, blocked2, forb2, dr, dc):
+    L = blocked.shape[0]
+    n = path.shape[0]
+    if n == 1:
+        _end(path[0, 0], path[0, 1], path[0, 2], n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+    for s in range(n - 1):
+        la, ra, ca = path[s, 0], path[s, 1], path[s, 2]
+        lb = path[s + 1, 0]
+        if la == lb:  # a planar segment along move k
+            ddr = path[s + 1, 1] - ra
+            ddc = path[s + 1, 2] - ca
+            k = 0
+            for m in range(8):
+                if dr[m] == ddr and dc[m] == ddc:
+                    k = m
+            _block(SEG_NODES + k, la, ra, ca, off, start, blocked, blocked2)
+            _forbid(SEG_MOVES + k, la, ra, ca, off, start, forb, forb2, dr, dc)
+            for i in (la - 1, la):
+                if 0 <= i < L - 1 and i < n_pairs:
+                    _vias(_PAIR0 + i * _PER_PAIR + k, i, ra, ca, off, start, forb, forb2)
+        else:  # a via: its square on both layers, and the wire ends there
+            j = min(la, lb)
+            base = _PAIR0 + j * _PER_PAIR
+            for lay in (j, j + 1):
+                _block(base + 9, lay, ra, ca, off, start, blocked, blocked2)
+                _forbid(base + 10, lay, ra, ca, off, start, forb, forb2, dr, dc)
+                for i in (lay - 1, lay):
+                    if 0 <= i < L - 1 and i < n_pairs:
+                        _vias(_PAIR0 + n_pairs * _PER_PAIR + j * n_pairs + i, i, ra, ca, off, start, forb, forb2)
+            _end(la, ra, ca, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+            _end(lb, ra, ca, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+
+
+def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbidden: np.ndarray,
+               blocked2: np.ndarray, forbidden2: np.ndarray) -> None:
+    """Block, in both pairs of (layers, rows, cols) arrays, what the copper of a routed path
+    ((n, 3) layer/row/col nodes, one move apart) blocks for other nets: the same as
+    `raster.path_halo`, including the path's own nodes."""
+    off, start = pack(stencils)
+    _stamp(np.ascontiguousarray(path, dtype=np.int64), len(stencils.via_sizes), off, start,
+           blocked, forbidden, blocked2, forbidden2, _DR, _DC)
+
+
+def warmup() -> None:
+    """Compile (or load from cache) the stamping kernel on a tiny grid."""
+    st = Stencils.build(1.0, 0.4, 0.4, [0.4])
+    z = np.zeros((2, 3, 3), dtype=bool), np.zeros((2, 3, 3), dtype=np.uint16)
+    stamp_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, *z)
