@@ -288,16 +288,15 @@ def test_era_equals_ra_regressions(case):
 
 
 def test_generation_counter_wraparound():
-    """Queries across the stamp reset (generation near 2**31) still give fresh results."""
+    """Queries across the stamp reset (generation near kernels.GEN_LIMIT) still give fresh
+    results. White-box: it sets the Searcher's private generation counter."""
     rng = np.random.default_rng(7)
     blocked = rng.random((12, 12)) < 0.3
     blocked[0, 0] = blocked[11, 11] = blocked[0, 11] = False
     s = Searcher(blocked)
-    if not hasattr(s, "_gen"):
-        pytest.skip("Searcher has no generation counter")
     expect = {alg: find_path(blocked, (0, 0), (11, 11), algorithm=alg) for alg in ALGS}
     import era_route.kernels as K
-    s._gen = getattr(K, "GEN_LIMIT", 2**31 - 1) - 4  # the next queries cross the reset
+    s._gen = K.GEN_LIMIT - 4  # the next queries cross the reset
     for i in range(8):
         for alg in ALGS:
             goal = (11, 11) if i % 2 == 0 else (0, 11)
