@@ -154,4 +154,6 @@ def warmup() -> None:
     """Compile (or load from cache) the stamping kernel on a tiny grid."""
     st = Stencils.build(1.0, 0.4, 0.4, [0.4])
     z = np.zeros((2, 3, 3), dtype=bool), np.zeros((2, 3, 3), dtype=np.uint16)
-    stamp_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, *z)
+    # the router passes the searcher's grid as strided views of its padded arrays
+    pb, pf = np.zeros((2, 5, 5), dtype=bool), np.zeros((2, 5, 5), dtype=np.uint16)
+    stamp_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, pb[:, 1:-1, 1:-1], pf[:, 1:-1, 1:-1])
