@@ -6,7 +6,7 @@ Arrays in, status codes and arrays out; this module imports only numpy and numba
 Grid. The caller pads every layer of the (layers, rows, cols) grid with a ring of blocked
 cells, so a node is a flat index into (layers, rows + 2, cols + 2) and a planar neighbour is
 node + delta with no bounds check. Moves 0..7 are planar (numbering of `era_route.grid`),
-8 is up a layer and 9 down (checked against the layer count). `blocked` is uint8 (1 = blocked);
+8 is up a layer and 9 down (checked against the layer count). `blocked` is bool (True = blocked);
 `forbidden` is uint16 with bit k forbidding the move k out of a node (a length-1 array when
 there is none).
 
@@ -20,7 +20,9 @@ Node state. `mark[n] = gen << MARK_SHIFT | closed << 4 | (pred + 1)` (int32) hol
 query stamp (n belongs to the current query only if `mark >> MARK_SHIFT == gen`, so nothing
 proportional to the grid is cleared between queries), A*'s closed flag and the move that
 reached n (pred = -1 at a start). It is the only per-node array read for every neighbour,
-so it is kept compact. The rest lives in one int32 record `rec[n] = (next, p, q, v)`, one
+so it is kept compact; ERA* and RA* test the stamps of all 8 planar neighbours without a
+branch (a bit mask of the undiscovered ones, ANDed with the free moves) and then walk only
+the remaining moves, in increasing order, with a lowest-set-bit table (`LOW_BIT`). The rest lives in one int32 record `rec[n] = (next, p, q, v)`, one
 cache line touched per push and per pop: `next` links n into its queue bucket, p, q, v are
 ERA*'s D or RA*/A*'s g.
 
@@ -35,10 +37,15 @@ only if their q differ by >= 408 (the convergents of sqrt(2)), so on grids of up
 hundred cells per side the walk never happens; buckets come in groups of 64 with a node
 count each (`gcount`), so the scan for the next non-empty bucket skips empty groups whole.
 A* also keeps `prv` (a doubly linked list) to unlink a node whose g
-improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. Starts are
-handed over sorted by key and fed in lazily, so their keys may spread over any range; a
-start is fed as soon as the queue minimum reaches its FEED_SCALE bucket, which makes the
-order (and so the returned path) independent of BUCKET_SCALE.
+improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. The kernel
+drops repeated starts (the first occurrence stays), orders them by key h(start) (stable)
+and feeds them in lazily, so their keys may spread over any range; a start is fed as soon
+as the queue minimum reaches its FEED_SCALE bucket, which makes the order (and so the
+returned path) independent of BUCKET_SCALE.
+
+Path. `path_cells` walks the predecessors from the goal once to count the nodes and the
+orthogonal, diagonal and via moves, then fills the (n, 2) or (n, 3) unpadded cells.
+`flat_cells` validates a start array and turns it into flat indices.
 
 Coordinates. Row, column and layer come from the flat index by multiplying with a
 precomputed reciprocal, not by integer division: for t = r*C + c with 0 <= c < C,
@@ -89,6 +96,10 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 # `era_route.tables` indexed directly by the feature code (one table look-up, not two)
 INC_P_CODE = np.ascontiguousarray(INC_P[CASE_OF_CODE]).astype(np.int32)
 INC_Q_CODE = np.ascontiguousarray(INC_Q[CASE_OF_CODE]).astype(np.int32)
+
+
+# LOW_BIT[m]: the lowest set bit of a 10-bit move set m (m > 0), to walk the moves in order
+LOW_BIT = np.array([0] + [(m & -m).bit_length() - 1 for m in range(1, 1 << 10)], dtype=np.uint8)
 
 
 def n_buckets(window: float) -> int:
@@ -234,19 +245,18 @@ def _make_search(alg: int):
     slower: more registers live in the hot loop)."""
 
     @njit(**NUMBA_OPTS)
-    def search(blocked, forbidden, shape, corner_cutting, via_cost,
-               starts, start_key, start_p, start_q, goal, max_expansions,
-               gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q):
-        """One query. Returns (status, expanded, pushed).
+    def search(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal, max_expansions,
+               gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q, low_bit):
+        """One query. Returns (status, expanded, pushed); `path_cells` then reads the path.
 
-        shape: padded (L, R, C). starts: flat indices sorted by start_key = h(start), the key
-        they enter the queue with; start_p/q: their initial counters (ERA*: D = h(start), so that
-        with several starts D orders the queue like f = g + h; RA*/A*: g = 0).
+        shape: padded (L, R, C). starts: flat indices of the start nodes in any order,
+        repeats allowed (the first occurrence counts), all free; goal: flat index.
         mark, rec: the node state (see the module docstring); prv: A*'s back links (any
         length-1 array otherwise); head/tail/tkey: the buckets; gcount: nodes queued per group
         of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s increments by feature code and move
         (INC_P_CODE, INC_Q_CODE; passed in rather than read as globals, which numba would freeze
-        into its on-disk cache, stale if the tables module changed).
+        into its on-disk cache, stale if the tables module changed); low_bit: LOW_BIT. (The
+        kernel calls no dispatcher held in a closure variable: numba could not cache it.)
         """
         L = shape[0]
         SR = shape[2]
@@ -273,12 +283,43 @@ def _make_search(alg: int):
         tail[:] = -1
         gcount[:] = 0
 
-        n_starts = starts.shape[0]
-        for i in range(n_starts):
+        # the starts: drop repeats (the first occurrence stays: its mark has the stamp),
+        # then order them by h (stable); each enters the queue with key h(start), with
+        # D = h(start) for ERA* (so that with several starts D orders the queue like
+        # f = g + h) and g = 0 for RA*/A*
+        n_in = starts.shape[0]
+        ustart = np.empty(n_in, dtype=np.int64)
+        ukey = np.empty(n_in, dtype=np.float64)
+        up = np.empty(n_in, dtype=np.int64)
+        uq = np.empty(n_in, dtype=np.int64)
+        n_starts = 0
+        for i in range(n_in):
             s = starts[i]
+            if (mark[s] >> MARK_SHIFT) == gen:
+                continue
             mark[s] = mark0  # pred = -1
-            rec[s, F_P] = start_p[i]
-            rec[s, F_Q] = start_q[i]
+            t = s - _div(s, inv_sl) * SL
+            r = _div(t, inv_sr)
+            a = abs(gc - (t - r * SR))
+            b = abs(gr - r)
+            lo = min(a, b)
+            hp = max(a, b) - lo
+            ustart[n_starts] = s
+            ukey[n_starts] = hp + lo * SQRT2
+            up[n_starts] = hp
+            uq[n_starts] = lo
+            n_starts += 1
+        if n_starts > 1:
+            order = np.argsort(ukey[:n_starts], kind="mergesort")
+            ustart = ustart[order]
+            ukey = ukey[order]
+            up = up[order]
+            uq = uq[order]
+        start_key = ukey
+        for i in range(n_starts):
+            s = ustart[i]
+            rec[s, F_P] = up[i] if era else 0
+            rec[s, F_Q] = uq[i] if era else 0
             rec[s, F_V] = 0
             if s == goal and not astar:
                 return FOUND, 0, 0
@@ -304,7 +345,7 @@ def _make_search(alg: int):
                     m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
                         break
-                _push(starts[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
+                _push(ustart[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
                       era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                 b = _bucket(sk, BUCKET_SCALE)
                 if qsize == 0 or b < cur:
@@ -359,21 +400,27 @@ def _make_search(alg: int):
                     moves |= 1 << 9
             if has_forb:
                 moves &= ~np.int64(forbidden[node])
+            if not astar:
+                # drop the neighbours already discovered: all 8 stamps are tested without a
+                # branch (the marks of the blocked ones are in the same cache lines)
+                seen_bits = 0
+                for k in range(8):
+                    seen_bits |= np.int64((mark[node + delta[k]] >> MARK_SHIFT) == gen) << k
+                if moves & 0x100 and (mark[node + SL] >> MARK_SHIFT) == gen:
+                    seen_bits |= 0x100
+                if moves & 0x200 and (mark[node - SL] >> MARK_SHIFT) == gen:
+                    seen_bits |= 0x200
+                moves &= ~seen_bits
 
-            k = -1
             while moves != 0:
-                k += 1
-                bit = moves & 1
-                moves >>= 1
-                if bit == 0:
-                    continue
+                k = np.int64(low_bit[moves])  # the moves in increasing order
+                moves &= moves - 1
                 n = node + delta[k]
-                mk = mark[n]
-                seen = (mk >> MARK_SHIFT) == gen
-                if seen and not astar:
-                    continue
-                if astar and seen and (mk & CLOSED_BIT):
-                    continue
+                if astar:
+                    mk = mark[n]
+                    seen = (mk >> MARK_SHIFT) == gen
+                    if seen and (mk & CLOSED_BIT):
+                        continue
                 # cost counters and key of n
                 v2 = nv
                 if era:
@@ -454,36 +501,65 @@ def _step_back(n, k, SR, SL):
 
 
 @njit(**NUMBA_OPTS)
-def path_length_nodes(mark, goal, shape):
-    """Number of nodes on the path that ends at goal (walking predecessors)."""
+def path_cells(mark, goal, shape, ndim):
+    """The path that ends at goal, walking the predecessors in `mark`: (cells, orth, diag,
+    vias), cells (n, ndim) unpadded from start to goal ((row, col) for ndim 2, else
+    (layer, row, col)), and its counts of orthogonal, diagonal and via moves."""
     SR = shape[2]
     SL = shape[1] * shape[2]
     n = goal
     count = 1
+    orth = 0
+    diag = 0
+    vias = 0
     k = (mark[n] & 15) - 1
     while k != -1:
+        if k >= 8:
+            vias += 1
+        elif k & 1:
+            diag += 1
+        else:
+            orth += 1
         n = _step_back(n, k, SR, SL)
         k = (mark[n] & 15) - 1
         count += 1
-    return count
-
-
-@njit(**NUMBA_OPTS)
-def reconstruct(mark, goal, shape, out):
-    """Fill out (n, 3) with unpadded (layer, row, col) from start to goal."""
-    SR = shape[2]
-    SL = shape[1] * shape[2]
+    out = np.empty((count, ndim), dtype=np.int64)
     n = goal
-    i = out.shape[0] - 1
+    i = count - 1
     while True:
         layer = n // SL
         t = n - layer * SL
         r = t // SR
-        out[i, 0] = layer
-        out[i, 1] = r - 1
-        out[i, 2] = t - r * SR - 1
+        if ndim == 3:
+            out[i, 0] = layer
+        out[i, ndim - 2] = r - 1
+        out[i, ndim - 1] = t - r * SR - 1
         k = (mark[n] & 15) - 1
         if k == -1:
             break
         n = _step_back(n, k, SR, SL)
         i -= 1
+    return out, orth, diag, vias
+
+
+@njit(**NUMBA_OPTS)
+def flat_cells(cells, shape, blocked):
+    """Padded flat indices of (n, d) cells (d = 2: row, col on layer 0; d = 3: layer, row,
+    col), and whether all are inside the grid and free (if not, the indices are invalid)."""
+    L = shape[0]
+    R = shape[1] - 2
+    C = shape[2] - 2
+    n = cells.shape[0]
+    d = cells.shape[1]
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        layer = cells[i, 0] if d == 3 else 0
+        r = cells[i, d - 2]
+        c = cells[i, d - 1]
+        if layer < 0 or layer >= L or r < 0 or r >= R or c < 0 or c >= C:
+            return out, False
+        f = (layer * (R + 2) + r + 1) * (C + 2) + c + 1
+        if blocked[f]:
+            return out, False
+        out[i] = f
+    return out, True

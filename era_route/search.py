@@ -113,6 +113,8 @@ class Searcher:
         self._prv: np.ndarray | None = None  # A*'s back links, allocated by the first A* query
         self._no_prv = np.zeros(1, dtype=np.int32)
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
+        self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
 
     # the grid, as writable views -------------------------------------------------------
     @property
@@ -126,6 +128,7 @@ class Searcher:
         if self._forbidden is None:
             L, R, C = self.shape
             self._forbidden = np.zeros((L, R + 2, C + 2), dtype=np.uint16)
+            self._flat_forbidden = self._forbidden.reshape(-1)
         return self._forbidden[:, 1:-1, 1:-1]
 
     def flat_index(self, cells: np.ndarray) -> np.ndarray:
@@ -159,15 +162,68 @@ class Searcher:
             raise SearchError(f"{name} {shown(int(np.argmax(blocked)))} is a blocked cell")
         return arr
 
-    def _buckets(self, alg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        step = 4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2
-        window = max(step, self.via_cost if self.shape[0] > 1 else 0.0) + 1.0
-        nb = K.n_buckets(window)
-        if nb not in self._heads:
-            self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32),
-                               np.empty(nb, dtype=np.float64),
-                               np.empty(nb >> K.GROUP_SHIFT, dtype=np.int32))
-        return self._heads[nb]
+    def _fast_flat(self, value) -> int:
+        """Padded flat index of one cell given as a tuple/list of ints or a 1-D integer array,
+        if it is inside the grid and free; else -1 (then the general path validates it and
+        raises the error)."""
+        tv = type(value)
+        if tv is np.ndarray:
+            if value.ndim != 1 or value.dtype.kind not in "iu":
+                return -1
+            value = value.tolist()
+        elif tv is not tuple and tv is not list:
+            return -1
+        L, R, C = self.shape
+        if self.ndim == 2:
+            if len(value) != 2:
+                return -1
+            r, c = value
+            layer = 0
+        else:
+            if len(value) != 3:
+                return -1
+            layer, r, c = value
+        for v in (layer, r, c):
+            if type(v) is not int and not isinstance(v, np.integer):
+                return -1
+        if not (0 <= layer < L and 0 <= r < R and 0 <= c < C):
+            return -1
+        f = (int(layer) * (R + 2) + int(r) + 1) * (C + 2) + int(c) + 1
+        if self._flat_blocked[f]:
+            return -1
+        return f
+
+    def _start_flats(self, value) -> np.ndarray:
+        """Padded flat indices of the start cells (validated; repeats are left to the kernel)."""
+        arr = np.asarray(value)
+        if arr.dtype.kind in "iu" and arr.ndim == 2 and arr.shape[0] > 0 and arr.shape[1] == self.ndim:
+            flat, ok = K.flat_cells(np.ascontiguousarray(arr, dtype=np.int64), self.padded_shape,
+                                    self._flat_blocked)
+            if ok:
+                return flat
+        cells = self._cells(value, "start")  # raises the error, if any
+        return self.flat_index(cells)
+
+    def _query_state(self, alg: int) -> tuple:
+        """(head, tail, tkey, gcount, prv) for algorithm alg, allocated once."""
+        key = (alg, self.via_cost)
+        st = self._state.get(key)
+        if st is None:
+            step = 4 * SQRT2 if alg == K.ALG_ASTAR else 2 * SQRT2
+            window = max(step, self.via_cost if self.shape[0] > 1 else 0.0) + 1.0
+            nb = K.n_buckets(window)
+            if nb not in self._heads:
+                self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32),
+                                   np.empty(nb, dtype=np.float64),
+                                   np.empty(nb >> K.GROUP_SHIFT, dtype=np.int32))
+            if alg == K.ALG_ASTAR:
+                if self._prv is None:
+                    self._prv = np.full(self._mark.size, 0, dtype=np.int32)
+                prv = self._prv
+            else:
+                prv = self._no_prv
+            st = self._state[key] = self._heads[nb] + (prv, K.SEARCH[alg])
+        return st
 
     def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0) -> Path:
         """Path from `start` (a cell, or a sequence of cells: the path leaves from whichever
@@ -175,58 +231,40 @@ class Searcher:
         if algorithm not in ALGORITHMS:
             raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
         alg = ALGORITHMS[algorithm]
-        starts = self._cells(start, "start")
-        goal_cell = self._cells(goal, "goal")
-        if len(goal_cell) != 1:
-            raise SearchError("goal must be a single cell")
-        goal_cell = goal_cell[0]
+        # fast path: one start given as a tuple/list/1-D array of ints (plain comparisons);
+        # anything else, or any invalid cell, goes through the general validation
+        f = self._fast_flat(start)
+        if f >= 0:
+            starts = self._one_start
+            starts[0] = f
+        else:
+            starts = self._start_flats(start)
+        goal_flat = self._fast_flat(goal)
+        if goal_flat < 0:
+            goal_cell = self._cells(goal, "goal")
+            if len(goal_cell) != 1:
+                raise SearchError("goal must be a single cell")
+            goal_flat = int(self.flat_index(goal_cell)[0])
         if not isinstance(max_expansions, (int, np.integer)) or max_expansions < 0:
             raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
-
-        # drop repeated starts, keep the first occurrence, then order by h (stable)
-        flat = self.flat_index(starts)
-        _, first = np.unique(flat, return_index=True)
-        keep = np.sort(first)
-        starts, flat = starts[keep], flat[keep]
-        a = np.abs(starts[:, 2] - goal_cell[2])
-        b = np.abs(starts[:, 1] - goal_cell[1])
-        hq = np.minimum(a, b)
-        hp = np.maximum(a, b) - hq
-        hkey = hp + hq * SQRT2
-        order = np.argsort(hkey, kind="stable")
-        flat, hp, hq, hkey = flat[order], hp[order], hq[order], hkey[order]
-        if alg == K.ALG_ERA:
-            sp, sq = hp.astype(np.int32), hq.astype(np.int32)
-        else:
-            sp = np.zeros(len(flat), dtype=np.int32)
-            sq = np.zeros(len(flat), dtype=np.int32)
 
         self._gen += 1
         if self._gen >= K.GEN_LIMIT:
             self._mark[:] = 0
             self._gen = 1
-        head, tail, tkey, gcount = self._buckets(alg)
-        if alg == K.ALG_ASTAR and self._prv is None:
-            self._prv = np.full(self._mark.size, 0, dtype=np.int32)
-        prv = self._prv if alg == K.ALG_ASTAR else self._no_prv
-        forb = self._no_forbidden if self._forbidden is None else self._forbidden.reshape(-1)
-        goal_flat = int(self.flat_index(goal_cell[None])[0])
-        status, expanded, _pushed = K.SEARCH[alg](
+        head, tail, tkey, gcount, prv, kernel = self._query_state(alg)
+        forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
+        status, expanded, _pushed = kernel(
             self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
-            flat, hkey.astype(np.float64), sp, sq, goal_flat, int(max_expansions),
+            starts, goal_flat, int(max_expansions),
             self._gen, self._mark, self._rec, prv, head, tail, tkey, gcount,
-            K.INC_P_CODE, K.INC_Q_CODE)
+            K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         if status != K.FOUND:
-            cells = np.empty((0, self.ndim), dtype=np.int64)
-            return Path(False, cells, 0.0, 0, 0.0, int(expanded), algorithm,
-                        "limit" if status == K.LIMIT else "unreachable")
-        n = K.path_length_nodes(self._mark, goal_flat, self.padded_shape)
-        out = np.empty((n, 3), dtype=np.int64)
-        K.reconstruct(self._mark, goal_flat, self.padded_shape, out)
-        if self.ndim == 2:
-            out = np.ascontiguousarray(out[:, 1:])
-        length, vias = path_metrics(out)
-        return Path(True, out, length, vias, length + vias * self.via_cost, int(expanded), algorithm, "found")
+            return Path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
+                        algorithm, "limit" if status == K.LIMIT else "unreachable")
+        cells, orth, diag, vias = K.path_cells(self._mark, goal_flat, self.padded_shape, self.ndim)
+        length = orth + diag * SQRT2  # as path_metrics computes it from the cells
+        return Path(True, cells, length, vias, length + vias * self.via_cost, expanded, algorithm, "found")
 
 
 def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequence[int] | np.ndarray, *,
