@@ -12,12 +12,16 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from .grid import DIRS, DOWN, UP
+from . import grid
 from .raster import Stencils
 
 NUMBA_OPTS = dict(cache=True, nogil=True)
-_DR = np.ascontiguousarray(DIRS[:, 0])
-_DC = np.ascontiguousarray(DIRS[:, 1])
+_DR = np.ascontiguousarray(grid.DIRS[:, 0])
+_DC = np.ascontiguousarray(grid.DIRS[:, 1])
+# the via move bits as literals of this module: numba freezes globals into its on-disk cache,
+# which is refreshed when this file changes, not when grid.py does
+UP, DOWN = 8, 9
+assert (UP, DOWN) == (grid.UP, grid.DOWN)
 
 # stencil ids in the packed table; per via pair j the ids start at _PAIR0 + j * _PER_PAIR
 SEG_NODES, SEG_MOVES, NODE_NODES, NODE_MOVES = 0, 8, 16, 17
@@ -145,9 +149,16 @@ def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbid
     """Block, in both pairs of (layers, rows, cols) arrays, what the copper of a routed path
     ((n, 3) layer/row/col nodes, one move apart) blocks for other nets: the same as
     `raster.path_halo`, including the path's own nodes."""
+    path = np.ascontiguousarray(path, dtype=np.int64).reshape(-1, 3)
+    step = np.abs(np.diff(path, axis=0))
+    planar = step[:, 0] == 0
+    if (step.max(initial=0) > 1) or np.any(~planar & (step[:, 1:].sum(axis=1) != 0)):
+        raise ValueError("a path step is not a move (planar 8-neighbour or a via in place)")
+    lower = np.minimum(path[:-1, 0], path[1:, 0])[~planar]
+    if lower.size and lower.max() >= len(stencils.via_sizes):
+        raise ValueError(f"no via size for layers {int(lower.max())}-{int(lower.max()) + 1}")
     off, start = pack(stencils)
-    _stamp(np.ascontiguousarray(path, dtype=np.int64), len(stencils.via_sizes), off, start,
-           blocked, forbidden, blocked2, forbidden2, _DR, _DC)
+    _stamp(path, len(stencils.via_sizes), off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
 
 
 def warmup() -> None:

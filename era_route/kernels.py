@@ -13,8 +13,9 @@ there is none).
 Costs, held exactly. A cost is p + q*sqrt(2) + v*via_cost for int32 counters p, q, v
 (orthogonal units, diagonal units, vias). The float key that orders the queue is computed
 afresh from the counters each time, never accumulated, so there is no drift: for
-|p|, |q| < 2**22, distinct p + q*sqrt(2) differ by more than 1e-7 while the float error is
-below 1e-9, so comparing keys is comparing exact values (exactly so for integer via costs).
+|p|, |q| < 2**22, distinct p + q*sqrt(2) differ by at least 1/(|p| + sqrt(2)|q|) ~ 9.9e-8
+(as |p^2 - 2q^2| >= 1) while the float error stays below about 2e-9, a 50x margin, so
+comparing keys is comparing exact values (exactly so for integer via costs).
 
 Node state. `mark[n] = gen << MARK_SHIFT | closed << 4 | (pred + 1)` (int32) holds the
 query stamp (n belongs to the current query only if `mark >> MARK_SHIFT == gen`, so nothing
@@ -22,9 +23,9 @@ proportional to the grid is cleared between queries), A*'s closed flag and the m
 reached n (pred = -1 at a start). It is the only per-node array read for every neighbour,
 so it is kept compact; ERA* and RA* test the stamps of all 8 planar neighbours without a
 branch (a bit mask of the undiscovered ones, ANDed with the free moves) and then walk only
-the remaining moves, in increasing order, with a lowest-set-bit table (`LOW_BIT`). The rest lives in one int32 record `rec[n] = (next, p, q, v)`, one
-cache line touched per push and per pop: `next` links n into its queue bucket, p, q, v are
-ERA*'s D or RA*/A*'s g.
+the remaining moves, in increasing order, with a lowest-set-bit table (`LOW_BIT`). The
+rest lives in a record of four int32 `rec[n] = (next, p, q, v)`, one cache line touched per
+push and per pop: `next` links n into its queue bucket, p, q, v are ERA*'s D or RA*/A*'s g.
 
 Queue. Keys never decrease while a query runs and a push exceeds the last pop by at most
 `window` (2*sqrt(2) for ERA*/RA*, 4*sqrt(2) for A*, or the via cost), so the open list is a
@@ -35,7 +36,10 @@ to within a bucket width), then it walks the bucket from its head, recomputing t
 from the counters. With BUCKET_SCALE = 512 two different p + q*sqrt(2) share a bucket
 only if their q differ by >= 408 (the convergents of sqrt(2)), so on grids of up to a few
 hundred cells per side the walk never happens; buckets come in groups of 64 with a node
-count each (`gcount`), so the scan for the next non-empty bucket skips empty groups whole.
+count each (`gcount`), so the scan for the next non-empty bucket skips empty groups whole,
+and a query empties only the groups the previous one left non-empty (it stopped at the
+goal), not every bucket: with a large via cost there are many. (For non-integer via costs
+different keys can share a bucket more often; the walk keeps them in order.)
 A* also keeps `prv` (a doubly linked list) to unlink a node whose g
 improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. The kernel
 drops repeated starts (the first occurrence stays), orders them by key h(start) (stable)
@@ -279,9 +283,14 @@ def _make_search(alg: int):
         gr = _div(goal_t, inv_sr)
         gc = goal_t - gr * SR
 
-        head[:] = -1
-        tail[:] = -1
-        gcount[:] = 0
+        # buckets left non-empty by the last query (it stopped at the goal): empty them. Only
+        # groups with nodes are touched, so this costs O(buckets / 64), not O(buckets)
+        for g in range(gcount.shape[0]):
+            if gcount[g] != 0:
+                for b in range(g << GROUP_SHIFT, (g + 1) << GROUP_SHIFT):
+                    head[b] = -1
+                    tail[b] = -1
+                gcount[g] = 0
 
         # the starts: drop repeats (the first occurrence stays: its mark has the stamp),
         # then order them by h (stable); each enters the queue with key h(start), with

@@ -93,7 +93,7 @@ class Searcher:
         self._blocked[:, 1:-1, 1:-1] = grid
         self._flat_blocked = self._blocked.reshape(-1)
         self.corner_cutting = bool(corner_cutting)
-        self.via_cost = float(via_cost)
+        self._via_cost = float(via_cost)
         self._forbidden: np.ndarray | None = None
         self._no_forbidden = np.zeros(1, dtype=np.uint16)
         if forbidden_moves is not None:
@@ -115,6 +115,11 @@ class Searcher:
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
         self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
+
+    @property
+    def via_cost(self) -> float:
+        """The cost of a layer change (fixed at construction: the queue is sized for it)."""
+        return self._via_cost
 
     # the grid, as writable views -------------------------------------------------------
     @property
@@ -140,7 +145,9 @@ class Searcher:
     # queries ------------------------------------------------------------------------------
     def _cells(self, value, name: str) -> np.ndarray:
         arr = np.asarray(value)
-        if arr.dtype.kind not in "iu":
+        if arr.dtype.kind not in "iu" or (
+                not isinstance(value, np.ndarray)
+                and any(isinstance(v, (bool, np.bool_)) for v in np.asarray(value, dtype=object).ravel())):
             raise SearchError(f"{name} must hold integer cell coordinates, got {value!r}")
         if arr.ndim == 1:
             arr = arr[None]
@@ -195,8 +202,9 @@ class Searcher:
 
     def _start_flats(self, value) -> np.ndarray:
         """Padded flat indices of the start cells (validated; repeats are left to the kernel)."""
-        arr = np.asarray(value)
-        if arr.dtype.kind in "iu" and arr.ndim == 2 and arr.shape[0] > 0 and arr.shape[1] == self.ndim:
+        arr = value
+        if isinstance(arr, np.ndarray) and arr.dtype.kind in "iu" and arr.ndim == 2 and arr.shape[0] > 0 \
+                and arr.shape[1] == self.ndim:
             flat, ok = K.flat_cells(np.ascontiguousarray(arr, dtype=np.int64), self.padded_shape,
                                     self._flat_blocked)
             if ok:
@@ -213,9 +221,10 @@ class Searcher:
             window = max(step, self.via_cost if self.shape[0] > 1 else 0.0) + 1.0
             nb = K.n_buckets(window)
             if nb not in self._heads:
-                self._heads[nb] = (np.empty(nb, dtype=np.int32), np.empty(nb, dtype=np.int32),
+                # empty buckets: the kernel only re-empties the groups a query left non-empty
+                self._heads[nb] = (np.full(nb, -1, dtype=np.int32), np.full(nb, -1, dtype=np.int32),
                                    np.empty(nb, dtype=np.float64),
-                                   np.empty(nb >> K.GROUP_SHIFT, dtype=np.int32))
+                                   np.zeros(nb >> K.GROUP_SHIFT, dtype=np.int32))
             if alg == K.ALG_ASTAR:
                 if self._prv is None:
                     self._prv = np.full(self._mark.size, 0, dtype=np.int32)
@@ -245,7 +254,8 @@ class Searcher:
             if len(goal_cell) != 1:
                 raise SearchError("goal must be a single cell")
             goal_flat = int(self.flat_index(goal_cell)[0])
-        if not isinstance(max_expansions, (int, np.integer)) or max_expansions < 0:
+        if isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer)) \
+                or max_expansions < 0:
             raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
 
         self._gen += 1

@@ -523,3 +523,15 @@ def test_diagonal_past_corner_forbidden_with_clear_ends():
     moves = as_set(*moves_near(ob, grid, clr))
     assert (0, 1) not in nodes and (1, 2) not in nodes
     assert (0, 1, 1) in moves and (1, 2, 5) in moves
+
+
+def test_stamp_path_rejects_what_path_halo_rejects():
+    from era_route.halo import stamp_path
+
+    S = Stencils.build(1.0, 0.4, 0.4, [0.4])
+    z = (np.zeros((3, 4, 4), dtype=bool), np.zeros((3, 4, 4), dtype=np.uint16))
+    with pytest.raises(ValueError, match="not a move"):
+        stamp_path(np.array([(0, 0, 0), (0, 0, 2)]), S, *z, *z)
+    with pytest.raises(ValueError, match="no via size"):
+        stamp_path(np.array([(1, 1, 1), (2, 1, 1)]), S, *z, *z)
+    assert not z[0].any() and not z[1].any()
