@@ -23,7 +23,8 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
     raise typer.Exit(code)
 
 
-@app.command()
+@app.command(epilog="Exit codes: 0 every net routed, 1 some net failed (outputs written), 2 bad input "
+                     "(nothing written), 3 --check found violations, 4 internal error.")
 def main_command(
     design: Path = typer.Argument(..., help="Design file (JSON, format v1: see docs/design-format.md)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output directory [default: ./<name>_routed/]."),
