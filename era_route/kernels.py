@@ -35,11 +35,14 @@ so a push appends in O(1) unless keys in one bucket differ (rare, only for keys 
 to within a bucket width), then it walks the bucket from its head, recomputing the keys
 from the counters. With BUCKET_SCALE = 512 two different p + q*sqrt(2) share a bucket
 only if their q differ by >= 408 (the convergents of sqrt(2)), so on grids of up to a few
-hundred cells per side the walk never happens; buckets come in groups of 64 with a node
-count each (`gcount`), so the scan for the next non-empty bucket skips empty groups whole,
-and a query empties only the groups the previous one left non-empty (it stopped at the
-goal), not every bucket: with a large via cost there are many. (For non-integer via costs
-different keys can share a bucket more often; the walk keeps them in order.)
+hundred cells per side the walk never happens. Buckets come in groups of 64 with a uint64
+occupancy bitmap each (`gmask`: bit b of gmask[g] is set if bucket 64*g + b is non-empty;
+a pop that empties a bucket clears it, A*'s unlink leaves it for the scan to clear, which
+measured faster). The scan for the next non-empty bucket skips empty groups whole and finds
+the next bucket inside a group by its lowest set bit (`_ctz`, LOW_BIT on 10-bit chunks); a
+query empties only the groups the previous one left non-empty (it stopped at the goal), not
+every bucket: with a large via cost there are many. (For non-integer via costs different
+keys can share a bucket more often; the walk keeps them in order.)
 A* also keeps `prv` (a doubly linked list) to unlink a node whose g
 improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. The kernel
 drops repeated starts (the first occurrence stays), orders them by key h(start) (stable)
@@ -78,8 +81,11 @@ ALG_ASTAR = 2
 
 SQRT2 = np.sqrt(2.0)
 BUCKET_SCALE = 512.0  # K: buckets per unit of cost (any value gives the same results)
-GROUP_SHIFT = 6  # buckets come in groups of 64 with a node count each, to skip empty ones
+GROUP_SHIFT = 6  # buckets come in groups of 64 with an occupancy bitmap each (uint64)
 GROUP_MASK = (1 << GROUP_SHIFT) - 1
+U1 = np.uint64(1)  # bitmap constants, unsigned so that no operation overflows (also under
+U10 = np.uint64(10)  # NUMBA_DISABLE_JIT, where they are numpy scalars)
+U1023 = np.uint64(1023)
 FEED_SCALE = 64.0  # granularity at which the starts join the queue (fixes the tie order)
 
 # node record fields, and the layout of mark = gen << MARK_SHIFT | closed << 4 | (pred + 1)
@@ -169,6 +175,16 @@ def _era_code(dx, dy):
     return ((code * 2 + np.int64(a == 1)) * 2 + np.int64(b == 1)) * 2 + np.int64(abs(a - b) == 1)
 
 
+@njit(**INLINE)
+def _ctz(m, low_bit):
+    """Index of the lowest set bit of a non-zero uint64 m (low_bit: LOW_BIT, 10-bit chunks)."""
+    c = 0
+    while (m & U1023) == 0:
+        m = m >> U10
+        c += 10
+    return c + np.int64(low_bit[m & U1023])
+
+
 # --- the bucket queue (the hot paths, pop and append, are written out in `search`: a call,
 # inlined or not, would pass every array and pay for reference counting) ------------------
 
@@ -184,15 +200,15 @@ def _key_of(node, era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
 
 
 @njit(**NUMBA_OPTS)
-def _push(node, key, rec, head, tail, tkey, gcount, prv, dbl, mask,
+def _push(node, key, rec, head, tail, tkey, gmask, prv, dbl, mask,
           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
     """Insert node with `key` after every queued node whose key is <= key (dbl: keep prv)."""
     s = _bucket(key, BUCKET_SCALE) & mask
-    gcount[s >> GROUP_SHIFT] += 1
     t = tail[s]
     if t == -1 or tkey[s] <= key:  # append
         if t == -1:
             head[s] = node
+            gmask[s >> GROUP_SHIFT] |= U1 << np.uint64(s & GROUP_MASK)
         else:
             rec[t, F_NEXT] = node
         rec[node, F_NEXT] = -1
@@ -223,10 +239,10 @@ def _push(node, key, rec, head, tail, tkey, gcount, prv, dbl, mask,
 
 
 @njit(**NUMBA_OPTS)
-def _unlink(node, key, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
-    """Remove an open node whose key is `key` (A* only: needs prv)."""
+def _unlink(node, key, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """Remove an open node whose key is `key` (A* only: needs prv). An emptied bucket keeps
+    its gmask bit: the scan in `search` clears it."""
     s = _bucket(key, BUCKET_SCALE) & mask
-    gcount[s >> GROUP_SHIFT] -= 1
     a = prv[node]
     b = rec[node, F_NEXT]
     if a == -1:
@@ -250,16 +266,17 @@ def _make_search(alg: int):
 
     @njit(**NUMBA_OPTS)
     def search(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal, max_expansions,
-               gen, mark, rec, prv, head, tail, tkey, gcount, inc_p, inc_q, low_bit):
+               gen, mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit):
         """One query. Returns (status, expanded, pushed); `path_cells` then reads the path.
 
         shape: padded (L, R, C). starts: flat indices of the start nodes in any order,
         repeats allowed (the first occurrence counts), all free; goal: flat index.
         mark, rec: the node state (see the module docstring); prv: A*'s back links (any
-        length-1 array otherwise); head/tail/tkey: the buckets; gcount: nodes queued per group
-        of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s increments by feature code and move
-        (INC_P_CODE, INC_Q_CODE; passed in rather than read as globals, which numba would freeze
-        into its on-disk cache, stale if the tables module changed); low_bit: LOW_BIT. (The
+        length-1 array otherwise); head/tail/tkey: the buckets; gmask: the occupancy
+        bitmap (uint64) of each group of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s
+        increments by feature code and move (INC_P_CODE, INC_Q_CODE; passed in rather than read
+        as globals, which numba would freeze into its on-disk cache, stale if the tables module
+        changed); low_bit: LOW_BIT (the moves, and the bitmap scan in `_ctz`). (The
         kernel calls no dispatcher held in a closure variable: numba could not cache it.)
         """
         L = shape[0]
@@ -285,12 +302,12 @@ def _make_search(alg: int):
 
         # buckets left non-empty by the last query (it stopped at the goal): empty them. Only
         # groups with nodes are touched, so this costs O(buckets / 64), not O(buckets)
-        for g in range(gcount.shape[0]):
-            if gcount[g] != 0:
+        for g in range(gmask.shape[0]):
+            if gmask[g] != 0:
                 for b in range(g << GROUP_SHIFT, (g + 1) << GROUP_SHIFT):
                     head[b] = -1
                     tail[b] = -1
-                gcount[g] = 0
+                gmask[g] = 0
 
         # the starts: drop repeats (the first occurrence stays: its mark has the stamp),
         # then order them by h (stable); each enters the queue with key h(start), with
@@ -341,12 +358,20 @@ def _make_search(alg: int):
         while True:
             # feed the starts that are due, then find the lowest non-empty bucket
             while True:
-                if qsize > 0:
-                    while head[cur & mask] == -1:  # skip empty buckets, whole groups at a time
-                        if gcount[(cur & mask) >> GROUP_SHIFT] == 0:
-                            cur = (cur | GROUP_MASK) + 1
-                        else:
-                            cur += 1
+                while qsize > 0 and head[cur & mask] == -1:
+                    # the next non-empty bucket: the lowest set bit of the group's bitmap at
+                    # or above cur, skipping empty groups whole (a bit may be set for an empty
+                    # bucket that A*'s _unlink emptied: clear it and go on)
+                    s = cur & mask
+                    occ = gmask[s >> GROUP_SHIFT] >> np.uint64(s & GROUP_MASK)
+                    if occ & U1:  # a bit left set by _unlink (A*): clear it
+                        gmask[s >> GROUP_SHIFT] &= ~(U1 << np.uint64(s & GROUP_MASK))
+                        cur += 1
+                        continue
+                    while occ == 0:
+                        cur = (cur | GROUP_MASK) + 1
+                        occ = gmask[(cur & mask) >> GROUP_SHIFT]
+                    cur += _ctz(occ, low_bit)
                 if next_start >= n_starts:
                     break
                 sk = start_key[next_start]
@@ -354,7 +379,7 @@ def _make_search(alg: int):
                     m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
                         break
-                _push(ustart[next_start], sk, rec, head, tail, tkey, gcount, prv, astar, mask,
+                _push(ustart[next_start], sk, rec, head, tail, tkey, gmask, prv, astar, mask,
                       era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                 b = _bucket(sk, BUCKET_SCALE)
                 if qsize == 0 or b < cur:
@@ -367,11 +392,11 @@ def _make_search(alg: int):
             # pop the head of bucket cur
             s = cur & mask
             node = head[s]
-            gcount[s >> GROUP_SHIFT] -= 1
             b = rec[node, F_NEXT]
             head[s] = b
             if b == -1:
                 tail[s] = -1
+                gmask[s >> GROUP_SHIFT] &= ~(U1 << np.uint64(s & GROUP_MASK))
             elif astar:
                 prv[b] = -1
             qsize -= 1
@@ -454,7 +479,7 @@ def _make_search(alg: int):
                         if _key(p2, q2, v2, via_cost) >= _key(rec[n, F_P], rec[n, F_Q], rec[n, F_V], via_cost):
                             continue
                         okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                        _unlink(n, okey, rec, head, tail, tkey, gcount, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                        _unlink(n, okey, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                         qsize -= 1
                     if k < 8:
                         rr = r + DR[k]
@@ -479,14 +504,14 @@ def _make_search(alg: int):
                 s = _bucket(key, BUCKET_SCALE) & mask
                 t = tail[s]
                 if t != -1 and tkey[s] > key:
-                    _push(n, key, rec, head, tail, tkey, gcount, prv, astar, mask,
+                    _push(n, key, rec, head, tail, tkey, gmask, prv, astar, mask,
                           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     continue
                 if t == -1:
                     head[s] = n
+                    gmask[s >> GROUP_SHIFT] |= U1 << np.uint64(s & GROUP_MASK)
                 else:
                     rec[t, F_NEXT] = n
-                gcount[s >> GROUP_SHIFT] += 1
                 rec[n, F_NEXT] = -1
                 if astar:
                     prv[n] = t

@@ -213,7 +213,7 @@ class Searcher:
         return self.flat_index(cells)
 
     def _query_state(self, alg: int) -> tuple:
-        """(head, tail, tkey, gcount, prv) for algorithm alg, allocated once."""
+        """(head, tail, tkey, gmask, prv) for algorithm alg, allocated once."""
         key = (alg, self.via_cost)
         st = self._state.get(key)
         if st is None:
@@ -224,7 +224,7 @@ class Searcher:
                 # empty buckets: the kernel only re-empties the groups a query left non-empty
                 self._heads[nb] = (np.full(nb, -1, dtype=np.int32), np.full(nb, -1, dtype=np.int32),
                                    np.empty(nb, dtype=np.float64),
-                                   np.zeros(nb >> K.GROUP_SHIFT, dtype=np.int32))
+                                   np.zeros(nb >> K.GROUP_SHIFT, dtype=np.uint64))
             if alg == K.ALG_ASTAR:
                 if self._prv is None:
                     self._prv = np.full(self._mark.size, 0, dtype=np.int32)
@@ -262,12 +262,12 @@ class Searcher:
         if self._gen >= K.GEN_LIMIT:
             self._mark[:] = 0
             self._gen = 1
-        head, tail, tkey, gcount, prv, kernel = self._query_state(alg)
+        head, tail, tkey, gmask, prv, kernel = self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
         status, expanded, _pushed = kernel(
             self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
             starts, goal_flat, int(max_expansions),
-            self._gen, self._mark, self._rec, prv, head, tail, tkey, gcount,
+            self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
             K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         if status != K.FOUND:
             return Path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
