@@ -12,7 +12,7 @@ import pytest
 
 from era_route.search import Searcher, find_path
 from reference import dijkstra
-from validate import ROOT2, check_result
+from validate import ROOT2, check_cost, check_result
 
 pytestmark = pytest.mark.nojit
 
@@ -44,10 +44,7 @@ def test_small_maze(alg, cc):
     r = find_path(g, (0, 0), (5, 6), algorithm=alg, corner_cutting=cc)
     check_result(r, g, (0, 0), (5, 6), corner_cutting=cc)
     assert r.found
-    if alg == "astar":
-        assert abs(r.cost - ref) < TOL
-    else:
-        assert r.cost >= ref - TOL
+    check_cost(alg, r.cost, ref, TOL)
 
 
 def test_era_equals_ra_and_searcher_reuse():
@@ -117,10 +114,7 @@ def test_several_starts(alg):
     best = min(dijkstra(g, s, (4, 6)) for s in starts)
     r = find_path(g, starts, (4, 6), algorithm=alg)
     check_result(r, g, starts, (4, 6))
-    if alg == "astar":
-        assert abs(r.cost - best) < TOL
-    else:
-        assert r.cost >= best - TOL
+    check_cost(alg, r.cost, best, TOL)
 
 
 @pytest.mark.parametrize("alg", ALGS)

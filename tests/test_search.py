@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from era_route.errors import SearchError
 from era_route.search import Searcher, find_path
 from reference import dijkstra, reachable
-from validate import ROOT2, check_result, validate_path
+from validate import ROOT2, check_cost, check_result, validate_path
 
 ALGS = ("era", "ra", "astar")
 TOL = 1e-9
@@ -153,10 +153,7 @@ def test_several_starts(p):
         assert res.found == (best is not None)
         if best is None:
             continue
-        if alg == "astar":
-            assert abs(res.cost - best) < TOL, (res.cost, best)
-        else:
-            assert res.cost >= best - TOL
+        check_cost(alg, res.cost, best, TOL)
 
 
 @settings(max_examples=300, **FAST)
@@ -318,10 +315,7 @@ def test_three_d_astar_and_era(p):
         res, chk = run(p, alg)
         assert res.found == (ref is not None)
         if ref is not None:
-            if alg == "astar":
-                assert abs(res.cost - ref) < TOL
-            else:
-                assert res.cost >= ref - TOL
+            check_cost(alg, res.cost, ref, TOL)
 
 
 # --------------------------------------------------------------------------------------
@@ -457,10 +451,7 @@ def test_three_layers_forced_vias(alg):
         assert r.found and chk.vias == 2
         assert abs(r.cost - (chk.length + 2 * via_cost)) < TOL
         assert sorted(set(r.cells[:, 0].tolist())) == [0, 1, 2]
-        if alg == "astar":
-            assert abs(r.cost - ref) < TOL
-        else:
-            assert r.cost >= ref - TOL
+        check_cost(alg, r.cost, ref, TOL)
 
 
 @pytest.mark.parametrize("alg", ALGS)

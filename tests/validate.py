@@ -141,3 +141,11 @@ def check_result(result, blocked, starts, goal, *, corner_cutting=False, forbidd
     assert result.vias == chk.vias, (result.vias, chk.vias)
     assert abs(result.cost - chk.cost) < tol * max(1.0, chk.cost), (result.cost, chk.cost)
     return chk
+
+
+def check_cost(algorithm: str, cost: float, optimum: float, tol: float = 1e-9) -> None:
+    """A* must reach the optimum; the relaxed searches (ERA*, RA*) are never shorter."""
+    if algorithm == "astar":
+        assert abs(cost - optimum) < tol, (cost, optimum)
+    else:
+        assert cost >= optimum - tol, (cost, optimum)
