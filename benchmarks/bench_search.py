@@ -180,6 +180,11 @@ class Peer:
     def query(self, s, g):
         raise NotImplementedError
 
+    @staticmethod
+    def cells(s, out):
+        """The peer's path as (n, 2) cells from s (most peers include s in their output)."""
+        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
 
 class TcodAStar(Peer):
     name = "tcod AStar"
@@ -237,10 +242,6 @@ class TcodCustomGraph(Peer):
         self.pf.add_root(s)
         return self.pf.path_to(g)
 
-    @staticmethod
-    def cells(s, out):
-        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
-
 
 class PyAStar2D(Peer):
     name = "pyastar2d"
@@ -257,10 +258,6 @@ class PyAStar2D(Peer):
 
     def query(self, s, g):
         return self.pa.astar_path(self.w, s, g, allow_diagonal=True)
-
-    @staticmethod
-    def cells(s, out):
-        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
 
 class SkimageMCP(Peer):
@@ -280,10 +277,6 @@ class SkimageMCP(Peer):
     def query(self, s, g):
         self.m.find_costs([s], [g])
         return self.m.traceback(g)
-
-    @staticmethod
-    def cells(s, out):
-        return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
 
 PEER_CLASSES = [TcodAStar, TcodCustomGraph, PyAStar2D, SkimageMCP]
