@@ -291,5 +291,7 @@ def warmup() -> None:
     """Compile (or load from cache) the kernels on a tiny grid."""
     g = np.zeros((2, 3, 3), dtype=np.bool_)
     s = Searcher(g, via_cost=1.0)
+    several = np.array([[0, 0, 0], [1, 0, 2]], dtype=np.int64)  # as the router passes a tree
     for alg in ALGORITHMS:
         s.find((0, 0, 0), (1, 2, 2), algorithm=alg)
+        s.find(several, (1, 2, 2), algorithm=alg)
