@@ -23,6 +23,11 @@ reservation, route). Then ERA* and RA* against A*: wirelength and routing-time r
 Prints aligned plain-text tables and writes a markdown file.
 
 ``--quick``: N = 200 and 500 only, one repetition of the flat family.
+
+``--grid-scale`` (its own table, docs/bench/scale_table.md): the flat family's nets on
+500 x 500, 2000 x 2000 and 4000 x 4000 x 2 grids (time per net, ratio largest/smallest)
+and 2000 nets of 2-4 pins on 2000 x 2000 x 2 (nets/s), each design in a fresh process,
+with the peak memory (tracemalloc: bytes per grid node; and the process's max RSS).
 """
 
 from __future__ import annotations
@@ -107,14 +112,15 @@ def _obstacles(rng: random.Random, count: int, ci_lo: int, ci_hi: int, cj_lo: in
     return out
 
 
-def make_scale(n: int, seed: int = SEED) -> dict[str, Any]:
-    """Constant-density design on an n x n node die."""
+def make_scale(n: int, seed: int = SEED, nets: int | None = None) -> dict[str, Any]:
+    """Constant-density design on an n x n node die (`nets`: that many nets instead)."""
     rng = random.Random(seed * 7919 + n)
     cells = n // CELL
     area = (n / 200.0) ** 2
-    n_nets = max(1, round(NETS_PER_200SQ * area))
+    n_nets = nets if nets is not None else max(1, round(NETS_PER_200SQ * area))
     n_obst = max(1, round(OBST_PER_200SQ * area))
-    d = _base(f"scale{n}", n, f"bench_route scale family: {n} x {n} nodes, {n_nets} nets, seed {seed}")
+    name = f"scale{n}" if nets is None else f"many{n}"
+    d = _base(name, n, f"bench_route scale family: {n} x {n} nodes, {n_nets} nets, seed {seed}")
     blocked: set = set()
     reserved: set = set()
     d["obstacles"] = _obstacles(rng, n_obst, 1, cells - 1, 1, cells - 1, reserved, blocked)
@@ -268,8 +274,156 @@ def _ms(x: float) -> str:
     return f"{x * 1e3:.2f}"
 
 
+# --------------------------------------------------------------------------------------
+# grid scale and memory (--grid-scale): every design in a fresh process
+# --------------------------------------------------------------------------------------
+GRID_SIZES = (500, 2000, 4000)
+MANY_N, MANY_NETS = 2000, 2000
+
+
+def _measure(spec: str, repeats: int) -> dict[str, Any]:
+    """Route one design `repeats` times untraced (times), then once under tracemalloc (peak
+    bytes of every Python and numpy allocation made by load + route). In its own process."""
+    import tracemalloc
+
+    fam, n = spec.split(":")
+    n = int(n)
+    data = make_flat(n) if fam == "flat" else make_scale(n, nets=MANY_NETS)
+    er.warmup()
+    reps = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = er.route(er.load_design(data), algorithm="era")
+        wall = time.perf_counter() - t0
+        reps.append((wall, res))
+    base = reps[0][1]
+    per_net = {r.name: [x[1].nets[k].time_s for x in reps] for k, r in enumerate(base.nets)}
+    for _, res in reps:  # deterministic: every repetition routes the same
+        assert [(r.name, r.status, r.length) for r in res.nets] == [(r.name, r.status, r.length) for r in base.nets]
+    design = er.load_design(data)
+    tracemalloc.start()
+    er.route(design, algorithm="era")
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    L, R, C = 2, n + 1, n + 1  # nodes per layer: die 0..n at pitch 1
+    pins = [len(net["pins"]) for net in data["nets"]]
+    return {
+        "design": data["name"], "n": n, "nodes": L * R * C, "nets": len(base.nets),
+        "pins": {str(k): pins.count(k) for k in sorted(set(pins))},
+        "routed": sum(r.status == "routed" for r in base.nets), "length": base.total_length,
+        "per_net_med": {k: statistics.median(v) for k, v in per_net.items()},
+        "per_net_min": {k: min(v) for k, v in per_net.items()},
+        "t_route": statistics.median(x[1].timings["route"] for x in reps),
+        "t_raster": statistics.median(x[1].timings["rasterise"] for x in reps),
+        "wall": statistics.median(x[0] for x in reps),
+        "exp_med": statistics.median(r.expanded for r in base.nets),
+        "peak_traced": peak,
+        "maxrss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+    }
+
+
+def grid_scale_main(args: argparse.Namespace, argv: list[str] | None) -> int:
+    """Time per net and memory on growing grids, nets/s with many multi-pin nets."""
+    import json
+    import subprocess
+
+    sizes = tuple(int(s) for s in args.sizes.split(",")) if args.sizes else GRID_SIZES
+    repeats = args.repeats if args.repeats is not None else FLAT_REPEATS
+    specs = [f"flat:{n}" for n in sizes] + ([] if args.no_many else [f"many:{MANY_N}"])
+    t_start = time.perf_counter()
+    runs = []
+    for spec in specs:
+        proc = subprocess.run([sys.executable, __file__, "--one", spec, "--repeats", str(repeats)],
+                              capture_output=True, text=True, check=True)
+        r = json.loads(proc.stdout.strip().splitlines()[-1])
+        runs.append(r)
+        print(f"  {r['design']:<10} {r['routed']}/{r['nets']} routed  route {r['t_route']:.2f}s  "
+              f"raster {r['t_raster']:.2f}s  peak {r['peak_traced'] / 2**20:.0f} MiB", flush=True)
+    total = time.perf_counter() - t_start
+
+    flat = [r for r in runs if r["design"].startswith("flat")]
+    base = flat[0] if flat else None
+    headers = ["design", "grid", "nodes", "nets", "routed", "med ms/net", "min-of-reps med ms/net",
+               f"per-net t/t({base['n'] if base else '-'}) med", "p90", "med exp/net", "raster s", "route s",
+               "nets/s", "peak traced MiB", "bytes/node", "max RSS MiB"]
+    rows = []
+    for r in runs:
+        med = statistics.median(r["per_net_med"].values())
+        mmed = statistics.median(r["per_net_min"].values())
+        if base is not None and r["design"].startswith("flat"):
+            ratios = [r["per_net_min"][k] / base["per_net_min"][k] for k in base["per_net_min"]
+                      if base["per_net_min"][k] > 0]
+            rmed, r90 = f"{statistics.median(ratios):.2f}", f"{_pct(ratios, 90):.2f}"
+        else:
+            rmed = r90 = "-"
+        rows.append([r["design"], f"{r['n']}x{r['n']}x2", f"{r['nodes'] / 1e6:.1f}M", str(r["nets"]),
+                     str(r["routed"]), _ms(med), _ms(mmed), rmed, r90, f"{r['exp_med']:.0f}",
+                     f"{r['t_raster']:.2f}", f"{r['t_route']:.2f}", f"{r['nets'] / r['t_route']:.0f}",
+                     f"{r['peak_traced'] / 2**20:.0f}", f"{r['peak_traced'] / r['nodes']:.1f}",
+                     f"{r['maxrss'] / 2**20:.0f}"])
+    plain, md_table = _fmt_table(headers, rows)
+    summary = []
+    if len(flat) >= 2:
+        lo, hi = flat[0], flat[-1]
+        summary.append(f"time per net {hi['n']}x{hi['n']}x2 / {lo['n']}x{lo['n']}x2 (same {lo['nets']} nets): "
+                       f"ratio of median per-net times "
+                       f"{statistics.median(hi['per_net_med'].values()) / statistics.median(lo['per_net_med'].values()):.2f}, "
+                       f"min-of-repetitions "
+                       f"{statistics.median(hi['per_net_min'].values()) / statistics.median(lo['per_net_min'].values()):.2f}")
+    for r in runs:
+        if r["design"].startswith("many"):
+            summary.append(f"{r['design']}: {r['nets']} nets (pins per net: "
+                           + ", ".join(f"{k}: {v}" for k, v in r["pins"].items())
+                           + f") on {r['n']}x{r['n']}x2, {r['routed']} routed, {r['nets'] / r['t_route']:.0f} nets/s over "
+                           f"the routing phase ({r['t_route']:.2f} s), {r['nets'] / r['wall']:.0f} nets/s including load "
+                           f"and setup ({r['wall']:.2f} s)")
+    now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    cmd = "python benchmarks/bench_route.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    import numba
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+               f"numpy {np.__version__}, numba {numba.__version__}, {platform.system()} {platform.release()}")
+    print(f"\ncommand: {cmd}\nmachine: {machine}\ndate: {now}\ntotal wall time: {total:.0f} s\n")
+    print(plain)
+    print("\n".join(summary))
+    md = [
+        "# Grid scale and memory (`benchmarks/bench_route.py --grid-scale`)",
+        "",
+        f"* command: `{cmd}`",
+        f"* machine: {machine} (shared and noisy: times are medians over {repeats} repetitions)",
+        f"* date: {now}; total wall time {total:.0f} s",
+        "",
+        f"`flatN`: the same {FLAT_NETS} nets (2-4 pins, half perimeter 20-40 pitches) and 3 obstacles in the "
+        f"lower-left {FLAT_REGION} um of an N x N um die, 2 layers, pitch 1 um: only the grid grows. "
+        f"`many{MANY_N}`: {MANY_NETS} nets of 2-4 pins spread over a {MANY_N} x {MANY_N} um die (the scale "
+        "family's generator). Each design is routed in a fresh process (`era_route.route`, ERA*): "
+        f"{repeats} repetitions without tracing for the times, then one under `tracemalloc` for the peak.",
+        "",
+        "Columns: `med ms/net` = median over nets of the per-net median over repetitions (`NetResult.time_s`); "
+        "`min-of-reps` uses each net's fastest repetition (robust to other jobs taking the core); "
+        "`per-net t/t(N0)` = per-net ratio (min-of-reps) against the smallest grid, median and p90 over the nets; "
+        "`nets/s` over the routing phase; `peak traced` = tracemalloc peak of load + route (every numpy array "
+        "and Python object; the interpreter and the compiled kernels are not counted); `bytes/node` = that "
+        "over the grid nodes (both layers); `max RSS` = the process's peak resident size, including about "
+        "200 MiB of interpreter, Numba/LLVM, KLayout and Shapely.",
+        "",
+        md_table,
+        "",
+        *[f"* {s}" for s in summary],
+        "",
+    ]
+    args.scale_out.parent.mkdir(parents=True, exist_ok=True)
+    args.scale_out.write_text("\n".join(md) + "\n", encoding="utf-8")
+    print(f"\nwrote {args.scale_out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grid-scale", action="store_true",
+                    help="time per net and memory on 500/2000/4000 grids and 2000 nets on 2000x2000 (own table)")
+    ap.add_argument("--no-many", action="store_true", help="--grid-scale without the 2000-net design")
+    ap.add_argument("--scale-out", type=Path, default=REPO / "docs" / "bench" / "scale_table.md")
+    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)  # internal: measure one design, print JSON
     ap.add_argument("--quick", action="store_true", help="N = 200, 500 only; 1 flat repetition")
     ap.add_argument("--algorithms", default="era,ra,astar", help="comma list of era, ra, astar")
     ap.add_argument("--sizes", default=None, help="comma list of die sizes (nodes per side)")
@@ -277,6 +431,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="flat family repetitions")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "bench" / "route_table.md")
     args = ap.parse_args(argv)
+    if args.one:
+        import json
+        print(json.dumps(_measure(args.one, args.repeats or 1)))
+        return 0
+    if args.grid_scale:
+        return grid_scale_main(args, argv)
 
     algs = [a.strip() for a in args.algorithms.split(",") if a.strip()]
     for a in algs:

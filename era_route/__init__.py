@@ -7,12 +7,14 @@
     path = er.find_path(blocked, (0, 0), (9, 9))   # the search core on its own
 """
 
-from .check import CheckReport, check_gds
+from .check import CheckReport, check_def, check_gds
 from .design import load_design
+from .lefdef import ImportedDesign, load_def
 from .errors import DesignError, EraRouteError, SearchError
 from .model import Design
 from .outputs import (FORMATS, print_summary, report_dict, write_all, write_def, write_gds, write_lef,
                       write_report, write_svg, write_timings)
+from .resources import ResourceLimitError, check_grid_size, default_max_nodes
 from .result import NetResult, RoutingResult, Via, Wire
 from .router import ORDERS, route
 from .search import ALGORITHMS, Path, Searcher, find_path, path_metrics, warmup
@@ -21,7 +23,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ALGORITHMS", "CheckReport", "Design", "DesignError", "EraRouteError", "FORMATS", "NetResult", "ORDERS",
-    "Path", "RoutingResult", "SearchError", "Searcher", "Via", "Wire", "check_gds", "find_path",
-    "load_design", "path_metrics", "print_summary", "report_dict", "route", "warmup", "write_all",
+    "Path", "ResourceLimitError", "RoutingResult", "SearchError", "Searcher", "Via", "Wire", "check_def", "check_gds", "check_grid_size", "default_max_nodes", "find_path",
+    "ImportedDesign", "load_def", "load_design", "path_metrics", "print_summary", "report_dict", "route", "warmup", "write_all",
     "write_def", "write_gds", "write_lef", "write_report", "write_svg", "write_timings",
 ]

@@ -35,6 +35,7 @@ Rules checked (``tol`` = 0.001 um, the GDS grid):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple, Sequence
 
 import klayout.db as db
@@ -84,6 +85,14 @@ class Unknown(NamedTuple):
     bbox: tuple[float, float, float, float]
 
 
+class Width(NamedTuple):
+    net: str
+    layer: str
+    width: float  # um, the narrowest found
+    required: float
+    location: tuple[float, float]
+
+
 class Malformed(NamedTuple):
     what: str
     detail: str
@@ -96,6 +105,7 @@ class CheckReport:
     spacing_locations: list[tuple[float, float]] = field(default_factory=list)  # parallel
     opens: list[Open] = field(default_factory=list)
     off_die: list[OffDie] = field(default_factory=list)
+    width: list[Width] = field(default_factory=list)  # copper narrower than rules.wire_width
     unknown: list[Unknown] = field(default_factory=list)  # shapes without a net property
     malformed: list[Malformed] = field(default_factory=list)  # breaks the GDS conventions
     notes: list[str] = field(default_factory=list)  # informational; do not affect `ok`
@@ -108,6 +118,7 @@ class CheckReport:
             or self.spacing
             or self.opens
             or self.off_die
+            or self.width
             or self.unknown
             or self.malformed
         )
@@ -116,7 +127,7 @@ class CheckReport:
         head = "check: OK" if self.ok else "check: FAILED"
         counts = ", ".join(
             f"{len(getattr(self, k))} {k.replace('_', '-')}"
-            for k in ("shorts", "spacing", "opens", "off_die", "unknown", "malformed")
+            for k in ("shorts", "spacing", "opens", "off_die", "width", "unknown", "malformed")
         )
         lines = [f"{head} ({counts})"]
         if self.stats:
@@ -149,6 +160,11 @@ class CheckReport:
         section(
             "off-die",
             [f"{o.net} on {o.layer}, extent {_fmt_box(o.bbox)}" for o in self.off_die],
+        )
+        section(
+            "width",
+            [f"{v.net} on {v.layer}: {v.width:.4f} um < {v.required:g} um at {_fmt_pt(v.location)}"
+             for v in self.width],
         )
         section(
             "without net property",
@@ -273,7 +289,11 @@ class _Items:
                     plist.append((-1, desc))
                     continue
                 g = self.new_group()
-                if pin.rect is not None:
+                if pin.shapes:  # a pin of several shapes (LEF ports): one piece of copper
+                    for sl, sr in pin.shapes:
+                        if sl in self.layer_ix:
+                            self.add(ni, self.layer_ix[sl], box(*sr), 0.0, _PIN, g)
+                elif pin.rect is not None:
                     self.add(ni, li, box(*pin.rect), 0.0, _PIN, g)
                 else:
                     self.add(ni, li, Point(pin.at), r, _PIN, g)
@@ -605,7 +625,9 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                 dpath = shape.dpath.transformed(trans)
                 pts = [(p.x, p.y) for p in dpath.each_point()]
                 width = dpath.width
-                if abs(width - w) > TOL:
+                if width < w - TOL:
+                    report.width.append(Width(net, lname, width, w, pts[0] if pts else (0.0, 0.0)))
+                elif width > w + TOL:
                     report.malformed.append(Malformed(
                         f"wire of net {net!r} on {lname} at {_fmt_pt(pts[0]) if pts else '?'}",
                         f"width {width:.4f} um, rules.wire_width is {w} um",
@@ -632,9 +654,122 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                 else:
                     geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
                 other_copper += 1
+                _check_width(report, net, lname, shape.polygon.transformed(it.trans()), layout.dbu, w)
                 items.add_geometry(ni, ri, geom, _OTHER)
     if other_copper:
         report.notes.append(f"{other_copper} boxes/polygons on wire layers read as copper")
+    return _check_items(items, report, failed_nets)
+
+
+def _check_width(report: CheckReport, net: str, lname: str, poly, dbu: float, w: float) -> None:
+    """Report where the polygon (integer, in dbu) is narrower than `w` (KLayout's width check)."""
+    region = db.Region(poly)
+    worst = None
+    # projection metrics: only facing edges count, not the chamfered corners of a 45-degree end
+    for ep in region.width_check(int(round((w - TOL) / dbu)), False, db.Metrics.Projection).each():
+        if worst is None or ep.distance() < worst.distance():
+            worst = ep
+    if worst is not None:
+        c = worst.bbox().center()
+        report.width.append(Width(net, lname, worst.distance() * dbu, w, (c.x * dbu, c.y * dbu)))
+
+
+def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterable[str] = ()) -> CheckReport:
+    """Read a routed DEF (with its LEF files) through KLayout's LEF/DEF reader and check it.
+
+    Wires are the regular routing of the NETS section: the reader gives each piece as a path
+    or polygon with the net name as property 1, with DEF's square ends (half a width beyond
+    each end point), so the checker takes their exact polygons. Vias are instances of the
+    reader's via cells (`VIA_<name>`); they carry no net name, so a via belongs to the net
+    whose copper it touches (touching two nets is a short). Pins and obstacles come from the
+    design, as for `check_gds`; special nets, cell geometry and IO pin shapes are not read.
+    """
+    report = CheckReport()
+    opt = db.LoadLayoutOptions()
+    cfg = opt.lefdef_config  # a copy: assign it back below
+    cfg.read_lef_with_def = False
+    cfg.lef_files = [str(Path(f).resolve()) for f in lef_paths]
+    cfg.macro_resolution_mode = 1
+    for flag in ("produce_special_routing", "produce_pins", "produce_lef_pins", "produce_obstructions",
+                 "produce_blockages", "produce_labels", "produce_lef_labels", "produce_fills",
+                 "produce_regions", "produce_placement_blockages"):
+        setattr(cfg, flag, False)
+    cfg.produce_routing = True
+    cfg.produce_via_geometry = True
+    prefix = cfg.via_cellname_prefix
+    opt.lefdef_config = cfg
+    layout = db.Layout()
+    layout.read(str(def_path), opt)
+    top = layout.top_cell()
+    if top.name != design.name:
+        report.malformed.append(Malformed("DESIGN", f"is {top.name!r}, the design is {design.name!r}"))
+
+    items = _Items(design)
+    items.add_design()
+    design_nets = {n.name for n in design.nets}
+    w = design.rules.wire_width
+    dbu = layout.dbu
+    layer_of: dict[int, int] = {}
+    for lidx in layout.layer_indexes():
+        name = layout.get_info(lidx).name
+        if name in items.layer_ix:
+            layer_of[lidx] = items.layer_ix[name]
+    for lidx, ri in layer_of.items():
+        lname = design.layers[ri].name
+        for shape in top.shapes(lidx).each():
+            if shape.is_text() or not (shape.is_path() or shape.is_box() or shape.is_polygon()
+                                       or shape.is_simple_polygon()):
+                continue
+            prop = shape.property(1)
+            bb = _dbox(shape.dbbox())
+            if prop is None:
+                report.unknown.append(Unknown(lname, "wire" if shape.is_path() else "polygon", bb))
+                continue
+            net = str(prop)
+            if net not in design_nets:
+                report.malformed.append(Malformed(f"net {net!r}", "copper of a net not in the design"))
+            ni = items.net_id(net)
+            if shape.is_path() and shape.dpath.width < w - TOL:
+                p0 = next(iter(shape.dpath.each_point()))
+                report.width.append(Width(net, lname, shape.dpath.width, w, (p0.x, p0.y)))
+            elif not shape.is_path():
+                _check_width(report, net, lname, shape.polygon, dbu, w)
+            items.add(ni, ri, _dpolygon_to_shapely(shape.dpolygon), 0.0, _WIRE, items.new_group())
+
+    # vias: one group per instance, on every design layer its cell has metal on
+    trees = {}
+    for li in range(len(design.layers)):
+        idx = [k for k in range(len(items.core)) if items.layer[k] == li and items.net[k] >= 0]
+        trees[li] = (idx, shapely.STRtree([items.core[k] for k in idx]) if idx else None)
+    for inst in top.each_inst():
+        cell = inst.cell
+        if not cell.name.startswith(prefix):
+            continue
+        trans = inst.dcplx_trans
+        metal = []
+        for lidx, ri in layer_of.items():
+            for shape in cell.shapes(lidx).each():
+                if shape.is_box() or shape.is_polygon() or shape.is_simple_polygon() or shape.is_path():
+                    metal.append((ri, _dpolygon_to_shapely(shape.dpolygon.transformed(trans))))
+        if not metal:
+            continue
+        nets: set[int] = set()
+        for ri, geom in metal:
+            idx, tree = trees[ri]
+            if tree is None:
+                continue
+            for k in tree.query(geom, predicate="dwithin", distance=w):
+                k = idx[int(k)]
+                if shapely.distance(items.core[k], geom) - items.radius[k] <= TOUCH:
+                    nets.add(items.net[k])
+        bb = _dbox(inst.dbbox())
+        if not nets:
+            report.unknown.append(Unknown(f"via {cell.name[len(prefix):]}", "via", bb))
+            continue
+        g = items.new_group()
+        ni = min(nets)  # touching several nets is a short, found below
+        for ri, geom in metal:
+            items.add(ni, ri, geom, 0.0, _VIA, g)
     return _check_items(items, report, failed_nets)
 
 

@@ -1,21 +1,43 @@
-"""The command line: `era-route DESIGN.json`. A thin layer over the public API.
+"""The command line, a thin layer over the public API.
 
-Exit codes: 0 every net routed; 1 some net failed (outputs still written); 2 bad input
-(nothing written); 3 `--check` found violations; 4 internal error.
+    era-route DESIGN.json [options]           route (the same as `era-route route DESIGN.json`)
+    era-route DESIGN.def --lef TECH.lef ...   route a placed LEF/DEF design
+    era-route check DESIGN.json ROUTED.gds    verify a routed layout independently
+    era-route batch DESIGNS... -o DIR         route many designs on local processes or Dask
+
+Exit codes: 0 success; 1 some net failed (outputs still written); 2 bad input (nothing
+written); 3 the check found violations; 4 internal error; 130 interrupted (nothing written).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import typer
+from typer.core import TyperGroup
 
 EXIT_OK, EXIT_FAILED_NETS, EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_INTERNAL = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
-                  pretty_exceptions_enable=False,
-                  help="Route a design with ERA* and write GDS, DEF/LEF, a report and a picture.")
+EXIT_CODES = ("Exit codes: 0 every net routed, 1 some net failed (outputs written), 2 bad input "
+              "(nothing written), 3 --check found violations, 4 internal error, 130 interrupted "
+              "(nothing written).")
+
+
+class _RouteByDefault(TyperGroup):
+    """`era-route DESIGN ...` means `era-route route DESIGN ...`."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
+            args = ["route", *args]
+        return super().parse_args(ctx, args)
+
+
+app = typer.Typer(cls=_RouteByDefault, add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  pretty_exceptions_enable=False, context_settings={"help_option_names": ["-h", "--help"]},
+                  help="Route designs with ERA* and verify routed layouts. "
+                       "`era-route DESIGN.json` routes one design; see `era-route route --help`.")
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
@@ -23,37 +45,98 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
     raise typer.Exit(code)
 
 
-@app.command(epilog="Exit codes: 0 every net routed, 1 some net failed (outputs written), 2 bad input "
-                     "(nothing written), 3 --check found violations, 4 internal error.")
-def main_command(
+def _guard(what: str, body: Callable[[], None]) -> None:
+    """Run a command body; turn every unexpected failure into one line and an exit code."""
+    try:
+        body()
+    except typer.Exit:
+        raise
+    except KeyboardInterrupt:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping now: a second Ctrl-C must not cut the exit short
+        _fail("interrupted; nothing more was written", EXIT_INTERRUPTED)
+    except MemoryError:
+        _fail(f"{what}: out of memory (the grid is too fine for this machine: try a coarser "
+              "grid.pitch)", EXIT_INTERNAL)
+    except Exception as exc:  # a bug: say so in one line rather than with a traceback
+        _fail(f"internal error while {what}: {type(exc).__name__}: {exc} "
+              "(please report it with the design)", EXIT_INTERNAL)
+
+
+def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None):
+    import era_route as er
+
+    if design.suffix.lower() == ".def" or lef:  # a placed LEF/DEF design (docs/lefdef.md)
+        if design.suffix.lower() != ".def":
+            _fail("--lef is for a DEF design (DESIGN.def)")
+        if not lef:
+            _fail(f"{design}: a DEF design needs its LEF files: --lef TECH.lef [--lef CELLS.lef ...]")
+        chosen = None if layers is None else (int(layers) if layers.strip().isdigit()
+                                              else [x.strip() for x in layers.split(",") if x.strip()])
+        try:
+            model = er.load_def(design, lef, layers=chosen)
+        except er.DesignError as exc:
+            _fail(f"{design}: {exc}")
+        except OSError as exc:
+            _fail(f"{design}: {exc.strerror or exc}")
+        for line in model.warnings:  # what was not imported as such, one line each
+            typer.echo(f"era-route: warning: {line}", err=True)
+        return model
+    if layers is not None:
+        _fail("--layers is for a DEF design (DESIGN.def with --lef)")
+    try:
+        return er.load_design(design)
+    except er.DesignError as exc:
+        _fail(f"{design}: {exc}")
+    except OSError as exc:
+        _fail(f"{design}: {exc.strerror or exc}")
+
+
+def _positive(value: int | None, option: str) -> None:
+    if value is not None and value <= 0:
+        _fail(f"{option} must be a positive integer, got {value}")
+
+
+# --------------------------------------------------------------------------- route
+
+
+@app.command("route", epilog=EXIT_CODES)
+def route_command(
     design: Path = typer.Argument(..., help="Design file (JSON, format v1: see docs/design-format.md)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output directory [default: ./<name>_routed/]."),
     algorithm: str = typer.Option("era", "--algorithm", "-a", help="Search kernel: era, astar or ra."),
     order: str = typer.Option("hpwl", "--order",
-                              help="Net order: hpwl (short first), -hpwl, name, file, pins."),
+                              help="Net order: hpwl (short first), -hpwl, name, file, pins, constrained "
+                                   "(fewest free nodes around the pins first), random (see --seed)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --order random."),
+    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
+    ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
+    cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
     formats: str = typer.Option("gds,def,json,svg", "--formats", help="Comma-separated: gds, def, json, svg."),
-    check: bool = typer.Option(False, "--check", help="Verify the written GDS with the independent checker."),
+    check: bool = typer.Option(False, "--check", help="Verify the written GDS (and DEF) with the independent checker."),
+    max_nodes: Optional[int] = typer.Option(
+        None, "--max-nodes", help="Refuse grids with more nodes than this [default: what fits in 80% of "
+                                  "the available memory]."),
     quiet: bool = typer.Option(False, "-q", "--quiet", help="No progress bar and no table."),
+    lef: Optional[list[Path]] = typer.Option(
+        None, "--lef", help="For DESIGN.def: a LEF file (technology first, then cells); repeat it."),
+    layers: Optional[str] = typer.Option(
+        None, "--layers", help="For DESIGN.def: routing layers, a count from the lowest pin layer up or "
+                               "comma-separated LEF names [default: see docs/lefdef.md]."),
 ) -> None:
-    """Route DESIGN and write the results into the output directory."""
-    try:
-        _run(design, out, algorithm, order, formats, check, quiet)
-    except typer.Exit:
-        raise
-    except MemoryError:
-        _fail(f"{design}: out of memory (the grid is too fine for this machine: try a coarser "
-              "grid.pitch)", EXIT_INTERNAL)
-    except Exception as exc:  # a bug: say so in one line rather than with a traceback
-        _fail(f"internal error while routing {design}: {type(exc).__name__}: {exc} "
-              "(please report it with the design)", EXIT_INTERNAL)
+    """Route DESIGN and write GDS, DEF/LEF, a report and a picture into the output directory."""
+    if ripup_passes < 0:
+        _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
+    route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup)
+    _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
+                                               lef, layers, route_opts))
 
 
-def _run(design: Path, out: Path | None, algorithm: str, order: str, formats: str, check: bool,
-         quiet: bool) -> None:
+def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: str, check: bool,
+           max_nodes: int | None, quiet: bool, lef: list[Path] | None = None, layers: str | None = None,
+           route_opts: dict | None = None) -> None:
     import time
-
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     import era_route as er
 
@@ -67,19 +150,67 @@ def _run(design: Path, out: Path | None, algorithm: str, order: str, formats: st
         _fail(f"--formats takes a comma-separated list of {', '.join(er.FORMATS)}, got {formats!r}")
     if check and "gds" not in wanted:
         _fail("--check reads the GDS back: add gds to --formats")
+    _positive(max_nodes, "--max-nodes")
 
     t0 = time.perf_counter()
-    try:
-        model = er.load_design(design)
-    except er.DesignError as exc:
-        _fail(f"{design}: {exc}")
-    except OSError as exc:
-        _fail(f"{design}: {exc.strerror or exc}")
+    model = _load(design, lef, layers)
     t_load = time.perf_counter() - t0
 
     out_dir = out if out is not None else Path.cwd() / f"{model.name}_routed"
-    if out_dir.exists() and not out_dir.is_dir():
-        _fail(f"-o {out_dir}: exists and is not a directory")
+    try:
+        er.check_grid_size(model, max_nodes)
+    except er.ResourceLimitError as exc:
+        _fail(f"{design}: {exc}")
+    created = _writable_dir(out_dir)
+    try:
+        _route_and_write(model, design, out_dir, t_load, algorithm, order, wanted, check, max_nodes, quiet,
+                         route_opts=route_opts)
+    except BaseException:
+        _remove_if_empty(created)  # an interrupted or failed run leaves no empty folders behind
+        raise
+
+
+def _writable_dir(out_dir: Path) -> list[Path]:
+    """Make sure `out_dir` can take files before routing; returns the folders it created."""
+    import os
+
+    created = []
+    missing = [p for p in [out_dir, *out_dir.parents] if not p.exists()][::-1]
+    try:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise NotADirectoryError(20, "exists and is not a directory")
+        for p in missing:
+            p.mkdir()
+            created.append(p)
+        probe = out_dir / f".era-route-probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        _remove_if_empty(created)
+        _fail(f"-o {out_dir}: cannot write there: {exc.strerror or exc}")
+    except BaseException:  # Ctrl-C right now: leave nothing behind either
+        _remove_if_empty(created)
+        raise
+    return created
+
+
+def _remove_if_empty(folders: list[Path]) -> None:
+    for p in reversed(folders):
+        try:
+            p.rmdir()
+        except OSError:
+            return
+
+
+def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorithm: str, order: str,
+                     wanted: list[str], check: bool, max_nodes: int | None, quiet: bool,
+                     route_opts: dict | None = None) -> None:
+    import time
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    import era_route as er
 
     err = Console(stderr=True)
     progress = Progress(TextColumn("routing"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[net]}"),
@@ -90,7 +221,8 @@ def _run(design: Path, out: Path | None, algorithm: str, order: str, formats: st
         def tick(done: int, total: int, net: er.NetResult) -> None:
             progress.update(task, completed=done, net=net.name)
 
-        result = er.route(model, algorithm=algorithm, order=order, progress=tick)
+        result = er.route(model, algorithm=algorithm, order=order, progress=tick, max_nodes=max_nodes,
+                          **(route_opts or {}))
     result.timings = {"load": t_load, **result.timings}
 
     t1 = time.perf_counter()
@@ -100,7 +232,7 @@ def _run(design: Path, out: Path | None, algorithm: str, order: str, formats: st
         if "json" in wanted:  # last, so that its timings include the write
             written.update(er.write_all(result, out_dir, ["json"]))
     except OSError as exc:
-        _fail(f"cannot write into {out_dir}: {exc.strerror or exc}")
+        _fail(f"-o {out_dir}: cannot write there: {exc.strerror or exc}")
 
     if not quiet:
         er.print_summary(result, Console())
@@ -108,15 +240,192 @@ def _run(design: Path, out: Path | None, algorithm: str, order: str, formats: st
             typer.echo(f"wrote {path}")
 
     failed = len(result.failed)
-    if check:
-        report = er.check_gds(model, written["gds"], failed_nets=[n.name for n in result.failed])
-        typer.echo(report.summary())
-        if not report.ok:
+    if check:  # every layout written, each read back on its own
+        failed_names = [n.name for n in result.failed]
+        reports = [("GDS", er.check_gds(model, written["gds"], failed_nets=failed_names))]
+        if "def" in written and "lef" in written:
+            reports.append(("DEF", er.check_def(model, written["def"], [written["lef"]], failed_nets=failed_names)))
+        for kind, report in reports:
+            typer.echo(f"{kind} " + report.summary())
+        if not all(report.ok for _, report in reports):
             raise typer.Exit(EXIT_CHECK_FAILED)
     if failed:
         if quiet:
             typer.echo(f"era-route: {failed} of {len(result.nets)} nets failed", err=True)
         raise typer.Exit(EXIT_FAILED_NETS)
+
+
+# --------------------------------------------------------------------------- check
+
+
+@app.command("check", epilog="Exit codes: 0 clean, 2 bad input, 3 violations found, 4 internal error.")
+def check_command(
+    design: Path = typer.Argument(..., help="The design the layout was routed from (JSON, or a DEF with --lef)."),
+    routed: Path = typer.Argument(..., help="The routed layout: .gds / .gds2 / .oas, or .def (with --lef)."),
+    lef: Optional[list[Path]] = typer.Option(
+        None, "--lef", help="LEF file(s) for a DEF layout [default: <DEF stem>.lef beside it]."),
+    report_file: Optional[Path] = typer.Option(
+        None, "--report", help="The router's report.json: nets it lists as failed are not counted as opens."),
+    limit: int = typer.Option(20, "--limit", help="Violations listed per kind."),
+) -> None:
+    """Check ROUTED against DESIGN for opens, shorts, spacing, width and unnamed shapes.
+
+    The checker shares no code with the router: it reads the layout back with KLayout and
+    rebuilds the copper with Shapely.
+    """
+    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit))
+
+
+def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int) -> None:
+    import json
+
+    import era_route as er
+
+    model = _load(design, lef if design.suffix.lower() == ".def" else None)  # a DEF design: the same LEFs
+    if not routed.is_file():
+        _fail(f"{routed}: no such file")
+    failed: list[str] = []
+    if report_file is not None:
+        try:
+            data = json.loads(report_file.read_text(encoding="utf-8"))
+            failed = [str(n["name"]) for n in data.get("nets", []) if n.get("status") != "routed"]
+        except (OSError, ValueError, TypeError, KeyError, AttributeError) as exc:
+            _fail(f"--report {report_file}: not an era-route report.json ({exc})")
+    is_def = routed.suffix.lower() == ".def"
+    lefs = (lef or [routed.with_suffix(".lef")]) if is_def else []
+    if lef and not is_def:
+        _fail("--lef is only for a DEF layout")
+    for f in lefs:
+        if not f.is_file():
+            _fail(f"--lef {f}: no such file (a DEF layout needs its LEF)")
+    try:
+        if is_def:
+            report = er.check_def(model, routed, lefs, failed_nets=failed)
+        else:
+            report = er.check_gds(model, routed, failed_nets=failed)
+    except RuntimeError as exc:  # KLayout's reader: the file is not what its name says
+        _fail(f"{routed}: cannot read it: {str(exc).splitlines()[0]}")
+    typer.echo(report.summary(limit=limit))
+    if not report.ok:
+        raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+# --------------------------------------------------------------------------- batch
+
+BATCH_EXIT_CODES = ("Exit codes: 0 every design routed cleanly (or up to date), 1 some net failed, "
+                    "2 some design had bad input (or the batch could not start: nothing routed), "
+                    "4 a design crashed its worker; the highest applies (4 > 2 > 1), "
+                    "130 interrupted.")
+
+
+@app.command("batch", epilog=BATCH_EXIT_CODES)
+def batch_command(
+    designs: list[str] = typer.Argument(..., help="Design files, folders (every *.json in them) or glob "
+                                                  "patterns (quoted)."),
+    out: Path = typer.Option(Path("batch_routed"), "-o", "--out",
+                             help="Output directory: DIR/<design file stem>/ per design, plus "
+                                  "batch-summary.json and .csv."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Local worker processes [default: the CPU count]."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help="Route on the Dask cluster at this address (tcp://host:port) "
+                                                 "instead of local processes."),
+    force: bool = typer.Option(False, "--force", help="Reroute designs whose outputs are up to date."),
+    algorithm: str = typer.Option("era", "--algorithm", "-a", help="Search kernel: era, astar or ra."),
+    order: str = typer.Option("hpwl", "--order", help="Net order, as for `era-route DESIGN` (see --seed)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --order random."),
+    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
+    ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
+    cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
+    formats: str = typer.Option("gds,def,json,svg", "--formats", help="Comma-separated: gds, def, json, svg."),
+    max_nodes: Optional[int] = typer.Option(
+        None, "--max-nodes", help="Refuse grids with more nodes than this [default: what fits in 80% of "
+                                  "the available memory]."),
+    quiet: bool = typer.Option(False, "-q", "--quiet", help="No progress bar, no per-design lines, no table "
+                                                           "(problems are still reported on stderr)."),
+) -> None:
+    """Route many designs in parallel (local processes, or a Dask cluster with --scheduler).
+
+    A design that fails (bad input, a crash) fails alone; the others are routed and
+    written. Designs whose outputs are up to date are skipped unless --force.
+    """
+    if ripup_passes < 0:
+        _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
+    route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup)
+    _guard("routing the batch", lambda: _batch(designs, out, jobs, scheduler, force, algorithm, order, formats,
+                                               max_nodes, quiet, route_opts))
+
+
+def _batch(designs: list[str], out: Path, jobs: int | None, scheduler: str | None, force: bool, algorithm: str,
+           order: str, formats: str, max_nodes: int | None, quiet: bool, route_opts: dict) -> None:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from era_route import batch as eb
+
+    _positive(jobs, "--jobs")
+    _positive(max_nodes, "--max-nodes")
+    import era_route as er
+
+    if algorithm not in er.ALGORITHMS:
+        _fail(f"--algorithm must be one of {', '.join(sorted(er.ALGORITHMS))}, got {algorithm!r}")
+    if order not in er.ORDERS:
+        _fail(f"--order must be one of {', '.join(er.ORDERS)}, got {order!r}")
+    wanted = [f.strip() for f in formats.split(",") if f.strip()]
+    if not wanted or any(f not in er.FORMATS for f in wanted):
+        _fail(f"--formats takes a comma-separated list of {', '.join(er.FORMATS)}, got {formats!r}")
+    options = eb.BatchOptions(algorithm=algorithm, order=order, formats=tuple(wanted), max_nodes=max_nodes,
+                              **route_opts)
+    if scheduler is not None and jobs is not None:
+        _fail("--jobs is for local processes: with --scheduler the cluster's workers decide")
+
+    err = Console(stderr=True)
+    progress = Progress(TextColumn("routing designs"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=err,
+                        disable=quiet or not err.is_terminal, transient=True)
+
+    def line(o: eb.DesignOutcome) -> str:
+        if o.status in ("bad-input", "crashed"):
+            return f"{o.status:<11} {o.design}: {o.error}"
+        return (f"{o.status:<11} {o.design}: {o.routed}/{o.nets} nets, {o.length_um:.1f} um, {o.vias} vias"
+                + (f", {o.time_s:.2f} s" if o.status != "skipped" else ""))
+
+    try:
+        total = len(eb.expand_designs(designs))  # for the bar (route_batch expands them again)
+    except eb.BatchError as exc:
+        _fail(str(exc))
+    with progress:
+        task = progress.add_task("batch", total=total, last="")
+
+        def on_result(o: eb.DesignOutcome, done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total, last=o.name)
+            if not quiet:
+                typer.echo(line(o))  # stdout; above the bar while it shows
+            elif o.status in ("bad-input", "crashed"):
+                typer.echo(f"era-route: {line(o)}", err=True)
+
+        try:
+            result = eb.route_batch(designs, out, jobs=jobs, scheduler=scheduler, force=force, options=options,
+                                    on_result=on_result)
+        except eb.BatchError as exc:
+            _fail(str(exc))
+
+    if not quiet:
+        table = Table(title=f"batch: {len(result.outcomes)} designs in {result.wall_s:.1f} s")
+        for col, right in (("design", False), ("status", False), ("nets", True), ("failed", True),
+                           ("length um", True), ("vias", True), ("time s", True)):
+            table.add_column(col, justify="right" if right else "left")
+        for o in result.outcomes:
+            table.add_row(o.name, o.status, str(o.nets), str(o.failed), f"{o.length_um:.1f}", str(o.vias),
+                          f"{o.time_s:.2f}")
+        Console().print(table)
+        typer.echo(f"wrote {out / eb.SUMMARY_JSON}")
+        typer.echo(f"wrote {out / eb.SUMMARY_CSV}")
+    elif result.exit_code == EXIT_FAILED_NETS:
+        failed = [o for o in result.outcomes if o.exit_code == EXIT_FAILED_NETS]
+        typer.echo(f"era-route: {len(failed)} of {len(result.outcomes)} designs have failed nets", err=True)
+    if result.exit_code:
+        raise typer.Exit(result.exit_code)
 
 
 def main() -> None:

@@ -6,6 +6,10 @@ field (``nets[3].pins[1].rect``, ``rules.spacing``, ``layers[1].gds``; ``""`` fo
 itself) and `message` says in one line what is wrong and what is expected. The format is
 documented in ``docs/design-format.md``.
 
+Obstacles (and label pins) may also come from a GDS/OASIS layout (``obstacles_from``), read
+by `era_route.layout`; a layer's ``directions`` limits its planar moves (rasterised in
+`era_route.raster`).
+
 Validation runs on the numbers as written (so messages quote the user's own values and
 units); lengths are converted to micrometres only when the model is built. The input dict is
 only read, never modified.
@@ -22,17 +26,20 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from shapely.geometry import Polygon, box
+import shapely
+from shapely.geometry import Point, Polygon, box
 from shapely.validation import explain_validity
 
 from .errors import DesignError
-from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+from .layout import LayoutFile
+from .model import LAYER_DIRECTIONS, Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
 
 __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
 
 FORMAT_VERSION = 1
 DEFAULT_VIA_COST = 3.0
-MAX_NODES = 200_000_000  # grid nodes over all layers: about 45 bytes each in the router
+MAX_NODES = 2_000_000_000  # grid nodes over all layers: the kernels index nodes with int32
+# (the memory limit, which is usually lower, is checked when routing: era_route.resources)
 MAX_COORD_UM = 1_000_000.0  # |coordinate| limit: GDS/DEF hold nanometres in 32-bit integers
 MAX_VIA_COST = 1000.0  # the search's bucket queue spans the largest step cost
 LAYER_DATATYPES = 3  # a layer's gds (L, D) also uses (L, D+1) for pins, (L, D+2) for obstacles
@@ -44,7 +51,7 @@ _DESIGN_NAME_MAX = 128
 _BAD_NAME_CHARS = re.compile(r'[\s;"\x00-\x1f\x7f]')
 
 _TOP_REQUIRED = ("name", "die", "grid", "rules", "nets")
-_TOP_OPTIONAL = ("description", "units", "layers", "vias", "obstacles")
+_TOP_OPTIONAL = ("description", "units", "layers", "vias", "obstacles", "obstacles_from")
 
 
 # --------------------------------------------------------------------------- JSON reading
@@ -302,7 +309,7 @@ def _build(data: Any, source: str | None) -> Design:
                               "GDS and DEF coordinates (nanometres, 32-bit) can hold")
 
     # grid -----------------------------------------------------------------
-    grid = _obj(data["grid"], "grid", ("pitch",), ("origin",), "the grid")
+    grid = _obj(data["grid"], "grid", ("pitch",), ("origin", "fine"), "the grid")
     pitch = _positive(grid["pitch"], "grid.pitch", "the grid pitch")
     if "origin" in grid:
         ox, oy = _point(grid["origin"], "grid.origin")
@@ -335,6 +342,15 @@ def _build(data: Any, source: str | None) -> Design:
         if via_cost > MAX_VIA_COST:
             raise DesignError("rules.via_cost", f"via_cost {_fmt(via_cost)} is above the limit "
                               f"{MAX_VIA_COST:g} (it is in units of one pitch step)")
+    fine = grid.get("fine", False)
+    if not isinstance(fine, bool):
+        raise DesignError("grid.fine", f"expected true or false, got {json.dumps(fine)}")
+    if wire_width + spacing > pitch * (1.0 + 1e-9) and not fine:
+        raise DesignError(
+            "rules", f"wire_width + spacing = {_fmt(wire_width + spacing)} is more than grid.pitch "
+            f"{_fmt(pitch)}: wires on neighbouring grid tracks would violate the spacing; use a "
+            "pitch of at least wire_width + spacing, or set \"grid\": {\"fine\": true} to route on "
+            "the finer grid anyway (the router then keeps wires more than one track apart)")
     rules = Rules(wire_width=s(wire_width), spacing=s(spacing), via_cost=via_cost)
 
     # layers ---------------------------------------------------------------
@@ -343,13 +359,13 @@ def _build(data: Any, source: str | None) -> Design:
     layer_names = {layer.name for layer in layers}
     names_text = ", ".join(layer.name for layer in layers)
 
-    # the grid must fit in memory (and in the kernels' int32 node indices)
+    # the grid must fit in the kernels' int32 node indices
     nodes = len(layers) * ((die[2] - origin_raw[0]) / pitch + 1.0) * ((die[3] - origin_raw[1]) / pitch + 1.0)
     if not math.isfinite(nodes) or nodes > MAX_NODES:
         raise DesignError(
             "grid.pitch",
             f"pitch {_fmt(pitch)} gives {nodes:.3g} grid nodes over {len(layers)} layer(s), more than "
-            f"the {MAX_NODES:.3g} era-route can hold (about 45 bytes of memory each); use a coarser pitch",
+            f"the {MAX_NODES:.3g} era-route can index; use a coarser pitch",
         )
 
     # vias -----------------------------------------------------------------
@@ -360,6 +376,9 @@ def _build(data: Any, source: str | None) -> Design:
     raw_obs = _array(data.get("obstacles", []), "obstacles", "a list of obstacles")
     for i, item in enumerate(raw_obs):
         obstacles.append(_obstacle(item, f"obstacles[{i}]", layer_names, names_text, s))
+    from_layout = None
+    if "obstacles_from" in data:
+        from_layout = _LayoutObstacles(data["obstacles_from"], source, layer_names, names_text, s)
 
     # nets -----------------------------------------------------------------
     raw_nets = _array(data["nets"], "nets", "a list of nets")
@@ -385,13 +404,17 @@ def _build(data: Any, source: str | None) -> Design:
         pins = []
         for j, p in enumerate(raw_pins):
             ppath = f"{npath}.pins[{j}]"
-            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s, wire_width / 2.0)
+            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s, wire_width / 2.0,
+                                from_layout)
             pins.append(pin)
             raw_pin_boxes.append((pin.layer, raw_box, i, ppath))
             net_of_pin[ppath] = net_name
         nets.append(Net(name=net_name, pins=tuple(pins), path=npath))
 
     _check_pin_collisions(raw_pin_boxes, net_of_pin)
+    if from_layout is not None:  # after the nets: label pins' shapes are pins, not obstacles
+        obstacles.extend(from_layout.obstacles())
+    _check_pins_clear_of_obstacles(nets, obstacles, [layer.name for layer in layers], s(wire_width) / 2.0)
 
     return Design(
         name=name,
@@ -428,7 +451,7 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tu
     seen: dict[str, str] = {}
     for i, item in enumerate(arr):
         path = f"layers[{i}]"
-        d = _obj(item, path, ("name", "gds"), (), "a layer")
+        d = _obj(item, path, ("name", "gds"), ("directions",), "a layer")
         lname = _name(d["name"], f"{path}.name", "the layer name")
         if lname in seen:
             raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
@@ -446,7 +469,11 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tu
                     "(wires, pins, obstacles)")
         for pair in own:
             gds_used[pair] = path
-        out.append(Layer(name=lname, gds=gds))
+        directions = d.get("directions", "all")
+        if not isinstance(directions, str) or directions not in LAYER_DIRECTIONS:
+            allowed = ", ".join(f'"{v}"' for v in LAYER_DIRECTIONS)
+            raise DesignError(f"{path}.directions", f"expected one of {allowed}, got {_describe(directions)}")
+        out.append(Layer(name=lname, gds=gds, directions=directions))
     return tuple(out)
 
 
@@ -521,11 +548,15 @@ def _layer_ref(value: Any, path: str, layer_names: set[str], names_text: str) ->
     return lname
 
 
-def _one_of(d: Mapping[str, Any], path: str, keys: tuple[str, str], what: str) -> str:
+def _one_of(d: Mapping[str, Any], path: str, keys: tuple[str, ...], what: str) -> str:
     present = [k for k in keys if k in d]
     if len(present) != 1:
-        got = "both" if present else "neither"
-        raise DesignError(path, f"{what} needs exactly one of {keys[0]!r} or {keys[1]!r}, got {got}")
+        if not present:
+            got = "neither" if len(keys) == 2 else "none"
+        else:
+            got = "both" if len(present) == 2 and len(keys) == 2 else " and ".join(map(repr, present))
+        options = ", ".join(map(repr, keys[:-1])) + f" or {keys[-1]!r}"
+        raise DesignError(path, f"{what} needs exactly one of {options}, got {got}")
     return present[0]
 
 
@@ -569,12 +600,25 @@ def _pin(
     names_text: str,
     s: Any,
     half_width: float,
+    from_layout: "_LayoutObstacles | None" = None,
 ) -> tuple[Pin, tuple[float, float, float, float]]:
-    d = _obj(item, path, (), ("at", "rect", "layer"), "a pin")
-    kind = _one_of(d, path, ("at", "rect"), "a pin")
+    d = _obj(item, path, (), ("at", "rect", "label", "layer"), "a pin")
+    kind = _one_of(d, path, ("at", "rect", "label"), "a pin")
     layer = default_layer
     if "layer" in d:
         layer = _layer_ref(d["layer"], f"{path}.layer", layer_names, names_text)
+    if kind == "label":
+        lpath = f"{path}.label"
+        label = _string(d["label"], lpath, "a text label of the obstacles_from layout")
+        if from_layout is None:
+            raise DesignError(lpath, "a label pin takes its shape from the layout of "
+                              "'obstacles_from', which this design does not have")
+        rect = from_layout.label_pin(label, layer, lpath)
+        raw = tuple(v / s(1.0) for v in rect)
+        if not _inside(*raw, die):
+            raise DesignError(lpath, f"the shape under label {label!r}, {_die_text(raw)}, "
+                              f"is not inside the die {_die_text(die)}")
+        return Pin(layer=layer, rect=rect, path=path), raw  # type: ignore[return-value]
     if kind == "at":
         x, y = _point(d["at"], f"{path}.at")
         if not _inside(x, y, x, y, die):
@@ -597,6 +641,31 @@ def _pin(
             f"pin rectangle {_die_text((x0, y0, x1, y1))} is not inside the die {_die_text(die)}",
         )
     return Pin(layer=layer, rect=(s(x0), s(y0), s(x1), s(y1)), path=path), (x0, y0, x1, y1)
+
+
+def _check_pins_clear_of_obstacles(nets: list[Net], obstacles: list[Obstacle], layer_names: list[str],
+                                   radius: float) -> None:
+    """No obstacle may cover a pin: a point pin's copper (a disc of wire_width / 2) or part
+    of a rect pin's area under an obstacle on the pin's layer is a design error."""
+    if not obstacles:
+        return
+    tree = shapely.STRtree([ob.polygon for ob in obstacles])
+    for net in nets:
+        for pin in net.pins:
+            geom = Point(pin.at) if pin.at is not None else box(*pin.rect)  # type: ignore[misc]
+            for k in sorted(int(k) for k in tree.query(geom, predicate="dwithin", distance=radius)):
+                ob = obstacles[k]
+                if ob.layer is not None and ob.layer != pin.layer:
+                    continue
+                if pin.at is not None:
+                    bad = ob.polygon.distance(geom) < radius * (1.0 - 1e-9)
+                else:
+                    bad = ob.polygon.intersection(geom).area > 1e-12
+                if bad:
+                    where = f"on {pin.layer}" if ob.layer is not None else "on every layer"
+                    raise DesignError(pin.path, f"the pin is covered by {ob.path} ({where}); an obstacle "
+                                      "may not overlap a pin's copper: move the pin or cut it out of "
+                                      "the obstacle")
 
 
 def _check_pin_collisions(
@@ -635,3 +704,122 @@ def _check_pin_collisions(
             f"{net_of_pin[first_path]!r} on layer {layer}; pins of different nets on one layer "
             "must be apart",
         )
+
+
+# --------------------------------------------------------------------------- obstacles_from
+
+_LAYER_PAIR_RE = re.compile(r"(\d+)/(\d+)")
+
+
+class _LayoutObstacles:
+    """`obstacles_from`: the JSON checked and the layout read (`layout.LayoutFile`).
+
+    Label pins claim their shapes first (`label_pin`); `obstacles` then merges each mapped
+    layout layer, minus the claimed pin rectangles on the same routing layer, into
+    `Obstacle`s with the path ``obstacles_from[L/D]#k``.
+    """
+
+    def __init__(self, value: Any, source: str | None, layer_names: set[str], names_text: str,
+                 s: Any) -> None:
+        path = "obstacles_from"
+        d = _obj(value, path, ("file", "layers"), ("cell", "offset"), "the layout to take obstacles from")
+        fpath = f"{path}.file"
+        fname = _string(d["file"], fpath, "a layout file name")
+        if not fname:
+            raise DesignError(fpath, "expected a GDS or OASIS file name, got an empty string")
+        base = os.path.dirname(os.path.abspath(source)) if source is not None else os.getcwd()
+        full = os.path.normpath(os.path.join(base, fname))
+        cell = None
+        if d.get("cell") is not None:
+            cell = _string(d["cell"], f"{path}.cell", "a cell name")
+            if not cell:
+                raise DesignError(f"{path}.cell", "expected a cell name, got an empty string")
+        offset = (0.0, 0.0)
+        if "offset" in d:
+            ox, oy = _point(d["offset"], f"{path}.offset")
+            offset = (s(ox), s(oy))
+
+        lpath = f"{path}.layers"
+        layers = d["layers"]
+        if not isinstance(layers, Mapping):
+            raise DesignError(lpath, 'expected an object mapping layout layers to routing layers, '
+                              f'e.g. {{"1/0": "M1", "3/0": "*"}}, got {_describe(layers)}')
+        if not layers:
+            raise DesignError(lpath, "expected at least one layout layer to take obstacles from")
+        for key in getattr(layers, "duplicates", ()):
+            raise DesignError(_key_path(lpath, key), f"key {key!r} is given more than once")
+        self.map: list[tuple[str, tuple[int, int], str | None]] = []  # (JSON path, (L, D), layer)
+        seen: dict[tuple[int, int], str] = {}
+        for key, target in layers.items():
+            kpath = _key_path(lpath, str(key))
+            m = _LAYER_PAIR_RE.fullmatch(key) if isinstance(key, str) else None
+            if m is None or int(m.group(1)) > 65535 or int(m.group(2)) > 65535:
+                raise DesignError(kpath, f'expected a layout layer "LAYER/DATATYPE" of two integers in '
+                                  f'0..65535, like "1/0", got {_describe(key)}')
+            pair = (int(m.group(1)), int(m.group(2)))
+            if pair in seen:
+                raise DesignError(kpath, f"layout layer {pair[0]}/{pair[1]} is also given as {seen[pair]}")
+            seen[pair] = kpath
+            if target is None or target == "*":
+                layer = None
+            else:
+                layer = _layer_ref(target, kpath, layer_names, names_text + ' (or "*" for all)')
+            self.map.append((kpath, pair, layer))
+
+        self.file = LayoutFile(full, cell, fpath, f"{path}.cell", offset)
+        self.regions = {}
+        self.texts = {}
+        for kpath, pair, _ in self.map:
+            self.regions[pair] = self.file.region(pair)
+            self.texts[pair] = self.file.texts(pair)
+            if self.regions[pair].is_empty() and not self.texts[pair]:
+                have = self.file.layers_with_shapes()
+                raise DesignError(kpath, f"layout layer {pair[0]}/{pair[1]} has no shapes in cell "
+                                  f"{self.file.cell.name!r} of {self.file.label!r} (layers with shapes: "
+                                  f"{', '.join(have) or 'none'})")
+        self.pin_boxes: dict[str, list] = {}  # routing layer -> claimed pin boxes (dbu)
+
+    def label_pin(self, label: str, layer: str, path: str) -> tuple[float, float, float, float]:
+        """The rectangle (um) of the shape under the one text `label` on a layout layer
+        mapped to routing layer `layer`; claimed, so it is not an obstacle."""
+        mine = [(pair, kpath) for kpath, pair, lay in self.map if lay == layer]
+        if not mine:
+            raise DesignError(path, f"no layout layer in obstacles_from.layers is mapped to {layer}, "
+                              f"so no label can make a pin on it")
+        keys = ", ".join(f"{a}/{b}" for (a, b), _ in mine)
+        hits = [(pair, x, y) for pair, _ in mine for text, x, y in self.texts[pair] if text == label]
+        where = f"in cell {self.file.cell.name!r} of {self.file.label!r}"
+        if not hits:
+            raise DesignError(path, f"no text {label!r} on layout layer(s) {keys} (mapped to {layer}) {where}")
+        um = self.file.um
+        if len(hits) > 1:
+            at = ", ".join(f"({_fmt(um(x))}, {_fmt(um(y))})" for _, x, y in hits[:4])
+            raise DesignError(path, f"text {label!r} occurs {len(hits)} times on layout layer(s) {keys} "
+                              f"{where} (at {at}{', ...' if len(hits) > 4 else ''}); a label pin needs "
+                              "exactly one")
+        pair, x, y = hits[0]
+        under = self.file.shapes_under(self.regions[pair], x, y)
+        if not under:
+            raise DesignError(path, f"no shape under the text {label!r} at ({_fmt(um(x))}, {_fmt(um(y))}) "
+                              f"on layout layer {pair[0]}/{pair[1]}")
+        poly = min(under, key=lambda q: (q.area(), q.bbox().left, q.bbox().bottom, q.bbox().right,
+                                         q.bbox().top))
+        if not poly.is_box():
+            raise DesignError(path, f"the shape under the text {label!r} on layout layer {pair[0]}/{pair[1]} "
+                              f"is not a rectangle ({poly.num_points()} corners); a pin is a rectangle")
+        self.pin_boxes.setdefault(layer, []).append(poly.bbox())
+        return self.file.box_um(poly.bbox())
+
+    def obstacles(self) -> list[Obstacle]:
+        """Every mapped layout layer, merged, as obstacles (label pins cut out)."""
+        out: list[Obstacle] = []
+        for kpath, pair, layer in self.map:
+            region = self.regions[pair]
+            if layer in self.pin_boxes:
+                region = self.file.without(region, self.pin_boxes[layer])
+            for k, poly in enumerate(self.file.polygons(region)):
+                if max(abs(v) for v in poly.bounds) > MAX_COORD_UM:
+                    raise DesignError(kpath, f"layout layer {pair[0]}/{pair[1]} has coordinates beyond "
+                                      f"the +-{MAX_COORD_UM:g} um that GDS and DEF (nanometres, 32-bit) can hold")
+                out.append(Obstacle(polygon=poly, layer=layer, path=f"obstacles_from[{pair[0]}/{pair[1]}]#{k}"))
+        return out

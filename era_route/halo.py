@@ -161,6 +161,14 @@ def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbid
     _stamp(path, len(stencils.via_sizes), off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
 
 
+def stamp_checked_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbidden: np.ndarray) -> None:
+    """`stamp_path` into one pair of arrays, for a path that has been through `stamp_path`
+    before (a contiguous int64 (n, 3) array of moves): no checks, no copies. Rip-up
+    re-stamps the remaining nets with it, many times per net."""
+    off, start = pack(stencils)
+    _stamp(path, len(stencils.via_sizes), off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
+
+
 def warmup() -> None:
     """Compile (or load from cache) the stamping kernel on a tiny grid."""
     st = Stencils.build(1.0, 0.4, 0.4, [0.4])
@@ -168,3 +176,5 @@ def warmup() -> None:
     # the router passes the searcher's grid as strided views of its padded arrays
     pb, pf = np.zeros((2, 5, 5), dtype=bool), np.zeros((2, 5, 5), dtype=np.uint16)
     stamp_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, pb[:, 1:-1, 1:-1], pf[:, 1:-1, 1:-1])
+    stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z)
+    stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, pb[:, 1:-1, 1:-1], pf[:, 1:-1, 1:-1])

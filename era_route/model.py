@@ -12,12 +12,20 @@ from dataclasses import dataclass, field
 from shapely.geometry import Polygon
 
 
+#: Values of `Layer.directions`: which planar moves wires may take on the layer.
+#: "all": the eight (0, 45, 90, 135 degrees ...); "manhattan": horizontal and vertical;
+#: "horizontal" / "vertical": that preferred direction only (LEF DIRECTION with no
+#: wrong-way wiring). Vias are allowed on every layer whatever its directions.
+LAYER_DIRECTIONS = ("all", "manhattan", "horizontal", "vertical")
+
+
 @dataclass(frozen=True)
 class Layer:
     """A routing layer, bottom to top in `Design.layers`."""
 
     name: str
     gds: tuple[int, int]  # (layer, datatype) of its wires in GDS
+    directions: str = "all"  # one of LAYER_DIRECTIONS
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,9 @@ class Pin:
     at: tuple[float, float] | None = None
     rect: tuple[float, float, float, float] | None = None  # x0 y0 x1 y1, x0<x1, y0<y1
     path: str = ""  # e.g. "nets[3].pins[1]"
+    # all copper of a pin with several shapes (LEF ports): (layer, (x0, y0, x1, y1)), the
+    # main `layer`/`rect` among them; a wire may join the pin at any of them. () otherwise.
+    shapes: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
 
     @property
     def centre(self) -> tuple[float, float]:

@@ -16,6 +16,13 @@ below and used both for obstacles (`rasterise`) and for routed copper (`Stencils
 * planar move banned: ``dist(segment, F) < s + w/2 - TOL``   (`moves_near`)
 * via banned:         ``dist(square, F)  < s - TOL``         (`squares_near`)
 
+A 45-degree move is also banned when the *octagon* at either end node is closer than ``s``:
+KLayout's LEF/DEF reader (and so a DEF the router writes) draws each end of a 45-degree
+wire piece as the octagon circumscribing the round end (half width ``w/2`` across its flats,
+corners ``w/2 / cos 22.5deg`` out; `end_octagons`). Routed 45-degree pieces carry those
+octagons in their stencils too. Orthogonal pieces end flat in the DEF (extension 0), inside
+the round ends, so they need nothing more.
+
 Routed copper is itself "centreline buffered by w/2" (or a via square), so against a routed
 centreline the clearances become ``w + s`` (node / move) and ``s + w/2`` (via square);
 against a routed via square they are ``s + w/2`` (node / move) and ``s`` (via square).
@@ -33,7 +40,7 @@ import shapely
 from shapely.geometry import LineString, Point, box as shapely_box
 
 from .grid import DIRS, DOWN, UP, GridGeometry, opposite
-from .model import Design
+from .model import LAYER_DIRECTIONS, Design
 
 TOL = 1e-6
 
@@ -106,6 +113,40 @@ def _both_directions(rows, cols, ks):
     ec = cols + DIRS[ks, 1]
     return (np.concatenate([rows, er]), np.concatenate([cols, ec]),
             np.concatenate([ks, _OPP[ks]]))
+
+
+_TAN22 = math.sqrt(2.0) - 1.0  # tan(22.5 deg)
+_OCT_UNIT = np.array([(1.0, _TAN22), (_TAN22, 1.0), (-_TAN22, 1.0), (-1.0, _TAN22), (-1.0, -_TAN22),
+                      (-_TAN22, -1.0), (_TAN22, -1.0), (1.0, -_TAN22), (1.0, _TAN22)])
+OCTAGON_GROWTH = 1.0 / math.cos(math.pi / 8.0)  # corner distance / half width of an end octagon
+
+
+def end_octagons(x, y, half: float):
+    """The octagons with flats at distance `half` (axis-aligned and at 45 degrees) centred on
+    the points (x, y): how a 45-degree DEF wire of width 2*half ends (see the module doc)."""
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    y = np.atleast_1d(np.asarray(y, dtype=float))
+    coords = np.stack([x, y], axis=-1)[:, None, :] + half * _OCT_UNIT[None, :, :]
+    return shapely.polygons(coords)
+
+
+def _octagon_ends(geom, grid, rows, cols, ks, hit, node_d, R0, C0, clearance, half):
+    """Mark as near the diagonal moves not yet near whose end octagon (flats `half`) is at
+    < clearance - half - TOL from geom. Only ends whose centre is within the octagon's
+    corner reach can qualify, so shapely sees a thin ring of nodes, not the window."""
+    diag = ~hit & (ks % 2 == 1)
+    if not diag.any() or half <= 0.0:
+        return
+    reach = clearance - TOL + half * (OCTAGON_GROWTH - 1.0)
+    er, ec = rows + DIRS[ks, 0], cols + DIRS[ks, 1]
+    for r_, c_ in ((rows, cols), (er, ec)):
+        cand = diag & ~hit & (node_d[r_ - R0, c_ - C0] < reach)
+        if not cand.any():
+            continue
+        idx = np.nonzero(cand)[0]
+        x, y = _xy(grid, r_[idx], c_[idx])
+        d = shapely.distance(geom, end_octagons(x, y, half))
+        hit[idx[d < clearance - half - TOL]] = True
 
 
 # --------------------------------------------------------------------------------------
@@ -217,7 +258,7 @@ def _split_by_ends(rows, cols, ks, node_d, R0, C0, thr):
     return hit, ~hit
 
 
-def _moves_near_rect(rect, grid, clearance):
+def _moves_near_rect(rect, grid, clearance, octagon=0.0):
     (r0, r1, c0, c1), (R0, R1, C0, C1) = _move_window(grid, rect, clearance)
     if r1 <= r0 or c1 <= c0:
         return _EMPTY3
@@ -238,6 +279,8 @@ def _moves_near_rect(rect, grid, clearance):
     s = ~s
     d[s] = _seg_box_dist(ax[s], ay[s], bx[s], by[s], rect)
     hit[np.nonzero(todo)[0][d < thr]] = True
+    if octagon > 0.0:
+        _octagon_ends(shapely_box(*rect), grid, rows, cols, ks, hit, node_d, R0, C0, clearance, octagon)
     return _both_directions(rows[hit], cols[hit], ks[hit])
 
 
@@ -268,18 +311,20 @@ def nodes_near(geom, grid: GridGeometry, clearance: float, fast: bool = True):
     return rr[m], cc[m]
 
 
-def moves_near(geom, grid: GridGeometry, clearance: float, fast: bool = True):
+def moves_near(geom, grid: GridGeometry, clearance: float, fast: bool = True, octagon: float = 0.0):
     """(rows, cols, ks) of planar moves whose segment is at distance < clearance - TOL.
 
     Both directions of each such segment are listed (k from one end, opposite(k) from the
-    other); only moves with both ends inside the grid (for a finite grid).
+    other); only moves with both ends inside the grid (for a finite grid). With `octagon`
+    (the half width w/2 of the wire) a 45-degree move is also listed when the end octagon
+    at either of its nodes is at < clearance - octagon - TOL (see the module docstring).
     """
     if geom is None or geom.is_empty:
         return _EMPTY3
     if fast:
         rect = rect_of(geom)
         if rect is not None:
-            return _moves_near_rect(rect, grid, clearance)
+            return _moves_near_rect(rect, grid, clearance, octagon)
     (r0, r1, c0, c1), (R0, R1, C0, C1) = _move_window(grid, geom.bounds, clearance)
     if r1 <= r0 or c1 <= c0:
         return _EMPTY3
@@ -294,6 +339,8 @@ def moves_near(geom, grid: GridGeometry, clearance: float, fast: bool = True):
     coords = np.stack([np.stack([ax, ay], axis=-1), np.stack([bx, by], axis=-1)], axis=1)
     d = shapely.distance(geom, shapely.linestrings(coords))
     hit[np.nonzero(todo)[0][d < thr]] = True
+    if octagon > 0.0:
+        _octagon_ends(geom, grid, rows, cols, ks, hit, node_d, R0, C0, clearance, octagon)
     return _both_directions(rows[hit], cols[hit], ks[hit])
 
 
@@ -331,17 +378,22 @@ class Near(NamedTuple):
 
 _PATTERNS: dict[tuple, Near] = {}
 _PATTERNS_MAX = 4096
+_RASTER_CACHE = 256  # rasterise's own cache of `near` results: entries ...
+_RASTER_CACHE_WINDOW = 1024.0  # ... of shapes whose node window is at most this large
 
 
-def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[float, float]] = ()) -> Near:
-    """`nodes_near`, `moves_near` and, for each (half, clearance) in `squares`,
-    `squares_near` of one geometry, clipped to the grid.
+def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[float, float]] = (),
+         cache: dict | None = None, octagon: float = 0.0) -> Near:
+    """`nodes_near`, `moves_near` (with `octagon`) and, for each (half, clearance) in
+    `squares`, `squares_near` of one geometry, clipped to the grid.
 
     The rules only see the geometry relative to the grid, so the result is computed once per
     shape and offset to the grid (on an unbounded grid) and translated: the many pins of one
     shape in a design cost one computation. Shapes whose coordinates agree to 1e-9 um share
-    a result (far inside TOL).
+    a result (far inside TOL). `cache` is the dict of results to use (default: one shared
+    by every call, up to _PATTERNS_MAX entries).
     """
+    patterns = _PATTERNS if cache is None else cache
     p = grid.pitch
     ox, oy = grid.origin
     x0, y0 = geom.bounds[:2]
@@ -349,16 +401,18 @@ def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[flo
     r0 = int(math.floor((y0 - oy) / p))
     shift = np.array([ox + c0 * p, oy + r0 * p])
     local = shapely.get_coordinates(geom) - shift
-    key = (geom.geom_type, p, clearance, tuple(squares), np.round(local, 9).tobytes())
-    pat = _PATTERNS.get(key)
+    rings = ((len(geom.exterior.coords),) + tuple(len(r.coords) for r in geom.interiors)
+             if geom.geom_type == "Polygon" else ())
+    key = (geom.geom_type, rings, p, clearance, octagon, tuple(squares), np.round(local, 9).tobytes())
+    pat = patterns.get(key)
     if pat is None:
         shape = shapely.transform(geom, lambda xy: xy - shift)
         frame = _InfiniteGrid(p)
-        pat = Near(nodes_near(shape, frame, clearance), moves_near(shape, frame, clearance),
+        pat = Near(nodes_near(shape, frame, clearance), moves_near(shape, frame, clearance, octagon=octagon),
                    tuple(squares_near(shape, frame, h, c) for h, c in squares))
-        if len(_PATTERNS) >= _PATTERNS_MAX:
-            _PATTERNS.clear()
-        _PATTERNS[key] = pat
+        if len(patterns) >= _PATTERNS_MAX:
+            patterns.clear()
+        patterns[key] = pat
     R, C = grid.rows, grid.cols
 
     def inside(rr, cc):
@@ -427,15 +481,58 @@ def _die_masks(design: Design, grid: GridGeometry, halves: list):
     return node_bad, via_bad
 
 
-def rasterise(design: Design, grid: GridGeometry | None = None) -> Raster:
+#: planar moves (grid.DIRS numbering) each `Layer.directions` value allows
+ALLOWED_MOVES = {
+    "all": (0, 1, 2, 3, 4, 5, 6, 7),
+    "manhattan": (0, 2, 4, 6),
+    "horizontal": (0, 4),
+    "vertical": (2, 6),
+}
+assert set(ALLOWED_MOVES) == set(LAYER_DIRECTIONS)
+
+
+def direction_bits(directions: str) -> int:
+    """Forbidden-move bits (planar moves 0..7) of a layer with `Layer.directions` = directions.
+
+    Every allowed set is closed under reversal (k allowed iff opposite(k) is), and the mask
+    goes on every node of the layer, so a move is banned from both of its ends, as the
+    kernels read the bit of the node a move leaves."""
+    allowed = ALLOWED_MOVES[directions]
+    return sum(1 << k for k in range(8) if k not in allowed)
+
+
+_TILE = 128  # nodes per side of the tiles a large shape is rasterised in (bounds temporaries)
+
+
+def _tiles(grid: GridGeometry, bounds, margin: float):
+    """(row0, col0, sub-grid) tiles covering the node window of `bounds` + margin. Each tile
+    reaches one node into its neighbours, so every move between two nodes of the window
+    lies wholly inside some tile (results in the overlap come twice; they are idempotent)."""
+    r0, r1, c0, c1 = _window(grid, bounds, margin)
+    ox, oy = grid.origin
+    p = grid.pitch
+    for tr in range(r0, r1, _TILE):
+        for tc in range(c0, c1, _TILE):
+            rows, cols = min(tr + _TILE + 1, r1) - tr, min(tc + _TILE + 1, c1) - tc
+            yield tr, tc, GridGeometry(grid.layers, rows, cols, p, (ox + tc * p, oy + tr * p))
+
+
+def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool = True) -> Raster:
     """Blocked nodes and forbidden moves/vias from the design's obstacles and die.
 
     * node blocked if dist(node, obstacle) < s + w/2 - TOL or its wire disc leaves the die;
-    * planar move forbidden (bit on both ends) if dist(segment, obstacle) < s + w/2 - TOL;
+    * planar move forbidden (bit on both ends) if dist(segment, obstacle) < s + w/2 - TOL,
+      or, for a 45-degree move, if the end octagon at either node is at < s - TOL;
     * via between layers i, i+1 forbidden if its square is at < s - TOL from an obstacle
       on layer i or i+1, or leaves the die: bit UP at (i, r, c), bit DOWN at (i+1, r, c).
       UP on the top layer, DOWN on the bottom one, and both bits of a layer pair without a
-      ViaDef are always set.
+      ViaDef are always set;
+    * the planar moves a layer's `directions` rule disallows (e.g. the diagonals on a
+      "manhattan" layer) are forbidden on every node of that layer (`direction_bits`).
+
+    With `cache` (the default) shapes near the die go through `near`, so equal shapes at
+    equal offsets to the grid are computed once; `cache=False` computes every shape on the
+    grid (the same result; the baseline of benchmarks/bench_layout.py).
     """
     if grid is None:
         grid = GridGeometry.of(design)
@@ -452,31 +549,53 @@ def rasterise(design: Design, grid: GridGeometry | None = None) -> Raster:
     blocked |= node_bad[None]
     wire_clr = s + w / 2.0
 
+    sizes = sorted({a for a in halves if a is not None})
+    # Small shapes near the die go through `near` with a cache of this call's own, so the
+    # many copies of one cell in a layout (obstacles_from) cost one computation. Large
+    # shapes (whose result would make a large cache entry) and shapes reaching outside the
+    # die (whose window `near` would not clip to the grid) are computed on the grid itself.
+    # Cache memory: at most _RASTER_CACHE entries of <= _RASTER_CACHE_WINDOW nodes (~200 B each).
+    X0, Y0, X1, Y1 = design.die
+    reach = wire_clr + max(sizes, default=0.0) + 2.0 * grid.pitch
+    patterns: dict = {}
     for ob in design.obstacles:
         geom = ob.polygon
         layers = list(range(L)) if ob.layer is None else [design.layer_index(ob.layer)]
-        rr, cc = nodes_near(geom, grid, wire_clr)
-        mr, mc, mk = moves_near(geom, grid, wire_clr)
-        bits = (np.uint16(1) << mk.astype(np.uint16)).astype(np.uint16)
-        for lay in layers:
-            blocked[lay, rr, cc] = True
-            np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
         touched = sorted({i for lay in layers for i in (lay - 1, lay) if 0 <= i < L - 1})
-        done: dict[float, tuple] = {}
-        for i in touched:
-            a = halves[i]
-            if a is None:
-                continue
-            if a not in done:
-                done[a] = squares_near(geom, grid, a, s)
-            vr, vc = done[a]
-            via_bad[i][vr, vc] = True
+        want = sorted({halves[i] for i in touched if halves[i] is not None})
+        gx0, gy0, gx1, gy1 = geom.bounds
+        window = ((gx1 - gx0 + 2.0 * reach) / grid.pitch) * ((gy1 - gy0 + 2.0 * reach) / grid.pitch)
+        if cache and window <= _RASTER_CACHE_WINDOW and X0 - reach <= gx0 and Y0 - reach <= gy0 \
+                and gx1 <= X1 + reach and gy1 <= Y1 + reach:
+            if len(patterns) >= _RASTER_CACHE:
+                patterns.clear()
+            got = near(geom, grid, wire_clr, [(a, s) for a in sizes], cache=patterns, octagon=w / 2.0)
+            parts = [(0, 0, got.nodes, got.moves, dict(zip(sizes, got.squares)))]
+        else:  # tile by tile: the temporary arrays stay small however large the shape
+            parts = ((r0, c0, nodes_near(geom, sub, wire_clr), moves_near(geom, sub, wire_clr, octagon=w / 2.0),
+                      {a: squares_near(geom, sub, a, s) for a in want})
+                     for r0, c0, sub in _tiles(grid, geom.bounds, reach))
+        for r0, c0, (rr, cc), (mr, mc, mk), squares in parts:
+            rr, cc, mr, mc = rr + r0, cc + c0, mr + r0, mc + c0
+            bits = (np.uint16(1) << mk.astype(np.uint16)).astype(np.uint16)
+            for lay in layers:
+                blocked[lay, rr, cc] = True
+                np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
+            for i in touched:
+                a = halves[i]
+                if a is not None:
+                    vr, vc = squares[a]
+                    via_bad[i][vr + r0, vc + c0] = True
 
     for i in range(L - 1):
         forbidden[i][via_bad[i]] |= np.uint16(1 << UP)
         forbidden[i + 1][via_bad[i]] |= np.uint16(1 << DOWN)
     forbidden[L - 1] |= np.uint16(1 << UP)
     forbidden[0] |= np.uint16(1 << DOWN)
+    for lay, layer in enumerate(design.layers):
+        bits = direction_bits(layer.directions)
+        if bits:
+            forbidden[lay] |= np.uint16(bits)
     return Raster(grid, blocked, forbidden)
 
 
@@ -501,7 +620,9 @@ def _offsets3(res) -> np.ndarray:
 class Stencils:
     """Offsets (relative to the routed node/segment start) that routed copper blocks.
 
-    For a routed unit segment from (0, 0) along planar move k, on its layer:
+    For a routed unit segment from (0, 0) along planar move k, on its layer (a 45-degree one
+    with its end octagons, see the module docstring; every move stencil applies the
+    end-octagon rule to the 45-degree moves it lists):
       seg_nodes[k]    (n, 2) (dr, dc): node centre at < w + s - TOL from the segment;
       seg_moves[k]    (m, 3) (dr, dc, k'): move from (dr, dc) along k' at < w + s - TOL;
       seg_vias[j][k]  (n, 2): via of via_sizes[j] whose square is at < s + w/2 - TOL.
@@ -550,20 +671,42 @@ def _build_stencils(pitch, w, s, via_sizes) -> Stencils:
     via_via = s
     halves = [v / 2.0 for v in via_sizes]
 
+    r = w / 2.0
     segs = [routed_segment(k, pitch) for k in range(8)]
-    seg_nodes = tuple(_offsets2(nodes_near(g_, g, wire_wire, fast=False)) for g_ in segs)
-    seg_moves = tuple(_offsets3(moves_near(g_, g, wire_wire, fast=False)) for g_ in segs)
-    seg_vias = tuple(tuple(_offsets2(squares_near(g_, g, a, wire_via, fast=False)) for g_ in segs)
+    # a routed 45-degree piece also has its end octagons (copper polygons: clearance s + w/2
+    # to a new centreline, s to a via square)
+    octs = [shapely.union_all(end_octagons(*np.asarray(g_.coords).T, r)) if k % 2 else None
+            for k, g_ in enumerate(segs)]
+
+    def with_octs(k, f_seg, f_oct, merge):
+        got = f_seg(segs[k])
+        return merge(got, f_oct(octs[k])) if octs[k] is not None else got
+
+    def cat2(a, b):
+        return (np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]))
+
+    def cat3(a, b):
+        return tuple(np.concatenate([x, y]) for x, y in zip(a, b))
+
+    seg_nodes = tuple(_offsets2(with_octs(k, lambda q: nodes_near(q, g, wire_wire, fast=False),
+                                          lambda q: nodes_near(q, g, wire_via, fast=False), cat2))
+                      for k in range(8))
+    seg_moves = tuple(_offsets3(with_octs(k, lambda q: moves_near(q, g, wire_wire, False, r),
+                                          lambda q: moves_near(q, g, wire_via, False, r), cat3))
+                      for k in range(8))
+    seg_vias = tuple(tuple(_offsets2(with_octs(k, lambda q: squares_near(q, g, a, wire_via, fast=False),
+                                               lambda q: squares_near(q, g, a, via_via, fast=False), cat2))
+                           for k in range(8))
                      for a in halves)
 
     pt = Point(0.0, 0.0)
     node_nodes = _offsets2(nodes_near(pt, g, wire_wire, fast=False))
-    node_moves = _offsets3(moves_near(pt, g, wire_wire, fast=False))
+    node_moves = _offsets3(moves_near(pt, g, wire_wire, False, r))
     node_vias = tuple(_offsets2(squares_near(pt, g, a, wire_via, fast=False)) for a in halves)
 
     sq = [routed_via(v) for v in via_sizes]
     via_nodes = tuple(_offsets2(nodes_near(q, g, wire_via, fast=False)) for q in sq)
-    via_moves = tuple(_offsets3(moves_near(q, g, wire_via, fast=False)) for q in sq)
+    via_moves = tuple(_offsets3(moves_near(q, g, wire_via, False, r)) for q in sq)
     via_vias = tuple(tuple(_offsets2(squares_near(q, g, a2, via_via, fast=False)) for a2 in halves)
                      for q in sq)
     return Stencils(pitch, w, s, via_sizes, seg_nodes, seg_moves, seg_vias, node_nodes,

@@ -15,9 +15,10 @@ from .model import Design
 class Wire:
     """A polyline of width `Design.rules.wire_width` through node centres on one layer.
 
-    Consecutive points differ by a horizontal, vertical or 45-degree step, except a pin stub
-    (`stub=True`), which is the straight segment from an off-grid point pin to its node.
-    Collinear interior points are merged away.
+    Consecutive points differ by a horizontal, vertical or 45-degree step of whole pitches,
+    except in a pin stub (`stub=True`), which runs from an off-grid point pin to its node in
+    one or two pieces that are themselves horizontal, vertical or at 45 degrees (in whole
+    nanometres). Collinear interior points are merged away.
     """
 
     layer: str
@@ -49,6 +50,8 @@ class NetResult:
     wires: list[Wire] = field(default_factory=list)
     vias: list[Via] = field(default_factory=list)
     reason: str | None = None  # why it failed
+    blocked_by: list[str] = field(default_factory=list)  # failed: routed nets whose wires are in the way
+    ripped: int = 0  # times rip-up removed this net's wires to make room for another net
     length: float = 0.0  # um, sum of wire lengths (stubs included)
     bends45: int = 0
     bends90: int = 0
@@ -65,12 +68,29 @@ class NetResult:
 
 
 @dataclass
+class RipupSummary:
+    """What rip-up and reroute did (all deterministic, except when `stopped` is "time")."""
+
+    enabled: bool = False
+    passes: int = 0  # passes over the failed nets that ran
+    attempts: int = 0  # rip-ups tried (a failed net, and the routed nets in its way)
+    accepted: int = 0  # attempts kept: they routed more nets than they ripped up
+    ripped: dict[str, int] = field(default_factory=dict)  # net -> times ripped up (by name)
+    expanded: int = 0  # nodes expanded by diagnosis and attempts, beyond the kept routes
+    stopped: str = "off"  # "off" (rip-up disabled), "done" (nothing left to try), "passes" or
+    #                        "time" (that limit was reached)
+
+
+@dataclass
 class RoutingResult:
     design: Design
     nets: list[NetResult]  # in routing order
     algorithm: str
     order: str
     timings: dict[str, float] = field(default_factory=dict)  # load, rasterise, route, write (s)
+    seed: int | None = None  # the seed of order "random"
+    cleanup: bool = False  # whether the clean-up pass shortened the paths
+    ripup: RipupSummary = field(default_factory=RipupSummary)
 
     @property
     def failed(self) -> list[NetResult]:

@@ -14,11 +14,23 @@ Blocking has three sources, kept apart so that a net can see its own pins as fre
 The searcher's arrays are always hard | pin halos; while net i routes, what net i's pins
 alone block is set back to its hard state (a node blocked by two nets' pins stays blocked:
 a wire there would be too close to the other net's pin).
+
+Routed copper is kept so that it can be taken out again (rip-up and reroute, see
+docs/algorithm.md): `base_*` is the rasterised design alone, `hard_*` = base | the stamps
+of the routed nets, and every routed net is registered in the tiles (TILE x TILE nodes)
+its halo touches. Removing a net resets its tiles to the base state and re-stamps the
+routed nets registered there: exact (stamps are ORs, so the state is a function of the set
+of routed nets), and proportional to the length of the nets involved, not to the grid.
+
+When a net fails, it is routed once more with no wires on the grid (obstacles and pin
+reservations only, `wire_free_routes`): no path there means "no path at all"; otherwise the
+routed nets whose halos that path crosses are the ones in its way.
 """
 
 from __future__ import annotations
 
 import math
+import random
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -29,13 +41,17 @@ from shapely.geometry import LineString, Point, box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net, Pin
-from .halo import stamp_path
+from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .raster import Stencils, near, rasterise, via_defs_by_pair
-from .result import NetResult, RoutingResult, Via, Wire
+from .raster import Stencils, near, path_moves, rasterise, via_defs_by_pair
+from .result import NetResult, RipupSummary, RoutingResult, Via, Wire
+from .resources import check_grid_size
 from .search import ALGORITHMS, Searcher, warmup
 
-ORDERS = ("hpwl", "-hpwl", "name", "file", "pins")
+ORDERS = ("hpwl", "-hpwl", "name", "file", "pins", "constrained", "random")
+WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins"
+TILE = 32  # nodes per side of the tiles that index routed nets (rip-up, blockers)
+CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "constrained" counts
 SQRT2 = math.sqrt(2.0)
 
 
@@ -46,7 +62,7 @@ class _PinSite:
     pin: Pin
     layer: int
     nodes: np.ndarray  # (n, 3) layer/row/col entry nodes (a rect pin: every node inside)
-    stub: tuple[tuple[float, float], tuple[float, float]] | None  # point pin -> its node
+    stub: tuple[tuple[float, float], ...] | None  # point pin -> its node: 1 or 2 orthogonal pieces
     problem: str | None = None
 
 
@@ -56,14 +72,25 @@ def _hpwl(net: Net) -> float:
     return (max(xs) - min(xs)) + (max(ys) - min(ys))
 
 
-def net_order(design: Design, order: str = "hpwl") -> list[int]:
+def net_order(design: Design, order: str = "hpwl", *, seed: int | None = None,
+              free: list[tuple[int, int]] | None = None) -> list[int]:
     """Indices of design.nets in routing order.
 
     hpwl: ascending half-perimeter (short nets first), ties by name; -hpwl: descending;
-    name: by name; file: as written; pins: fewer pins first, then hpwl, then name.
+    name: by name; file: as written; pins: fewer pins first, then hpwl, then name;
+    constrained: most constrained first, by `free[i]` = (free nodes around net i's most
+    crowded pin, around all its pins) ascending, then hpwl, then name (the Router counts
+    them on the rasterised grid); random: shuffled by `random.Random(seed)` (seed None = 0).
     """
     nets = design.nets
     idx = list(range(len(nets)))
+    if order == "constrained":
+        if free is None:
+            raise ValueError("order 'constrained' needs the free-node counts of the rasterised grid")
+        return sorted(idx, key=lambda i: (free[i], _hpwl(nets[i]), nets[i].name))
+    if order == "random":
+        random.Random(0 if seed is None else seed).shuffle(idx)
+        return idx
     if order == "hpwl":
         return sorted(idx, key=lambda i: (_hpwl(nets[i]), nets[i].name))
     if order == "-hpwl":
@@ -120,6 +147,16 @@ def _mst_length(points: list[np.ndarray]) -> float:
     return total
 
 
+def _stub_routes(x: float, y: float, nx: float, ny: float) -> list[tuple[tuple[float, float], ...]]:
+    """The ways to run a stub from an off-grid pin (x, y) to its node (nx, ny): one straight
+    piece when they share a row or column, else an L of a horizontal and a vertical piece
+    (either way round). Orthogonal pieces keep the DEF inside the round-ended model (they
+    end flat, extension 0), where a 45-degree piece would end in an octagon."""
+    if round(x / 0.001) == round(nx / 0.001) or round(y / 0.001) == round(ny / 0.001):  # nm, as written
+        return [((x, y), (nx, ny))]
+    return [((x, y), (nx, y), (nx, ny)), ((x, y), (x, ny), (nx, ny))]
+
+
 class _StubClearance:
     """What a pin stub must keep clear of, per layer: obstacles, other nets' pins and the
     stubs already chosen for other nets (the same spacing rule as everywhere)."""
@@ -139,6 +176,10 @@ class _StubClearance:
         for i, net in enumerate(design.nets):
             for pin in net.pins:
                 li = names.index(pin.layer)
+                for ln, r in pin.shapes:  # a pin of several shapes: all of them (main included)
+                    self._add(names.index(ln), box(*r), s + w / 2.0, i)
+                if pin.shapes:
+                    continue
                 if pin.rect is not None:
                     self._add(li, box(*pin.rect), s + w / 2.0, i)
                 else:
@@ -180,13 +221,17 @@ class Router:
     """Routes one design; `route()` is the public entry point."""
 
     def __init__(self, design: Design, *, algorithm: str = "era", order: str = "hpwl",
-                 corner_cutting: bool = False) -> None:
+                 corner_cutting: bool = False, seed: int | None = None, cleanup: bool = True) -> None:
         if algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+        if order not in ORDERS:
+            raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
         self.design = design
         self.algorithm = algorithm
         self.order = order
-        self.order_idx = net_order(design, order)
+        self.seed = seed
+        self.corner_cutting = corner_cutting
+        self.cleanup = cleanup
         self.timings: dict[str, float] = {}
 
         t0 = time.perf_counter()
@@ -194,6 +239,9 @@ class Router:
         raster = rasterise(design, self.grid)
         self.hard_blocked = raster.blocked
         self.hard_forb = raster.forbidden
+        # the design alone (obstacles, die edge): what rip-up resets a tile to
+        self.base_blocked = raster.blocked.copy()
+        self.base_forb = raster.forbidden.copy()
         L, R, C = self.grid.shape
         self.shape = (L, R, C)
         self.via_pairs = via_defs_by_pair(design)
@@ -203,8 +251,10 @@ class Router:
         self.searcher = Searcher(self.hard_blocked.copy(), corner_cutting=corner_cutting,
                                  via_cost=design.rules.via_cost,
                                  forbidden_moves=self.hard_forb.copy())
-        self._owner = np.zeros(self.shape, dtype=np.int32)
-        self._forb_owner = np.zeros(self.shape, dtype=np.int32)
+        # owners are 0, -1 or a net index + 1: the smallest signed type that holds them (1-2 bytes a node)
+        own_t = np.int8 if len(design.nets) < 127 else np.int16 if len(design.nets) < 32767 else np.int32
+        self._owner = np.zeros(self.shape, dtype=own_t)
+        self._forb_owner = np.zeros(self.shape, dtype=own_t)
         self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
         self._shared_forb: dict[int, dict[int, int]] = {}  # node -> {net: its pin-halo bits}
         self._foreign = _StubClearance(design)
@@ -214,16 +264,42 @@ class Router:
         self._halo_forb: list[np.ndarray] = []
         for i, sites in enumerate(self.sites):
             self._reserve(i, sites)
+        n = len(design.nets)
+        self.results: list[NetResult | None] = [None] * n  # the latest result of each net
+        self.paths: list[list[np.ndarray] | None] = [None] * n  # the grid paths of routed nets
+        off, _ = pack(self.stencils)
+        self.reach = int(np.abs(off[:, :2]).max(initial=0)) + 1  # halo extent from a path node
+        self.tile = max(TILE, 2 * self.reach)
+        self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+        self._tile_nets: dict[tuple[int, int], set[int]] = {}
+        self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
+        self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
+        self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
+        self.total_expanded = 0  # nodes expanded by every route of every net
+        free = [self._free_around(i) for i in range(n)] if order == "constrained" else None
+        self.order_idx = net_order(design, order, seed=seed, free=free)
         self.timings["rasterise"] = time.perf_counter() - t0
 
     # pins --------------------------------------------------------------------------------
     def _site(self, net: int, pin: Pin) -> _PinSite:
         """Entry nodes of a pin: the free nodes inside a rect pin; for a point pin (or a rect
-        holding no free node) the nearest free node whose straight stub keeps clear of
-        obstacles and of other nets' pins and stubs."""
+        holding no free node) the nearest free node whose stub (one or two orthogonal pieces)
+        keeps clear of obstacles and of other nets' pins and stubs."""
         d, g = self.design, self.grid
         layer = d.layer_index(pin.layer)
-        if pin.rect is not None:
+        if pin.shapes:  # several shapes, maybe on several layers: the free nodes inside any
+            found = []
+            for ln, r in pin.shapes:
+                li = d.layer_index(ln)
+                r0, r1, c0, c1 = g.index_window(*r)
+                rr, cc = np.mgrid[r0:r1, c0:c1]
+                rr, cc = rr.ravel(), cc.ravel()
+                free = ~self.hard_blocked[li, rr, cc]
+                found.append(np.stack([np.full(free.sum(), li), rr[free], cc[free]], axis=1))
+            nodes = np.unique(np.concatenate(found).astype(np.int64), axis=0)
+            if len(nodes):
+                return _PinSite(pin, layer, nodes, None)
+        elif pin.rect is not None:
             r0, r1, c0, c1 = g.index_window(*pin.rect)
             rr, cc = np.mgrid[r0:r1, c0:c1]
             rr, cc = rr.ravel(), cc.ravel()
@@ -250,12 +326,13 @@ class Router:
             rr_k, cc_k = int(rr[k]), int(cc[k])
             nx, ny = float(xs[k]), float(ys[k])
             x, y = float(px[k]), float(py[k])
-            stub = LineString([(x, y), (nx, ny)]) if (nx, ny) != (x, y) else Point(x, y)
-            if self._foreign.clear(layer, stub, net):
-                s = None if (nx, ny) == (x, y) else ((x, y), (nx, ny))
-                if s is not None:
+            if (nx, ny) == (x, y):
+                return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), None)
+            for pts in _stub_routes(x, y, nx, ny):
+                stub = LineString(pts)
+                if self._foreign.clear(layer, stub, net):
                     self._foreign.add_stub(layer, stub, net)
-                return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), s)
+                    return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), pts)
         cx, cy = pin.centre
         return _PinSite(pin, layer, np.zeros((0, 3), dtype=np.int64), None,
                         f"pin {pin.path} at ({cx:g}, {cy:g}) has no free grid node within "
@@ -280,18 +357,21 @@ class Router:
         nodes, mflat, mbits = [], [], []
         for site in sites:
             geom, centreline = self._pin_copper(site)
-            if site.pin.rect is not None and site.stub is not None:
+            if site.pin.shapes:  # every shape of the pin is its copper, and the stub if any
+                geoms = [(box(*r), False, d.layer_index(ln)) for ln, r in site.pin.shapes]
+                if site.stub is not None:
+                    geoms.append((geom, True, site.layer))
+            elif site.pin.rect is not None and site.stub is not None:
                 # a rect pin without a node inside: its box is copper too, joined by the stub
-                geoms = [(box(*site.pin.rect), False), (geom, True)]
+                geoms = [(box(*site.pin.rect), False, site.layer), (geom, True, site.layer)]
             else:
-                geoms = [(geom, centreline)]
-            lay = site.layer
-            pairs = [j for j in (lay - 1, lay)  # vias with metal on this layer
-                     if 0 <= j < L - 1 and self.via_pairs[j] is not None]
-            for gm, cl in geoms:
+                geoms = [(geom, centreline, site.layer)]
+            for gm, cl, lay in geoms:
+                pairs = [j for j in (lay - 1, lay)  # vias with metal on this layer
+                         if 0 <= j < L - 1 and self.via_pairs[j] is not None]
                 clr = w + s if cl else s + w / 2.0
                 got = near(gm, g, clr, [(self.via_pairs[j].size / 2.0, s + w / 2.0 if cl else s)
-                                        for j in pairs])
+                                        for j in pairs], octagon=w / 2.0)
                 rr, cc = got.nodes
                 nodes.append(lay * RC + rr * C + cc)
                 mr, mc, mk = got.moves
@@ -330,17 +410,20 @@ class Router:
         else:
             self._halo_forb.append(np.zeros(0, np.int64))
 
-    def _release(self, i: int, on: bool) -> None:
-        """Unblock (on=True) or re-block what only net i's own pins block."""
+    def _release(self, i: int, on: bool, hard: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Unblock (on=True) or re-block what only net i's own pins block, on a grid whose
+        state without pins is `hard` (default: hard_*; base_* for the wire-free routes)."""
+        srch = self.searcher
+        hard_blocked, hard_forb = (self.hard_blocked, self.hard_forb) if hard is None else hard
         nodes = self._halo_nodes[i]
         mine = nodes[self._owner.reshape(-1)[nodes] == i + 1]
         ix = np.unravel_index(mine, self.shape)
-        self.searcher.blocked[ix] = self.hard_blocked[ix] if on else True
+        srch.blocked[ix] = hard_blocked[ix] if on else True
         forb = self._halo_forb[i]
         owner = self._forb_owner.reshape(-1)[forb]
         mine = forb[owner == i + 1]
         ix = np.unravel_index(mine, self.shape)
-        self.searcher.forbidden[ix] = self.hard_forb[ix] if on else (self.hard_forb[ix] | self._pin_forb[ix])
+        srch.forbidden[ix] = hard_forb[ix] if on else (hard_forb[ix] | self._pin_forb[ix])
         # moves at nodes near several nets' pins: net i may take those that only its own forbid
         for n in forb[owner == -1].tolist():
             others = self._pin_forb.reshape(-1)[n]
@@ -350,13 +433,79 @@ class Router:
                     if j != i:
                         others |= b
             at = np.unravel_index(n, self.shape)
-            self.searcher.forbidden[at] = self.hard_forb[at] | others
+            srch.forbidden[at] = hard_forb[at] | others
 
     def _commit(self, paths: list[np.ndarray]) -> None:
         """Make a routed net's copper an obstacle for all later nets."""
         for path in paths:  # into the hard state and the searcher's grid alike
             stamp_path(path, self.stencils, self.hard_blocked, self.hard_forb,
                        self.searcher.blocked, self.searcher.forbidden)
+
+    # routed nets: register, remove ---------------------------------------------------------
+    def _tiles_of(self, paths: list[np.ndarray], reach: int) -> list[tuple[int, int]]:
+        """Sorted (tile row, tile col) of every tile within `reach` nodes of the paths."""
+        cells = np.concatenate(paths) if paths else np.zeros((0, 3), dtype=np.int64)
+        if not len(cells):
+            return []
+        T = self.tile
+        _, R, C = self.shape
+        # offsets at most a tile apart, so no tile between the extremes is skipped
+        offs = sorted(set(range(-reach, reach + 1, T)) | {reach})
+        rr = np.clip(cells[:, 1][:, None] + np.array(offs)[None, :], 0, R - 1) // T
+        cc = np.clip(cells[:, 2][:, None] + np.array(offs)[None, :], 0, C - 1) // T
+        code = np.unique((rr[:, :, None] * (C // T + 1) + cc[:, None, :]).ravel())
+        return [(int(k // (C // T + 1)), int(k % (C // T + 1))) for k in code]
+
+    def _register(self, i: int, paths: list[np.ndarray]) -> None:
+        paths = [np.ascontiguousarray(p, dtype=np.int64) for p in paths]  # as stamp_checked_path takes them
+        self.paths[i] = paths
+        if self._indexed:
+            self._index(i)
+
+    def _index(self, i: int) -> None:
+        tiles = self._tiles_of(self.paths[i], self.reach)
+        self._net_tiles[i] = tiles
+        for t in tiles:
+            self._tile_nets.setdefault(t, set()).add(i)
+
+    def _ensure_index(self) -> None:
+        """Build the tile index of the routed nets at its first use (a design whose nets
+        all route never needs it), then keep it up to date in `_register`."""
+        if not self._indexed:
+            self._indexed = True
+            for i, paths in enumerate(self.paths):
+                if paths is not None:
+                    self._index(i)
+
+    def _nets_in(self, tiles: list[tuple[int, int]]) -> list[int]:
+        found: set[int] = set()
+        for t in tiles:
+            found |= self._tile_nets.get(t, set())
+        return sorted(found)
+
+    def _uncommit(self, i: int) -> None:
+        """Take routed net i's copper out of the grid, exactly: its tiles go back to the
+        base state, then the routed nets registered there are stamped again, and the
+        searcher's tiles become hard | pin halos (no net's pins are released now)."""
+        self._ensure_index()
+        tiles = self._net_tiles[i]
+        for t in tiles:
+            self._tile_nets[t].discard(i)
+        self._net_tiles[i] = []
+        self.paths[i] = None
+        T = self.tile
+        _, R, C = self.shape
+        boxes = [(tr * T, min(tr * T + T, R), tc * T, min(tc * T + T, C)) for tr, tc in tiles]
+        for r0, r1, c0, c1 in boxes:
+            self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
+            self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
+        for j in self._nets_in(tiles):  # stamps are ORs: re-stamping whole paths is harmless
+            for path in self.paths[j]:
+                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb)
+        for r0, r1, c0, c1 in boxes:
+            w = (slice(None), slice(r0, r1), slice(c0, c1))
+            self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
+            self.searcher.forbidden[w] = self.hard_forb[w] | self._pin_forb[w]
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:
@@ -370,6 +519,7 @@ class Router:
         if bad:
             res.reason = bad[0]
             res.time_s = time.perf_counter() - t0
+            self.results[i] = res
             return res
 
         self._release(i, True)
@@ -378,24 +528,68 @@ class Router:
         finally:
             self._release(i, False)
         res.expanded = expanded
+        self.total_expanded += expanded
         if reason is None:
             self._commit(paths)
+            self._register(i, paths)
             self._fill_geometry(res, sites, paths)
             res.status = "routed"
         else:
             res.reason = reason
         res.time_s = time.perf_counter() - t0
+        self.results[i] = res
         return res
 
-    def _free(self, nodes: np.ndarray) -> np.ndarray:
-        return nodes[~self.searcher.blocked[nodes[:, 0], nodes[:, 1], nodes[:, 2]]]
+    def _free(self, nodes: np.ndarray, searcher: Searcher | None = None) -> np.ndarray:
+        blocked = (self.searcher if searcher is None else searcher).blocked
+        return nodes[~blocked[nodes[:, 0], nodes[:, 1], nodes[:, 2]]]
 
-    def _grow_tree(self, net: Net, sites: list[_PinSite]):
-        entries = [self._free(site.nodes) for site in sites]
+    def _escaping(self, nodes: np.ndarray, searcher: Searcher, margin: int = 4) -> np.ndarray:
+        """The entry nodes of a pin from which a wire can leave the window of the pin's nodes
+        grown by `margin`: a node walled in by obstacles and other nets' pins (a corner of a
+        pin of several shapes) would make the search to it fail. All of them if none escape."""
+        if len(nodes) < 2:
+            return nodes
+        L, R, C = self.shape
+        r0, r1 = max(int(nodes[:, 1].min()) - margin, 0), min(int(nodes[:, 1].max()) + margin + 1, R)
+        c0, c1 = max(int(nodes[:, 2].min()) - margin, 0), min(int(nodes[:, 2].max()) + margin + 1, C)
+        free = ~searcher.blocked[:, r0:r1, c0:c1]
+        fb = searcher.forbidden[:, r0:r1, c0:c1]
+        reach = np.zeros_like(free)
+        reach[:, [0, -1], :] = free[:, [0, -1], :]
+        reach[:, :, [0, -1]] |= free[:, :, [0, -1]]
+        h, w = free.shape[1:]
+        while True:
+            new = reach.copy()
+            for k in range(8):  # n is reached if its move k is allowed and leads to a reached node
+                dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
+                src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
+                dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
+                new[src] |= reach[dst] & free[src] & (((fb[src] >> k) & 1) == 0)
+            new[:-1] |= reach[1:] & free[:-1] & (((fb[:-1] >> UP) & 1) == 0)
+            new[1:] |= reach[:-1] & free[1:] & (((fb[1:] >> DOWN) & 1) == 0)
+            if (new == reach).all():
+                break
+            reach = new
+        ok = reach[nodes[:, 0], nodes[:, 1] - r0, nodes[:, 2] - c0]
+        return nodes[ok] if ok.any() else nodes
+
+    def _grow_tree(self, net: Net, sites: list[_PinSite], searcher: Searcher | None = None,
+                   entries: list[np.ndarray] | None = None):
+        """(paths, expanded, reason or None) of net's tree on `searcher` (default: the
+        router's grid, with wires; a searcher passed explicitly is a grid without other nets'
+        wires, see `wire_free_routes`, and the reasons say so).
+        `entries`: the pins' entry nodes (default: their free nodes); when a search fails,
+        the tree is grown once more from the entry nodes a wire can leave (`_escaping`)."""
+        wires = searcher is None
+        searcher = self.searcher if searcher is None else searcher
+        retry = entries is None
+        if entries is None:
+            entries = [self._free(site.nodes, searcher) for site in sites]
         for site, free in zip(sites, entries):
             if len(free) == 0:
-                return [], 0, (f"pin {site.pin.path} is too close to another net's pin or wire: "
-                               f"none of its grid nodes can take a wire")
+                return [], 0, (f"pin {site.pin.path} is too close to another net's pin"
+                               f"{' or wire' if wires else ''}: none of its grid nodes can take a wire")
         tree = entries[0]
         done = [False] * len(sites)
         done[0] = True
@@ -413,16 +607,227 @@ class Router:
                     best = (key, j, a)
             _, j, a = best
             goal = entries[j][a]
-            path = self.searcher.find(tree, goal, algorithm=self.algorithm)
+            path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
             expanded += path.expanded
+            if not path.found and retry:
+                kept = [self._escaping(e, searcher) for e in entries]
+                if any(len(k) != len(e) for k, e in zip(kept, entries)):
+                    again = self._grow_tree(net, sites, None if wires else searcher, kept)
+                    return again[0], expanded + again[1], again[2]
             if not path.found:
                 return paths, expanded, (f"no path from the routed part of the net to pin "
-                                         f"{sites[j].pin.path} (every way is blocked by obstacles, "
-                                         f"other nets' pins or wires)")
+                                         f"{sites[j].pin.path} (every way is blocked by obstacles"
+                                         f"{WITH_WIRES if wires else WITHOUT_WIRES})")
+            cells = path.cells
             done[j] = True
-            paths.append(path.cells)
-            tree = np.concatenate([tree, path.cells, entries[j]])
+            paths.append(cells)
+            tree = np.concatenate([tree, cells, entries[j]])
         return paths, expanded, None
+
+    # why a net fails -----------------------------------------------------------------------
+    def wire_free_routes(self, nets: list[int]) -> None:
+        """Route each of `nets` (not yet known) with every other net's wires ignored
+        (obstacles and pin reservations still apply), into `ghost_paths[i]` = (paths, None)
+        or (None, why not). These routes never change, so each is searched once. All of
+        them share one switch of the searcher's grid to base | pins and back to hard | pins
+        (work proportional to the grid, once per batch: once per rip-up pass at most)."""
+        todo = [i for i in nets if i not in self.ghost_paths and not any(s.problem for s in self.sites[i])]
+        if not todo:
+            return
+        srch, pins = self.searcher, self._owner != 0
+        np.bitwise_or(self.base_blocked, pins, out=srch.blocked)
+        np.bitwise_or(self.base_forb, self._pin_forb, out=srch.forbidden)
+        base = (self.base_blocked, self.base_forb)
+        try:
+            for i in todo:
+                self._release(i, True, hard=base)
+                try:  # a searcher passed explicitly: a grid without wires
+                    paths, expanded, reason = self._grow_tree(self.design.nets[i], self.sites[i], srch)
+                finally:
+                    self._release(i, False, hard=base)
+                self.diagnose_expanded += expanded
+                self.ghost_paths[i] = (None, reason) if reason is not None else (paths, None)
+        finally:
+            np.bitwise_or(self.hard_blocked, pins, out=srch.blocked)
+            np.bitwise_or(self.hard_forb, self._pin_forb, out=srch.forbidden)
+
+    def blockers(self, paths: list[np.ndarray], exclude: int = -1) -> list[int]:
+        """Routed nets (in routing order) whose halo the paths enter: a node they block, or
+        a move (or via) they forbid, is used by the paths. Each candidate (a routed net
+        registered in a tile the paths pass) is stamped into arrays over its own bounding
+        box plus the halo's reach, which hold its whole halo."""
+        self._ensure_index()
+        L, R, C = self.shape
+        cells = np.concatenate(paths)
+        steps = []  # (layer, row, col, move) of every step, both ways
+        for p in paths:
+            if len(p) < 2:
+                continue
+            ks, _ = path_moves(p)
+            back = np.where(ks < 8, (ks + 4) % 8, 17 - ks)
+            steps += [np.column_stack([p[:-1], ks]), np.column_stack([p[1:], back])]
+        steps = np.concatenate(steps) if steps else np.zeros((0, 4), dtype=np.int64)
+        hit = []
+        for j in self._nets_in(self._tiles_of(paths, 0)):
+            if j == exclude:
+                continue
+            mine = np.concatenate(self.paths[j])
+            r0, c0 = np.maximum(mine[:, 1:].min(axis=0) - self.reach, 0)
+            r1, c1 = np.minimum(mine[:, 1:].max(axis=0) + self.reach + 1, (R, C))
+            sb = np.zeros((L, r1 - r0, c1 - c0), dtype=bool)
+            sf = np.zeros((L, r1 - r0, c1 - c0), dtype=np.uint16)
+            shift = np.array([0, r0, c0])
+            for path in self.paths[j]:  # its halo, in window coordinates
+                stamp_checked_path(np.ascontiguousarray(path - shift), self.stencils, sb, sf)
+            inn = (cells[:, 1] >= r0) & (cells[:, 1] < r1) & (cells[:, 2] >= c0) & (cells[:, 2] < c1)
+            c = cells[inn] - shift
+            sin = (steps[:, 1] >= r0) & (steps[:, 1] < r1) & (steps[:, 2] >= c0) & (steps[:, 2] < c1)
+            m = steps[sin]
+            if sb[c[:, 0], c[:, 1], c[:, 2]].any() or \
+                    ((sf[m[:, 0], m[:, 1] - r0, m[:, 2] - c0] >> m[:, 3].astype(np.uint16)) & 1).any():
+                hit.append(j)
+        rank = {net: k for k, net in enumerate(self.order_idx)}
+        return sorted(hit, key=rank.__getitem__)
+
+    def explain(self, i: int) -> list[int] | None:
+        """Why failed net i fails, into its result: "no path at all" (None), or the routed
+        nets in the way of its wire-free route (their indices)."""
+        res = self.results[i]
+        res.blocked_by = []
+        bad = [site.problem for site in self.sites[i] if site.problem]
+        if bad:  # a pin that cannot reach the grid
+            res.reason = f"no path at all: {bad[0]}"
+            return None
+        self.wire_free_routes([i])
+        ghost, why = self.ghost_paths[i]
+        if ghost is None:
+            res.reason = f"no path at all, even with the other nets' wires ignored: {why}"
+            return None
+        hit = self.blockers(ghost, exclude=i)
+        res.blocked_by = [self.design.nets[j].name for j in hit]
+        if hit:
+            res.reason = (f"blocked by already-routed net{'s' if len(hit) > 1 else ''} "
+                          f"{', '.join(res.blocked_by)} (with other nets' wires ignored it routes, "
+                          f"through their wires)")
+        return hit
+
+    def _free_around(self, i: int) -> tuple[int, int]:
+        """(free nodes around net i's most crowded pin, around all its pins): nodes within
+        CONSTRAINED_RADIUS of a pin's entry nodes, on any layer, that net i may use
+        (not blocked by obstacles or by other nets' pin reservations)."""
+        _, R, C = self.shape
+        rad = CONSTRAINED_RADIUS
+        counts = []
+        for site in self.sites[i]:
+            if not len(site.nodes):
+                counts.append(0)
+                continue
+            r0, c0 = np.maximum(site.nodes[:, 1:].min(axis=0) - rad, 0)
+            r1, c1 = site.nodes[:, 1:].max(axis=0) + rad + 1
+            w = (slice(None), slice(r0, r1), slice(c0, c1))
+            own = self._owner[w]
+            counts.append(int(np.count_nonzero(~self.base_blocked[w] & ((own == 0) | (own == i + 1)))))
+        return (min(counts), sum(counts)) if counts else (0, 0)
+
+    # rip-up and reroute ----------------------------------------------------------------------
+    def ripup(self, passes: int, deadline: float | None = None) -> RipupSummary:
+        """Rip-up and reroute: passes over the failed nets, in routing order.
+
+        For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
+        one alone whose removal lets f route, then all together, see `_rip_sets`); f is
+        routed, then they are rerouted in routing order. An attempt is kept only if more of
+        these nets are routed than before; otherwise the grid and the results go back
+        exactly as they were. So the number of routed nets only grows and nothing can cycle;
+        an attempt (f, the same nets ripped) is never tried twice; a pass that keeps no
+        attempt ends the loop.
+        """
+        stats = RipupSummary(enabled=True)
+        nets = self.design.nets
+        tried: set[tuple[int, tuple[int, ...]]] = set()
+        ripped = [0] * len(nets)
+        rank = {net: k for k, net in enumerate(self.order_idx)}
+        stopped = None
+        while stopped is None:
+            failed = [i for i in self.order_idx if self.results[i].status != "routed"]
+            if not failed:
+                stopped = "done"
+            elif stats.passes == passes:
+                stopped = "passes"
+            if stopped is not None:
+                break
+            stats.passes += 1
+            kept = False
+            self.wire_free_routes(failed)
+            for f in failed:
+                if self.results[f].status == "routed":
+                    continue
+                if deadline is not None and time.perf_counter() > deadline:
+                    stopped = "time"
+                    break
+                hit = self.explain(f)
+                if not hit:
+                    continue
+                for rip in self._rip_sets(f, hit):
+                    if (f, rip) in tried:
+                        continue
+                    tried.add((f, rip))
+                    stats.attempts += 1
+                    for j in rip:
+                        ripped[j] += 1
+                    if self._attempt(f, list(rip), rank):
+                        stats.accepted += 1
+                        kept = True
+                        break
+            if stopped is None and not kept:
+                stopped = "done"
+        stats.stopped = stopped
+        stats.ripped = {nets[j].name: ripped[j] for j in sorted(range(len(nets)), key=lambda j: nets[j].name)
+                        if ripped[j]}
+        for j, r in enumerate(self.results):
+            r.ripped = ripped[j]
+        return stats
+
+    def _rip_sets(self, f: int, hit: list[int]):
+        """The sets of routed nets to rip up for failed net f, in the order to try them:
+        each single net of `hit` whose removal alone lets f route (checked by a search on
+        the grid without that net's wires), then all of `hit` together."""
+        for j in hit if len(hit) > 1 else ():
+            paths = self.paths[j]
+            self._uncommit(j)
+            self._release(f, True)
+            try:
+                _, expanded, reason = self._grow_tree(self.design.nets[f], self.sites[f])
+            finally:
+                self._release(f, False)
+            self.diagnose_expanded += expanded
+            self._commit(paths)
+            self._register(j, paths)
+            if reason is None:
+                yield (j,)
+        yield tuple(hit)
+
+    def _attempt(self, f: int, rip: list[int], rank: dict[int, int]) -> bool:
+        """Rip up `rip`, route f, reroute them (in routing order); keep it (True) if more
+        of these nets are routed than before, else put everything back exactly (False)."""
+        saved = {j: (self.paths[j], self.results[j]) for j in [f] + rip}
+        for j in rip:
+            self._uncommit(j)
+        if self.route_net(f).status == "routed":
+            for j in rip:
+                self.route_net(j)
+        if sum(self.paths[j] is not None for j in saved) > len(rip):
+            return True
+        touched = sorted(saved, key=rank.__getitem__)
+        for j in touched:  # undo: back to exactly the state before the attempt
+            if self.paths[j] is not None:
+                self._uncommit(j)
+        for j in touched:
+            paths, res = saved[j]
+            if paths is not None:
+                self._commit(paths)
+                self._register(j, paths)
+            self.results[j] = res
+        return False
 
     def _fill_geometry(self, res: NetResult, sites: list[_PinSite], paths: list[np.ndarray]) -> None:
         g = self.grid
@@ -476,22 +881,53 @@ def _bends(rc: np.ndarray) -> tuple[int, int]:
 
 
 def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner_cutting: bool = False,
-          progress: Callable[[int, int, NetResult], None] | None = None) -> RoutingResult:
-    """Route every net of `design`; failed nets are reported, not raised.
+          progress: Callable[[int, int, NetResult], None] | None = None,
+          max_nodes: int | None = None, seed: int | None = None, ripup: bool = True,
+          ripup_passes: int = 3, ripup_time_s: float | None = None,
+          cleanup: bool = True) -> RoutingResult:
+    """Route every net of `design`; failed nets are reported (with the reason: no path at
+    all, or the routed nets in the way), not raised.
 
-    progress(done, total, net_result) is called after each net (the CLI's progress bar).
+    order: one of ORDERS; seed: the seed of order "random" (None = 0). ripup: rip up and
+    reroute the nets in a failed net's way, for at most `ripup_passes` passes and
+    `ripup_time_s` seconds (None = no limit; a limit that is reached makes the result depend
+    on the machine's speed). cleanup: shorten each found path with `era_route.cleanup` before
+    it is committed (same end nodes, legal on the same grid, never costlier).
+    progress(done, total, net_result) is called after each net of the first pass (the CLI's
+    progress bar).
+    A grid of more than `max_nodes` nodes (default: what fits in the available memory) is
+    refused with `ResourceLimitError` before anything is allocated.
     """
+    if isinstance(ripup_passes, bool) or not isinstance(ripup_passes, (int, np.integer)) or ripup_passes < 0:
+        raise ValueError(f"ripup_passes must be an int >= 0, got {ripup_passes!r}")
+    if ripup_time_s is not None and (isinstance(ripup_time_s, bool)
+                                     or not isinstance(ripup_time_s, (int, float, np.integer, np.floating))
+                                     or not math.isfinite(ripup_time_s) or ripup_time_s < 0):
+        raise ValueError(f"ripup_time_s must be a number >= 0 or None, got {ripup_time_s!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
+        raise ValueError(f"seed must be an int or None, got {seed!r}")
+    check_grid_size(design, max_nodes)
     warmup()  # load the compiled kernels now, so the first net's time is its own
     halo_warmup()
-    router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting)
+    router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting, seed=seed,
+                    cleanup=cleanup)
     t0 = time.perf_counter()
-    results = []
     total = len(router.order_idx)
     for n, i in enumerate(router.order_idx):
         r = router.route_net(i)
-        results.append(r)
         if progress is not None:
             progress(n + 1, total, r)
+    stats = RipupSummary()
+    if ripup:
+        deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
+        stats = router.ripup(ripup_passes, deadline)
+    failed = [i for i in router.order_idx if router.results[i].status != "routed"]
+    router.wire_free_routes(failed)
+    for i in failed:  # the final reason of every net still failing
+        router.explain(i)
+    stats.expanded = router.total_expanded + router.diagnose_expanded - sum(r.expanded for r in router.results)
     router.timings["route"] = time.perf_counter() - t0
-    return RoutingResult(design=design, nets=results, algorithm=algorithm, order=order,
-                         timings=dict(router.timings))
+    return RoutingResult(design=design, nets=[router.results[i] for i in router.order_idx],
+                         algorithm=algorithm, order=order, timings=dict(router.timings),
+                         seed=(0 if seed is None else int(seed)) if order == "random" else None,
+                         cleanup=router.cleanup, ripup=stats)

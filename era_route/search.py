@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import cleanup as CL
 from . import kernels as K
 from .errors import SearchError
 
@@ -234,9 +235,12 @@ class Searcher:
             st = self._state[key] = self._heads[nb] + (prv, K.SEARCH[alg])
         return st
 
-    def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0) -> Path:
+    def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0,
+             cleanup: bool = False) -> Path:
         """Path from `start` (a cell, or a sequence of cells: the path leaves from whichever
-        suits) to `goal`. Unreachable goals give `found=False`."""
+        suits) to `goal`. Unreachable goals give `found=False`. `cleanup=True` shortens the
+        found path with `era_route.cleanup` (same end nodes, never costlier); the length,
+        vias and cost are then the cleaned path's, `expanded` the search's alone."""
         if algorithm not in ALGORITHMS:
             raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
         alg = ALGORITHMS[algorithm]
@@ -272,19 +276,23 @@ class Searcher:
         if status != K.FOUND:
             return Path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
                         algorithm, "limit" if status == K.LIMIT else "unreachable")
-        cells, orth, diag, vias = K.path_cells(self._mark, goal_flat, self.padded_shape, self.ndim)
+        if cleanup:
+            _code, cells, orth, diag, vias = CL.run_cleanup(self, None, goal_flat)
+        else:
+            cells, orth, diag, vias = K.path_cells(self._mark, goal_flat, self.padded_shape, self.ndim)
         length = orth + diag * SQRT2  # as path_metrics computes it from the cells
         return Path(True, cells, length, vias, length + vias * self.via_cost, expanded, algorithm, "found")
 
 
 def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequence[int] | np.ndarray, *,
               algorithm: str = "era", corner_cutting: bool = False, via_cost: float = 1.0,
-              forbidden_moves: np.ndarray | None = None, max_expansions: int = 0) -> Path:
+              forbidden_moves: np.ndarray | None = None, max_expansions: int = 0,
+              cleanup: bool = False) -> Path:
     """One query on a fresh grid; for many queries on one grid use a `Searcher`."""
     if algorithm not in ALGORITHMS:
         raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
     s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost, forbidden_moves=forbidden_moves)
-    return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions)
+    return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions, cleanup=cleanup)
 
 
 def warmup() -> None:
@@ -295,3 +303,4 @@ def warmup() -> None:
     for alg in ALGORITHMS:
         s.find((0, 0, 0), (1, 2, 2), algorithm=alg)
         s.find(several, (1, 2, 2), algorithm=alg)
+    CL.warmup()

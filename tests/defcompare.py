@@ -38,11 +38,12 @@ def per_net_regions(layout: db.Layout, li: int, recursive: bool = False) -> dict
     return {k: r.merged() for k, r in out.items()}
 
 
-def model_wire(result: RoutingResult, layer: str, net: str) -> tuple[db.Region, db.Region, int]:
+def model_wire(result: RoutingResult, layer: str, net: str, caps: bool = True) -> tuple[db.Region, db.Region, int]:
     """(ideal wire, vertex neighbourhoods, vertex count) of `net` on `layer`, in dbu.
 
     The ideal wire is the geometry model itself: every segment swept by a disc of the wire
-    width (a union of round-ended two-point paths, i.e. round ends *and* round joins).
+    width (a union of round-ended two-point paths, i.e. round ends *and* round joins);
+    with `caps=False` the same pieces end flat at their points (what the DEF describes).
     """
     w = dbu(result.design.rules.wire_width)
     ideal, near, vertices = db.Region(), db.Region(), 0
@@ -57,7 +58,8 @@ def model_wire(result: RoutingResult, layer: str, net: str) -> tuple[db.Region, 
             for p in pts:
                 near.insert(db.Box(p.x - w, p.y - w, p.x + w, p.y + w))
             for p, q in zip(pts, pts[1:]):
-                ideal.insert(db.Path([p, q], w, w // 2, w // 2, True).polygon())
+                ideal.insert(db.Path([p, q], w, w // 2, w // 2, True).polygon() if caps
+                             else db.Path([p, q], w, 0, 0, False).polygon())
     return ideal.merged(), near, vertices
 
 
@@ -65,7 +67,8 @@ def compare_def_gds(result: RoutingResult, def_layout: db.Layout, gds_layout: db
     """Differences of the DEF-loaded and the GDS wires from the geometry model (empty = agree).
 
     Per layer and net (both files carry the net name as property 1): each file's wire must
-    cover the ideal wire (2 nm tolerance for the polygonised circles) and may exceed it only
+    cover the ideal wire (2 nm tolerance for the polygonised circles; for the DEF, whose
+    wires end flat at their points, the ideal without round caps) and may exceed it only
     within one wire width of a polyline vertex, where the end caps (round in GDS, square in
     DEF) and the joins (KLayout draws round paths with mitred joins; the DEF reader splits
     at direction changes) differ; the excess area is bounded per vertex. So a wrong
@@ -89,7 +92,9 @@ def compare_def_gds(result: RoutingResult, def_layout: db.Layout, gds_layout: db
             for net in sorted(set(regions) | set(want)):
                 got = regions.get(net, db.Region())
                 ideal, near, vertices = model_wire(result, layer.name, net)
-                missing = ideal - got.sized(2)
+                flat = model_wire(result, layer.name, net, caps=False)[0]
+                # DEF wires end flat at their points (extension 0): no round caps to cover there
+                missing = (flat if kind == "DEF" else ideal) - got.sized(2)
                 extra = ((got - ideal) - near).sized(-2)
                 if not missing.is_empty():
                     problems.append(f"{kind} {layer.name}/{net}: wire missing at {missing.bbox()}")
@@ -99,7 +104,8 @@ def compare_def_gds(result: RoutingResult, def_layout: db.Layout, gds_layout: db
                 # KLayout may widen a long 45-degree piece by < 1 nm per side: 2 dbu per unit length
                 length = sum(wr.length for nr in result.nets if nr.name == net
                              for wr in nr.wires if wr.layer == layer.name)
-                if not -0.01 * ideal.area() <= excess <= 0.3 * w * w * vertices + 2.0 * dbu(length):
+                caps = 0.4 * w * w * vertices if kind == "DEF" else 0.01 * ideal.area()  # pi/8 w^2 per cap
+                if not -caps <= excess <= 0.3 * w * w * vertices + 2.0 * dbu(length):
                     problems.append(f"{kind} {layer.name}/{net}: area {got.area()} vs ideal {ideal.area()}")
     for vd in d.vias:
         li_def = def_layout.find_layer(db.LayerInfo(f"{vd.name}_CUT"))

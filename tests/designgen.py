@@ -85,6 +85,7 @@ def generate(
     size: tuple[int, int] = (20, 60),
     layers: tuple[int, int] = (1, 2),
     max_obstacles: int = 6,
+    max_polygons: int = 0,
     max_nets: int = 8,
     pins: tuple[int, int] = (2, 4),
     obstacle_clearance: float = 1.2,
@@ -125,6 +126,24 @@ def generate(
     design["obstacles"] = [
         {"rect": list(r), **({"layer": lay} if lay is not None else {})} for r, lay in obstacles
     ]
+    # polygons: triangles and L shapes with 45-degree or arbitrary edges; pins keep their
+    # clearance from the polygon's bounding box
+    for _ in range(src.integer(0, max_polygons)) if max_polygons else ():
+        x, y = src.integer(0, W * 10) / 10.0, src.integer(0, H * 10) / 10.0
+        a, b = src.integer(10, max(11, W * 10 // 4)) / 10.0, src.integer(10, max(11, H * 10 // 4)) / 10.0
+        shape = src.integer(0, 2)
+        if shape == 0:  # a right triangle: one 45-degree (or steeper) hypotenuse
+            pts = [(x, y), (x + a, y), (x, y + b)]
+        elif shape == 1:  # a triangle with an arbitrary-angle apex
+            pts = [(x, y), (x + a, y + src.integer(0, 5) / 10.0), (x + src.integer(0, 10) * a / 10.0, y + b)]
+        else:  # an L
+            t = max(0.6, min(a, b) / 2.0)
+            pts = [(x, y), (x + a, y), (x + a, y + t), (x + t, y + t), (x + t, y + b), (x, y + b)]
+        pts = [(round(px, 2), round(py, 2)) for px, py in pts]
+        layer = names[src.integer(0, n_layers - 1)] if n_layers > 1 and src.boolean(0.4) else None
+        bbox = (min(p[0] for p in pts), min(p[1] for p in pts), max(p[0] for p in pts), max(p[1] for p in pts))
+        obstacles.append((bbox, layer))
+        design["obstacles"].append({"polygon": [list(p) for p in pts], **({"layer": layer} if layer else {})})
 
     def free(bbox, layer: str) -> bool:
         x0, y0, x1, y1 = bbox

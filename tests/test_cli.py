@@ -147,7 +147,18 @@ def test_internal_error_is_one_line_exit_4(tmp_path, monkeypatch):
 def test_help():
     r = invoke("--help")
     assert r.exit_code == 0
-    assert "--algorithm" in r.stdout and "--order" in r.stdout and "--formats" in r.stdout
+    assert "route" in r.stdout and "check" in r.stdout
+    for args in (["route", "--help"], [TINY, "--help"]):
+        r = invoke(*args)
+        assert r.exit_code == 0
+        assert "--algorithm" in r.stdout and "--order" in r.stdout and "--formats" in r.stdout
+
+
+def test_route_subcommand_is_the_default(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert invoke(TINY, "-o", a, "-q").exit_code == 0
+    assert invoke("route", TINY, "-o", b, "-q").exit_code == 0
+    assert (a / "tiny.gds").read_bytes() == (b / "tiny.gds").read_bytes()
 
 
 def test_order_option(tmp_path):

@@ -48,7 +48,7 @@ def _pin_shape(pin):
 
 def test_designs_present():
     names = {p.name for p in DESIGN_FILES}
-    assert {"tiny.json", "board2.json", "dense.json"} <= names
+    assert {"tiny.json", "board2.json", "dense.json", "macro.json"} <= names
 
 
 @pytest.mark.parametrize("path", DESIGN_FILES, ids=lambda p: p.name)
@@ -422,6 +422,15 @@ BAD = [
         "nets[1].pins[0]",
         "nets[0].pins[1]",
     ),
+    ("pitch-below-width-plus-spacing", _set(("grid", "pitch"), 0.75), "rules", "wire_width + spacing = 0.8"),
+    ("grid-fine-not-bool", _set(("grid", "fine"), "yes"), "grid.fine", "true or false"),
+    ("pin-in-obstacle", _set(("nets", 1, "pins", 1, "at"), [25.5, 30.5]), "nets[1].pins[1]", "obstacles[0]"),
+    ("pin-disc-overlaps-obstacle", _set(("nets", 1, "pins", 1, "at"), [19.9, 30.5]), "nets[1].pins[1]",
+     "covered by obstacles[0] (on every layer)"),
+    ("pad-overlaps-obstacle", _set(("nets", 0, "pins", 1), {"rect": [29, 39, 31, 41]}), "nets[0].pins[1]",
+     "obstacles[0]"),
+    ("pin-in-layer-obstacle", _set(("nets", 0, "pins", 1), {"at": [55, 52], "layer": "M2"}), "nets[0].pins[1]",
+     "obstacles[1] (on M2)"),
 ]
 
 
@@ -437,6 +446,27 @@ def test_bad_input(edit, path, fragment):
     assert "\n" not in str(ei.value)
     assert str(ei.value) == f"{path}: {ei.value.message}"
     assert d == snapshot  # not modified (a NaN compares equal to itself by identity here)
+
+
+def test_fine_grid_is_allowed_when_asked():
+    d = base()
+    d["grid"] = {"pitch": 0.5, "fine": True}
+    assert load_design(d).grid.pitch == 0.5
+
+
+def test_pins_beside_or_under_other_layer_obstacles_are_allowed():
+    d = base()
+    d["nets"][1]["pins"][1]["at"] = [19.8, 30.5]  # the disc (r = 0.2) just touches obstacles[0]
+    d["nets"][0]["pins"][0] = {"at": [55, 52], "layer": "M1"}  # obstacles[1] is on M2 only
+    load_design(d)
+
+
+def test_empty_file(tmp_path):
+    p = tmp_path / "empty.json"
+    p.write_text("")
+    with pytest.raises(DesignError) as ei:
+        load_design(p)
+    assert "not valid JSON" in str(ei.value) or "empty" in str(ei.value), ei.value
 
 
 def test_same_location_on_other_layer_is_allowed():
@@ -476,10 +506,10 @@ def test_one_layer_with_empty_vias():
     assert ei.value.path == "vias"
 
 
-def test_grid_too_large_for_memory():
+def test_grid_too_large_to_index():
     d = base()
     d["die"] = [0, 0, 1e6, 1e6]
-    d["grid"] = {"pitch": 0.01}
+    d["grid"] = {"pitch": 0.01, "fine": True}
     with pytest.raises(DesignError) as ei:
         load_design(d)
     assert ei.value.path == "grid.pitch"
@@ -497,7 +527,8 @@ def test_grid_too_large_for_memory():
     (lambda d: d["obstacles"].append({"rect": [0, 0, 5e6, 10]}), "obstacles[2]", "can hold"),
     (lambda d: d["rules"].update(via_cost=1e12), "rules.via_cost", "above the limit"),
     # no overflow on the way to the node-count check
-    (lambda d: d.update(die=[0, 0, 1e5, 1e5], grid={"pitch": 1e-300}), "grid.pitch", "coarser pitch"),
+    (lambda d: d.update(die=[0, 0, 1e5, 1e5], grid={"pitch": 1e-300, "fine": True}), "grid.pitch",
+     "coarser pitch"),
 ])
 def test_limits(edit, path, words):
     d = base()

@@ -196,12 +196,12 @@ def test_def_lef_load_and_match_gds(tmp_path, result):
 @pytest.mark.parametrize(
     "old,new",
     [
-        ("( 10500 5500 )", "( 10500 5600 )"),  # wrong coordinate
-        ("NEW M2 ( 5500 2500 ) ( * 4500 )", "NEW M1 ( 5500 2500 ) ( * 4500 )"),  # wrong layer
-        ("( 3500 * ) ( 5500 2500 )", "( 3500 * )"),  # missing 45-degree segment
-        ("( 8300 1200 ) ( 8500 1500 )\n      NEW M1 ", ""),  # missing stub
+        ("( 10500 5500 0 )", "( 10500 5600 0 )"),  # wrong coordinate
+        ("NEW M2 ( 5500 2500 0 ) ( * 4500 0 )", "NEW M1 ( 5500 2500 0 ) ( * 4500 0 )"),  # wrong layer
+        ("( 3500 * 0 ) ( 5500 2500 0 )", "( 3500 * 0 )"),  # missing 45-degree segment
+        ("( 8300 1200 0 ) ( 8500 1500 0 )\n      NEW M1 ", ""),  # missing stub
         ("( 5500 2500 ) V1", "( 5600 2500 ) V1"),  # via moved
-        ("( 500 500 )", "( 505 500 )"),  # an end point 5 nm off
+        ("( 500 500 0 )", "( 505 500 0 )"),  # an end point 5 nm off
     ],
 )
 def test_def_gds_comparison_catches_errors(tmp_path, result, old, new):
@@ -263,7 +263,7 @@ def test_lef_def_text(tmp_path, result):
     d = write_def(result, tmp_path / "t.def").read_text()
     assert "UNITS DISTANCE MICRONS 1000 ;" in d and "DIEAREA ( 0 0 ) ( 20000 12000 ) ;" in d
     assert "NETS 3 ;" in d and "  - c ;\n" in d  # failed net: no routing
-    assert "+ ROUTED M1 ( 500 500 ) ( 3500 * ) ( 5500 2500 )" in d
+    assert "+ ROUTED M1 ( 500 500 0 ) ( 3500 * 0 ) ( 5500 2500 0 )" in d
     assert d.endswith("END DESIGN\n")
 
 
@@ -295,11 +295,12 @@ def test_svg(tmp_path, result):
 
 def test_report(tmp_path, result):
     rep = report_dict(result, timings=True)
-    assert list(rep) == ["design", "units", "algorithm", "order", "totals", "failed", "timings", "nets"]
+    assert list(rep) == ["design", "units", "algorithm", "order", "seed", "cleanup", "totals", "ripup", "failed",
+                         "timings", "nets"]
     t = rep["totals"]
     assert (t["nets"], t["routed"], t["failed"], t["vias"], t["expanded"]) == (3, 2, 1, 1, 1095)
     assert t["length_um"] == round(result.total_length, 6)
-    assert rep["failed"] == [{"name": "c", "reason": "no path: blocked by obstacles[1]"}]
+    assert rep["failed"] == [{"name": "c", "reason": "no path: blocked by obstacles[1]", "blocked_by": []}]
     a = rep["nets"][0]
     assert a["name"] == "a" and a["vias"] == 1 and a["bends45"] == 1 and a["time_s"] == 0.012346
     assert a["ratio"] == round((5 + 2 * R2) / 7.0, 6)

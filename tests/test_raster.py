@@ -151,6 +151,39 @@ def test_moves_near_brute(geom, grid, clr):
 
 
 @SETTINGS
+@given(polygons(), grids(), clearances, st.floats(0.05, 0.6).map(lambda v: round(v, 4)))
+def test_moves_near_octagon_ends_brute(geom, grid, clr, h):
+    """With octagon=h a 45-degree move is also near when an end octagon is at < clr - h."""
+    want = brute_moves(geom, grid, clr)
+    for r in range(grid.rows):
+        for c in range(grid.cols):
+            for k in (1, 3, 5, 7):
+                er, ec = r + DIRS[k][0], c + DIRS[k][1]
+                if 0 <= er < grid.rows and 0 <= ec < grid.cols and min(
+                        geom.distance(octagon(*xy(grid, r, c), h)),
+                        geom.distance(octagon(*xy(grid, er, ec), h))) < clr - h - TOL:
+                    want.add((r, c, k))
+    for fast in (True, False):
+        got = moves_near(geom, grid, clr, fast=fast, octagon=h)
+        assert set(zip(*(a.tolist() for a in got))) == want
+
+
+def test_octagon_end_bans_a_diagonal_the_round_end_allows():
+    """A corner 0.61 from a node at 202.5 degrees: the round end (r 0.2) keeps 0.41 >= s 0.4,
+    the octagon's corner (0.2165 out) only 0.3935: the 45-degree move from that node is
+    banned, the axis-aligned ones are not."""
+    import math
+    a = math.radians(202.5)
+    corner = (0.61 * math.cos(a), 0.61 * math.sin(a))
+    ob = box(corner[0] - 1, corner[1] - 1, *corner)  # its upper-right corner at `corner`
+    g = GridGeometry(1, 5, 5, 1.0, (-2.0, -2.0))  # node (2, 2) at (0, 0)
+    plain = set(zip(*(a.tolist() for a in moves_near(ob, g, 0.6, octagon=0.0))))
+    octa = set(zip(*(a.tolist() for a in moves_near(ob, g, 0.6, octagon=0.2))))
+    assert (2, 2, 1) not in plain and (2, 2, 1) in octa and (3, 3, 5) in octa  # both directions
+    assert (2, 2, 0) not in octa and (2, 2, 2) not in octa
+
+
+@SETTINGS
 @given(polygons(), grids(), halves, clearances)
 def test_squares_near_brute(geom, grid, half, clr):
     for fast in (True, False):
@@ -235,14 +268,26 @@ def brute_stencil_nodes(geom, pitch, clr):
             if geom.distance(Point(dc * pitch, dr * pitch)) < clr - TOL}
 
 
-def brute_stencil_moves(geom, pitch, clr):
+def octagon(x, y, h):
+    """The end of a 45-degree DEF wire of half width h as KLayout draws it: flats at h."""
+    t = h * (2 ** 0.5 - 1)
+    return Polygon([(x + h, y + t), (x + t, y + h), (x - t, y + h), (x - h, y + t),
+                    (x - h, y - t), (x - t, y - h), (x + t, y - h), (x + h, y - t)])
+
+
+def brute_stencil_moves(geom, pitch, clr, half=0.0):
+    """Moves near geom: the segment at < clr, or (45-degree moves, `half` > 0) an end octagon
+    at < clr - half."""
     out = set()
     for dr in NB:
         for dc in NB:
             for k in range(8):
-                seg = LineString([(dc * pitch, dr * pitch),
-                                  ((dc + DIRS[k][1]) * pitch, (dr + DIRS[k][0]) * pitch)])
-                if geom.distance(seg) < clr - TOL:
+                a = (dc * pitch, dr * pitch)
+                b = ((dc + DIRS[k][1]) * pitch, (dr + DIRS[k][0]) * pitch)
+                if geom.distance(LineString([a, b])) < clr - TOL:
+                    out.add((dr, dc, k))
+                elif half > 0 and k % 2 and min(geom.distance(octagon(*a, half)),
+                                                 geom.distance(octagon(*b, half))) < clr - half - TOL:
                     out.add((dr, dc, k))
     return out
 
@@ -264,20 +309,30 @@ def test_stencils_equal_brute_force(pitch, wf, sf, vf):
     w, s = wf * pitch, sf * pitch
     vias = [v * pitch for v in vf]
     S = Stencils.build(pitch, w, s, vias)
+    h = w / 2
     for k in range(8):
-        seg = LineString([(0, 0), (DIRS[k][1] * pitch, DIRS[k][0] * pitch)])
-        assert tset(S.seg_nodes[k]) == brute_stencil_nodes(seg, pitch, w + s)
-        assert tset(S.seg_moves[k]) == brute_stencil_moves(seg, pitch, w + s)
+        end = (DIRS[k][1] * pitch, DIRS[k][0] * pitch)
+        seg = LineString([(0, 0), end])
+        nodes = brute_stencil_nodes(seg, pitch, w + s)
+        moves = brute_stencil_moves(seg, pitch, w + s, h)
+        vs = [brute_stencil_squares(seg, pitch, v / 2, s + w / 2) for v in vias]
+        if k % 2:  # a 45-degree piece: its end octagons are copper too
+            octs = octagon(0, 0, h).union(octagon(*end, h))
+            nodes |= brute_stencil_nodes(octs, pitch, s + h)
+            moves |= brute_stencil_moves(octs, pitch, s + h, h)
+            vs = [a | brute_stencil_squares(octs, pitch, v / 2, s) for a, v in zip(vs, vias)]
+        assert tset(S.seg_nodes[k]) == nodes
+        assert tset(S.seg_moves[k]) == moves
         for j, v in enumerate(vias):
-            assert tset(S.seg_vias[j][k]) == brute_stencil_squares(seg, pitch, v / 2, s + w / 2)
+            assert tset(S.seg_vias[j][k]) == vs[j]
     pt = Point(0, 0)
     assert tset(S.node_nodes) == brute_stencil_nodes(pt, pitch, w + s)
-    assert tset(S.node_moves) == brute_stencil_moves(pt, pitch, w + s)
+    assert tset(S.node_moves) == brute_stencil_moves(pt, pitch, w + s, h)
     for j, v in enumerate(vias):
         assert tset(S.node_vias[j]) == brute_stencil_squares(pt, pitch, v / 2, s + w / 2)
         sq = box(-v / 2, -v / 2, v / 2, v / 2)
         assert tset(S.via_nodes[j]) == brute_stencil_nodes(sq, pitch, s + w / 2)
-        assert tset(S.via_moves[j]) == brute_stencil_moves(sq, pitch, s + w / 2)
+        assert tset(S.via_moves[j]) == brute_stencil_moves(sq, pitch, s + w / 2, h)
         for j2, v2 in enumerate(vias):
             assert tset(S.via_vias[j][j2]) == brute_stencil_squares(sq, pitch, v2 / 2, s)
 
@@ -535,3 +590,54 @@ def test_stamp_path_rejects_what_path_halo_rejects():
     with pytest.raises(ValueError, match="no via size"):
         stamp_path(np.array([(1, 1, 1), (2, 1, 1)]), S, *z, *z)
     assert not z[0].any() and not z[1].any()
+
+
+# ------------------------------------------------------------------------------------
+# (g) rasterise against brute force: repeated shapes (the per-shape cache of `near`),
+#     holes, shapes past the die or far outside it, per-layer direction rules
+# ------------------------------------------------------------------------------------
+
+_SHAPES = [box(0.0, 0.0, 1.5, 0.8), Polygon([(0, 0), (2.0, 0), (0, 2.0)]),
+           Polygon([(0, 0), (3, 0), (3, 3), (0, 3)], [[(1, 1), (2, 1), (2, 2), (1, 2)]]),
+           Polygon([(0, 0), (1.3, 0.2), (0.4, 1.1)])]
+
+
+@st.composite
+def _raster_cases(draw):
+    obstacles = []
+    for k in range(draw(st.integers(1, 6))):
+        shape = draw(st.sampled_from(_SHAPES))
+        dx = draw(st.sampled_from([-40.0, -1.0, 0.0, 2.0, 2.5, 3.0, 5.25, 7.0, 9.5]))
+        dy = draw(st.sampled_from([-1.0, 0.0, 1.0, 3.0, 4.5, 8.0, 9.0]))
+        layer = draw(st.sampled_from([None, "M1", "M2"]))
+        obstacles.append(Obstacle(shapely.affinity.translate(shape, dx, dy), layer, f"obstacles[{k}]"))
+    dirs = (draw(st.sampled_from(["all", "manhattan", "horizontal", "vertical"])),
+            draw(st.sampled_from(["all", "manhattan", "horizontal", "vertical"])))
+    return obstacles, dirs
+
+
+@given(_raster_cases())
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_rasterise_equals_brute_force(case):
+    from era_route.raster import direction_bits
+
+    obstacles, dirs = case
+    layers = tuple(Layer(n, g, directions=d) for (n, g), d in zip([("M1", (1, 0)), ("M2", (2, 0))], dirs))
+    d = Design("t", "um", (0.0, 0.0, 10.0, 10.0), GridSpec(1.0, (0.5, 0.5)), Rules(0.4, 0.4, 1.0),
+               layers, VIAS, tuple(obstacles), ())
+    g = GridGeometry.of(d)
+    r = rasterise(d)
+    clr = 0.4 + 0.2
+    for lay, name in enumerate(("M1", "M2")):
+        mine = [ob.polygon for ob in obstacles if ob.layer in (None, name)]
+        nodes = set().union(*(brute_nodes(p, g, clr) for p in mine))
+        assert set(zip(*np.nonzero(r.blocked[lay]))) == nodes
+        moves = set().union(*(brute_moves(p, g, clr) for p in mine))
+        bits = direction_bits(dirs[lay])
+        moves |= {(rr, cc, k) for rr in range(g.rows) for cc in range(g.cols) for k in range(8) if bits >> k & 1}
+        got = {(rr, cc, k) for rr in range(g.rows) for cc in range(g.cols) for k in range(8)
+               if r.forbidden[lay, rr, cc] >> k & 1}
+        assert got == moves
+    vias = set().union(*(brute_squares(ob.polygon, g, 0.3, 0.4) for ob in obstacles))
+    up = {(rr, cc) for rr in range(g.rows) for cc in range(g.cols) if r.forbidden[0, rr, cc] >> UP & 1}
+    assert up == vias

@@ -127,8 +127,12 @@ def grid_problems(design, result) -> list[str]:
         for wire in nr.wires:
             lay = layer_ix[wire.layer]
             if wire.stub:
-                assert len(wire.points) == 2
-                start, end = wire.points
+                assert len(wire.points) in (2, 3)
+                start, end = wire.points[0], wire.points[-1]
+                for (xa, ya), (xb, yb) in zip(wire.points, wire.points[1:]):  # DEF-legal pieces
+                    dxn, dyn = abs(round(xb / 0.001) - round(xa / 0.001)), abs(round(yb / 0.001) - round(ya / 0.001))
+                    if not (dxn == 0 or dyn == 0 or dxn == dyn):
+                        problems.append(f"{nr.name}: stub piece {(xa, ya)}-{(xb, yb)} is not 0/45/90 degrees")
                 # from a point pin, or from the edge of a pad that holds no free node
                 def on_pin(pin) -> bool:
                     if pin.layer != wire.layer:
@@ -295,8 +299,8 @@ def walled_design(inside_obstacle: bool) -> dict:
     d = base("walled")
     d["obstacles"] = ring(3, 7, 10, 14)
     trapped = [6.5, 10.5]
-    if inside_obstacle:  # the pin itself sits inside a solid block
-        d["obstacles"] = [{"rect": [5, 9, 8, 12]}]
+    if inside_obstacle:  # the pin sits in a hole too small for any wire (a covered pin is bad input)
+        d["obstacles"] = ring(5, 9, 8, 12)  # a 1 x 1 hole around the pin: copper clear, no free node
         trapped = [6.3, 10.7]
     d["nets"] = [
         {"name": "a", "pins": [{"at": [1.5, 2.5]}, {"at": [28.5, 2.5]}]},
@@ -307,7 +311,7 @@ def walled_design(inside_obstacle: bool) -> dict:
     return d
 
 
-@pytest.mark.parametrize("inside_obstacle", [False, True], ids=["walled-in", "inside-obstacle"])
+@pytest.mark.parametrize("inside_obstacle", [False, True], ids=["walled-in", "in-a-hole"])
 @pytest.mark.parametrize("algorithm", ["era", "astar"])
 def test_impossible_net_fails_alone(tmp_path, inside_obstacle, algorithm):
     design = er.load_design(walled_design(inside_obstacle))
@@ -324,7 +328,8 @@ def test_impossible_net_fails_alone(tmp_path, inside_obstacle, algorithm):
     assert not check_gds(design, gds).ok
     rep = report_dict(result, timings=False)
     assert rep["totals"]["failed"] == 1
-    assert rep["failed"] == [{"name": "trapped", "reason": status["trapped"].reason}]
+    assert rep["failed"] == [{"name": "trapped", "reason": status["trapped"].reason, "blocked_by": []}]
+    assert status["trapped"].reason.startswith("no path at all")
     assert grid_problems(design, result) == []
 
 
@@ -439,7 +444,7 @@ def test_point_pin_sticking_out_of_the_die_is_rejected(at):
 # --------------------------------------------------------------------------- options
 
 
-@pytest.mark.parametrize("order", ["file", "name", "-hpwl", "hpwl", "pins"])
+@pytest.mark.parametrize("order", ["file", "name", "-hpwl", "hpwl", "pins", "constrained", "random"])
 @pytest.mark.parametrize("name", ["tiny", "board2"])
 def test_net_orders(tmp_path, name, order):
     design, result = routed(name, "era", order)

@@ -15,6 +15,7 @@ from pathlib import Path
 from ..result import RoutingResult
 from .atomic import atomic_path, atomic_write
 from .def_lef import write_def, write_lef
+from .def_routed import write_routed_def
 from .gds import write_gds
 from .report import format_table, print_summary, report_dict, timings_dict, write_report, write_timings
 from .svg import write_svg
@@ -32,6 +33,7 @@ __all__ = [
     "write_gds",
     "write_lef",
     "write_report",
+    "write_routed_def",
     "write_svg",
     "write_timings",
 ]
@@ -62,6 +64,9 @@ def write_all(
             continue
         if fmt == "gds":
             written["gds"] = write_gds(result, out / f"{name}.gds")
+        elif fmt == "def" and getattr(result.design, "imported", None) is not None:
+            # a design read from LEF/DEF: the input DEF plus the wiring (read it with the input LEFs)
+            written["def"] = write_routed_def(result, out / f"{name}.def")
         elif fmt == "def":
             written["lef"] = write_lef(result.design, out / f"{name}.lef")
             written["def"] = write_def(result, out / f"{name}.def")

@@ -2,22 +2,26 @@
 
 `write_lef(design, path)` writes the technology: `UNITS DATABASE MICRONS 1000`,
 `MANUFACTURINGGRID 0.001`, one `TYPE ROUTING` layer per design layer (bottom to top,
-directions alternating HORIZONTAL / VERTICAL starting with HORIZONTAL, `PITCH` = grid
+`DIRECTION` from the layer's `directions` when that is "horizontal" or "vertical", else
+alternating HORIZONTAL / VERTICAL starting with HORIZONTAL, `PITCH` = grid
 pitch, `WIDTH` = wire width, `SPACING` = spacing), a `TYPE CUT` layer `<via>_CUT` between
 each pair of adjacent routing layers, and for every via a fixed `VIA <name> DEFAULT` with a
 square `RECT` of the via size on the lower layer, the cut layer and the upper layer.
 
 `write_def(result, path)` writes `DESIGN`, `UNITS DISTANCE MICRONS 1000`, `DIEAREA` and a
-`NETS` section in result order. Every routed net gets `+ ROUTED <layer> ( x y ) ( x * ) ...`
+`NETS` section in result order. Every routed net gets `+ ROUTED <layer> ( x y 0 ) ( x * 0 ) ...`
 for its first wire and `NEW <layer> ...` for each further wire, then
 `NEW <lower layer> ( x y ) <via>` for each via. A failed net is written as `- name ;`
 without routing. No PINS or COMPONENTS section is written (net terminals are not cell
 pins). Coordinates are DEF units (1 nm), rounded exactly like the GDS writer (`to_dbu`),
 so the DEF and GDS centrelines agree to the nanometre. `*` repeats the previous point's
 coordinate (used for horizontal and vertical segments); 45-degree segments are legal
-DEF. Wires use the LEF default width; DEF regular wires have square ends extended by
-half the width, where the GDS paths have round ends -- the centrelines are identical,
-the end caps differ.
+DEF. Wires use the LEF default width. Every point has an explicit extension of 0, so
+the orthogonal pieces end flat at their nodes, inside the round ends of the GDS (DEF's
+default half-width square extension would reach beyond them and could break the spacing
+the router kept). KLayout's reader draws a 45-degree piece with octagonal ends whatever
+the extension: those reach at most 8 % of half a width (1/cos 22.5 deg) beyond the round
+end, which `era-route check` on the DEF will report if it ever costs spacing.
 
 Net names are written verbatim unless they contain whitespace, ``;``, ``(``, ``)``,
 ``*`` or ``-`` at the start, which DEF cannot express; those characters are replaced by
@@ -36,10 +40,9 @@ Quirks found with KLayout's LEF/DEF reader (0.30):
 * Without a layer map, layers come out named by LEF layer name (no GDS numbers); routing
   and via metal land on the same layer unless `routing_suffix` / `via_geometry_suffix`
   are set.
-* A pin stub from an off-grid point pin may run at an arbitrary angle, which DEF
-  `ROUTED` does not strictly allow (only orthogonal and 45-degree segments); it is
-  written as a single segment anyway. KLayout reads it as written; stricter DEF tools
-  may reject such a segment.
+* A segment at any other angle than 0, 45 or 90 degrees (DEF `ROUTED` allows only those)
+  comes out as a polygon with wide octagonal ends. The router never makes one: a stub
+  from an off-grid pin is one or two such pieces, exact in nanometres.
 """
 
 from __future__ import annotations
@@ -85,6 +88,14 @@ def _half_square(size: float) -> tuple[int, int]:
     return -(s // 2), s - s // 2
 
 
+def _lef_direction(directions: str, i: int) -> str:
+    """LEF DIRECTION of layer i: its own rule when it has one ("horizontal" / "vertical"),
+    else alternating HORIZONTAL / VERTICAL from the bottom layer."""
+    if directions in ("horizontal", "vertical"):
+        return directions.upper()
+    return "HORIZONTAL" if i % 2 == 0 else "VERTICAL"
+
+
 def lef_text(design: Design) -> str:
     r = design.rules
     out = [
@@ -107,7 +118,7 @@ def lef_text(design: Design) -> str:
         out += [
             f"LAYER {name}",
             "  TYPE ROUTING ;",
-            f"  DIRECTION {'HORIZONTAL' if i % 2 == 0 else 'VERTICAL'} ;",
+            f"  DIRECTION {_lef_direction(layer.directions, i)} ;",
             f"  PITCH {_um(design.grid.pitch)} ;",
             f"  WIDTH {_um(r.wire_width)} ;",
             f"  SPACING {_um(r.spacing)} ;",
@@ -133,7 +144,12 @@ def lef_text(design: Design) -> str:
 
 
 def _points_text(points) -> tuple[str, int]:
-    """DEF point list ( x y ) ( * y ) ..., consecutive duplicates dropped."""
+    """DEF point list ( x y 0 ) ( * y 0 ) ..., consecutive duplicates dropped.
+
+    Every point carries an explicit extension of 0: DEF's default extends a wire by half its
+    width past each point with square corners, which reaches beyond the router's round ends
+    (and can break the spacing the router kept); with 0 the wire ends at the node, inside
+    the round end the router and the GDS use."""
     pts: list[tuple[int, int]] = []
     for x, y in points:
         q = (to_dbu(x), to_dbu(y))
@@ -143,11 +159,11 @@ def _points_text(points) -> tuple[str, int]:
     prev = None
     for x, y in pts:
         if prev is None:
-            parts.append(f"( {x} {y} )")
+            parts.append(f"( {x} {y} 0 )")
         else:
             xs = "*" if x == prev[0] else str(x)
             ys = "*" if y == prev[1] else str(y)
-            parts.append(f"( {xs} {ys} )")
+            parts.append(f"( {xs} {ys} 0 )")
         prev = (x, y)
     return " ".join(parts), len(pts)
 

@@ -2,11 +2,16 @@
 
 `report_dict(result)` gives, in this key order::
 
-    design, units ("um"), algorithm, order,
+    design, units ("um"), algorithm, order, seed (of order "random", else null), cleanup,
     totals:  nets, routed, failed, length_um, vias, expanded
-    failed:  [{name, reason}]
-    nets:    [{name, pins, status, reason, length_um, vias, bends45, bends90,
-               lower_bound_um, ratio, expanded}]   (in routing order)
+    ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, stopped
+    failed:  [{name, reason, blocked_by}]
+    nets:    [{name, pins, status, reason, blocked_by, ripped, length_um, vias, bends45,
+               bends90, lower_bound_um, ratio, expanded}]   (in routing order)
+
+`blocked_by` lists the routed nets in a failed net's way (empty: no path at all, or a pin
+that cannot reach the grid; the reason says which); `ripup.expanded` counts the nodes
+expanded by failure diagnosis and by rip-up work that did not end up in a kept route.
 
 Floats are rounded with `round(x, 6)` (and -0.0 becomes 0.0), so the report of a design is
 byte-identical from run to run. Wall-clock times are measurements, not results, and differ
@@ -53,6 +58,8 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "pins": n.pins,
             "status": n.status,
             "reason": n.reason,
+            "blocked_by": list(n.blocked_by),
+            "ripped": n.ripped,
             "length_um": _f(n.length),
             "vias": len(n.vias),
             "bends45": n.bends45,
@@ -65,6 +72,7 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             entry["time_s"] = _f(n.time_s)
         nets.append(entry)
     failed = result.failed
+    rip = result.ripup
     totals: dict[str, Any] = {
         "nets": len(result.nets),
         "routed": len(result.nets) - len(failed),
@@ -80,8 +88,19 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
         "units": "um",
         "algorithm": result.algorithm,
         "order": result.order,
+        "seed": result.seed,
+        "cleanup": result.cleanup,
         "totals": totals,
-        "failed": [{"name": n.name, "reason": n.reason} for n in failed],
+        "ripup": {
+            "enabled": rip.enabled,
+            "passes": rip.passes,
+            "attempts": rip.attempts,
+            "accepted": rip.accepted,
+            "ripped": dict(sorted(rip.ripped.items())),
+            "expanded": rip.expanded,
+            "stopped": rip.stopped,
+        },
+        "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
     }
     if timings:
         out["timings"] = {k: _f(v) for k, v in result.timings.items()}
@@ -147,6 +166,11 @@ def print_summary(result: RoutingResult, console: Console | None = None, limit: 
         f"[bold]Totals:[/] {tot['routed']}/{tot['nets']} nets routed, {tot['failed']} failed, "
         f"length {tot['length_um']:.3f} um, {tot['vias']} vias, {tot['expanded']} nodes expanded"
     )
+    rip = r["ripup"]
+    if rip["enabled"] and rip["attempts"]:
+        ripped = ", ".join(f"{k} x{v}" for k, v in rip["ripped"].items())
+        console.print(f"[bold]Rip-up:[/] {rip['passes']} pass(es), {rip['attempts']} attempt(s), "
+                      f"{rip['accepted']} kept; ripped: {ripped or 'none'}", highlight=False)
     if r["failed"]:
         console.print(f"[bold red]Failed nets ({len(r['failed'])}):[/]")
         for f in r["failed"][:limit]:
