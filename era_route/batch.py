@@ -46,7 +46,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import era_route as er
 from era_route.outputs.atomic import atomic_write
@@ -214,13 +214,26 @@ def expand_designs(specs: Iterable[str | os.PathLike[str]]) -> list[Path]:
     return out
 
 
-def fingerprint(design_bytes: bytes, options: BatchOptions) -> str:
-    """SHA-256 of the design file's bytes, the output-changing options and the version."""
+def fingerprint(design_bytes: bytes, options: BatchOptions, inputs: Sequence[bytes] = ()) -> str:
+    """SHA-256 of the design file's bytes, the bytes of the files it reads (`inputs`: the
+    layout of `obstacles_from`), the output-changing options and the version."""
     h = hashlib.sha256()
     h.update(json.dumps({"era_route": er.__version__, **options.key()}, sort_keys=True).encode())
-    h.update(b"\0")
-    h.update(design_bytes)
+    for part in (design_bytes, *inputs):
+        h.update(b"\0" + str(len(part)).encode() + b"\0")
+        h.update(part)
     return h.hexdigest()
+
+
+def _referenced_files(design_path: Path, raw: bytes) -> list[bytes]:
+    """Bytes of the files a design file names (its `obstacles_from` layout), for the
+    fingerprint; whatever cannot be read counts as empty (the loader reports it)."""
+    try:
+        spec = json.loads(raw).get("obstacles_from")
+        name = spec.get("file") if isinstance(spec, dict) else None
+        return [(design_path.parent / name).read_bytes()] if isinstance(name, str) and name else []
+    except (ValueError, AttributeError, OSError, TypeError):
+        return []
 
 
 def _up_to_date(folder: Path, fp: str) -> dict[str, Any] | None:
@@ -447,7 +460,7 @@ def route_batch(designs: Iterable[str | os.PathLike[str]], out_dir: str | os.Pat
             raw = p.read_bytes()
         except OSError:
             raw = None  # load_design says why, in its words
-        prints[i] = None if raw is None else fingerprint(raw, options)
+        prints[i] = None if raw is None else fingerprint(raw, options, _referenced_files(p, raw))
         stamp = None if force or raw is None else _up_to_date(out / p.stem, prints[i])
         if stamp is None:
             todo.append(i)
@@ -472,7 +485,8 @@ def route_batch(designs: Iterable[str | os.PathLike[str]], out_dir: str | os.Pat
                                         error=f"internal error while loading: {type(exc).__name__}: {exc}"))
                 continue
             if prints[i] is None:  # unreadable a moment ago, yet it loaded
-                prints[i] = fingerprint(p.read_bytes(), options)
+                raw = p.read_bytes()
+                prints[i] = fingerprint(raw, options, _referenced_files(p, raw))
             if runner is None:
                 runner = _DaskRunner(scheduler) if scheduler else _LocalRunner(max(1, min(jobs, len(todo))))
             runner.submit(i, (design, options, time.perf_counter() - t0))

@@ -678,8 +678,10 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
     """Read a routed DEF (with its LEF files) through KLayout's LEF/DEF reader and check it.
 
     Wires are the regular routing of the NETS section: the reader gives each piece as a path
-    or polygon with the net name as property 1, with DEF's square ends (half a width beyond
-    each end point), so the checker takes their exact polygons. Vias are instances of the
+    or polygon with the net name as property 1 and the ends the DEF asks for (flat at an
+    extension of 0, half a width beyond the point by default, octagons on 45-degree pieces),
+    so the checker takes their exact polygons. Net names are matched through the renaming a
+    DEF needs (`_def_spelling`). Vias are instances of the
     reader's via cells (`VIA_<name>`); they carry no net name, so a via belongs to the net
     whose copper it touches (touching two nets is a short). Pins and obstacles come from the
     design, as for `check_gds`; special nets, cell geometry and IO pin shapes are not read.
@@ -701,12 +703,23 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
     layout = db.Layout()
     layout.read(str(def_path), opt)
     top = layout.top_cell()
+    if top is None or not top.name:  # KLayout reads any text as an empty DEF
+        raise RuntimeError("no DESIGN statement in it: not a DEF file")
     if top.name != design.name:
         report.malformed.append(Malformed("DESIGN", f"is {top.name!r}, the design is {design.name!r}"))
 
     items = _Items(design)
     items.add_design()
     design_nets = {n.name for n in design.nets}
+    from_def: dict[str, str] = {}  # DEF cannot spell every name: the DEF spelling -> the design's
+    for name in sorted(design_nets):
+        spelt = _def_spelling(name)
+        if spelt != name:
+            if spelt in design_nets or spelt in from_def:
+                report.malformed.append(Malformed(f"net {name!r}", f"its DEF spelling {spelt!r} is "
+                                                  "another net's name: the DEF cannot tell them apart"))
+            from_def.setdefault(spelt, name)
+    unknown_nets: set[str] = set()
     w = design.rules.wire_width
     dbu = layout.dbu
     layer_of: dict[int, int] = {}
@@ -725,8 +738,9 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             if prop is None:
                 report.unknown.append(Unknown(lname, "wire" if shape.is_path() else "polygon", bb))
                 continue
-            net = str(prop)
-            if net not in design_nets:
+            net = from_def.get(str(prop), str(prop))
+            if net not in design_nets and net not in unknown_nets:
+                unknown_nets.add(net)
                 report.malformed.append(Malformed(f"net {net!r}", "copper of a net not in the design"))
             ni = items.net_id(net)
             if shape.is_path() and shape.dpath.width < w - TOL:
@@ -737,6 +751,10 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             items.add(ni, ri, _dpolygon_to_shapely(shape.dpolygon), 0.0, _WIRE, items.new_group())
 
     # vias: one group per instance, on every design layer its cell has metal on
+    obstacles = []
+    for li in range(len(design.layers)):
+        shapes = [items.core[k] for k in range(len(items.core)) if items.layer[k] == li and items.kind[k] == _OBST]
+        obstacles.append(shapely.union_all(shapes).buffer(TOL) if shapes else None)
     trees = {}
     for li in range(len(design.layers)):
         idx = [k for k in range(len(items.core)) if items.layer[k] == li and items.net[k] >= 0]
@@ -764,6 +782,8 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
                     nets.add(items.net[k])
         bb = _dbox(inst.dbbox())
         if not nets:
+            if all(obstacles[ri] is not None and obstacles[ri].covers(geom) for ri, geom in metal):
+                continue  # part of an obstacle (a special net's via in an imported design)
             report.unknown.append(Unknown(f"via {cell.name[len(prefix):]}", "via", bb))
             continue
         g = items.new_group()
@@ -771,6 +791,13 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
         for ri, geom in metal:
             items.add(ni, ri, geom, 0.0, _VIA, g)
     return _check_items(items, report, failed_nets)
+
+
+def _def_spelling(name: str) -> str:
+    """How a net name appears in a DEF era-route writes (DEF has no quoting): whitespace, ';'
+    and parentheses become '_', and a name starting with '-' or '*' gets a leading '_'."""
+    out = "".join("_" if ch.isspace() or ch in ";()" else ch for ch in name)
+    return "_" + out if (not out or out[0] in "-*") else out
 
 
 def _dpolygon_to_shapely(poly) -> Polygon:

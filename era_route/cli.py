@@ -6,7 +6,8 @@
     era-route batch DESIGNS... -o DIR         route many designs on local processes or Dask
 
 Exit codes: 0 success; 1 some net failed (outputs still written); 2 bad input (nothing
-written); 3 the check found violations; 4 internal error; 130 interrupted (nothing written).
+written); 3 the check found violations; 4 internal error; 130 interrupted (no partial
+file; files already complete stay).
 """
 
 from __future__ import annotations
@@ -22,16 +23,35 @@ EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 
 EXIT_CODES = ("Exit codes: 0 every net routed, 1 some net failed (outputs written), 2 bad input "
               "(nothing written), 3 --check found violations, 4 internal error, 130 interrupted "
-              "(nothing written).")
+              "(no partial file).")
 
 
 class _RouteByDefault(TyperGroup):
-    """`era-route DESIGN ...` means `era-route route DESIGN ...`."""
+    """`era-route DESIGN ...` means `era-route route DESIGN ...`; a usage error (unknown
+    option, missing argument, bad option value) is one line and exit 2, like bad input."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
             args = ["route", *args]
         return super().parse_args(ctx, args)
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        import sys
+
+        from typer._click import exceptions as click_exc
+
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except click_exc.ClickException as exc:
+            if isinstance(exc, click_exc.NoArgsIsHelpError):  # bare `era-route`: the help
+                typer.echo(exc.ctx.get_help())
+                sys.exit(0)
+            typer.echo(f"era-route: error: {' '.join(exc.format_message().split())}", err=True)
+            sys.exit(exc.exit_code)
+        except click_exc.Abort:
+            typer.echo("era-route: error: interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        sys.exit(code if isinstance(code, int) else 0)
 
 
 app = typer.Typer(cls=_RouteByDefault, add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -52,9 +72,10 @@ def _guard(what: str, body: Callable[[], None]) -> None:
     except typer.Exit:
         raise
     except KeyboardInterrupt:
-        import signal
+        if _PROCESS:  # stopping now: a second Ctrl-C must not cut the exit short
+            import signal
 
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping now: a second Ctrl-C must not cut the exit short
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         _fail("interrupted; nothing more was written", EXIT_INTERRUPTED)
     except MemoryError:
         _fail(f"{what}: out of memory (the grid is too fine for this machine: try a coarser "
@@ -243,8 +264,10 @@ def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorith
     if check:  # every layout written, each read back on its own
         failed_names = [n.name for n in result.failed]
         reports = [("GDS", er.check_gds(model, written["gds"], failed_nets=failed_names))]
-        if "def" in written and "lef" in written:
-            reports.append(("DEF", er.check_def(model, written["def"], [written["lef"]], failed_nets=failed_names)))
+        imported = getattr(model, "imported", None)  # a LEF/DEF design: its DEF reads with the input LEFs
+        lefs = [written["lef"]] if "lef" in written else list(imported.lef_paths) if imported else []
+        if "def" in written and lefs:
+            reports.append(("DEF", er.check_def(model, written["def"], lefs, failed_nets=failed_names)))
         for kind, report in reports:
             typer.echo(f"{kind} " + report.summary())
         if not all(report.ok for _, report in reports):
@@ -266,7 +289,7 @@ def check_command(
         None, "--lef", help="LEF file(s) for a DEF layout [default: <DEF stem>.lef beside it]."),
     report_file: Optional[Path] = typer.Option(
         None, "--report", help="The router's report.json: nets it lists as failed are not counted as opens."),
-    limit: int = typer.Option(20, "--limit", help="Violations listed per kind."),
+    limit: int = typer.Option(20, "--limit", min=0, help="Violations listed per kind."),
 ) -> None:
     """Check ROUTED against DESIGN for opens, shorts, spacing, width and unnamed shapes.
 
@@ -428,8 +451,13 @@ def _batch(designs: list[str], out: Path, jobs: int | None, scheduler: str | Non
         raise typer.Exit(result.exit_code)
 
 
+_PROCESS = False  # set by main(): the CLI owns the process (and its signal handlers)
+
+
 def main() -> None:
     """Console-script entry point."""
+    global _PROCESS
+    _PROCESS = True
     app(prog_name="era-route")
 
 

@@ -359,8 +359,8 @@ def _build(data: Any, source: str | None) -> Design:
     layer_names = {layer.name for layer in layers}
     names_text = ", ".join(layer.name for layer in layers)
 
-    # the grid must fit in the kernels' int32 node indices
-    nodes = len(layers) * ((die[2] - origin_raw[0]) / pitch + 1.0) * ((die[3] - origin_raw[1]) / pitch + 1.0)
+    # the grid, with the one-node border the kernels pad it with, must fit their int32 indices
+    nodes = len(layers) * ((die[2] - origin_raw[0]) / pitch + 3.0) * ((die[3] - origin_raw[1]) / pitch + 3.0)
     if not math.isfinite(nodes) or nodes > MAX_NODES:
         raise DesignError(
             "grid.pitch",
@@ -738,6 +738,9 @@ class _LayoutObstacles:
         if "offset" in d:
             ox, oy = _point(d["offset"], f"{path}.offset")
             offset = (s(ox), s(oy))
+            if max(abs(offset[0]), abs(offset[1])) > MAX_COORD_UM:
+                raise DesignError(f"{path}.offset", f"offset ({_fmt(ox)}, {_fmt(oy)}) is beyond the "
+                                  f"+-{MAX_COORD_UM:g} um that GDS and DEF coordinates can hold")
 
         lpath = f"{path}.layers"
         layers = d["layers"]

@@ -153,8 +153,16 @@ class LayoutFile:
                 out.append(geom)
                 continue
             fixed = make_valid(geom)  # e.g. a hole touching the hull in a point
-            parts = getattr(fixed, "geoms", [fixed])
-            out.extend(g for g in parts if g.geom_type == "Polygon" and g.area > 0)
+            # every polygon part, however deeply nested in collections (lines and points of
+            # a repaired shape have no area and block nothing of their own)
+            out.extend(g for g in _polygons(fixed) if g.area > 0)
         out.sort(key=lambda g: (g.bounds[1], g.bounds[0], g.bounds[3], g.bounds[2],
                                 tuple(g.exterior.coords)))
         return out
+
+
+def _polygons(geom) -> list[Polygon]:
+    """The polygons in `geom`, taken out of (nested) collections and multipolygons."""
+    if geom.geom_type == "Polygon":
+        return [geom]
+    return [p for part in getattr(geom, "geoms", ()) for p in _polygons(part)]

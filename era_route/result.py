@@ -89,7 +89,7 @@ class RoutingResult:
     order: str
     timings: dict[str, float] = field(default_factory=dict)  # load, rasterise, route, write (s)
     seed: int | None = None  # the seed of order "random"
-    cleanup: bool = False  # whether the clean-up pass shortened the paths
+    cleanup: bool = True  # whether the clean-up pass shortened the paths (route()'s default)
     ripup: RipupSummary = field(default_factory=RipupSummary)
 
     @property

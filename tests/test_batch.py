@@ -356,3 +356,19 @@ def test_local_worker_crash_fails_only_its_design(designs, tmp_path):
     single = tmp_path / "single"
     er.write_all(er.route(er.load_design(folder / "delta.json")), single)
     assert outputs(out / "delta") == outputs(single)
+
+
+def test_changed_layout_file_is_not_up_to_date(tmp_path):
+    """A design reading obstacles from a GDS is rerouted when that GDS changes."""
+    import shutil
+
+    folder = tmp_path / "d"
+    folder.mkdir()
+    shutil.copy(ROOT / "designs" / "macro.gds", folder / "macro.gds")
+    shutil.copy(ROOT / "designs" / "macro.json", folder / "macro.json")
+    out = tmp_path / "out"
+    assert [o.status for o in route_batch([folder], out, jobs=1).outcomes] == ["ok"]
+    assert [o.status for o in route_batch([folder], out, jobs=1).outcomes] == ["skipped"]
+    with open(folder / "macro.gds", "ab") as fh:  # same design file, another layout file
+        fh.write(b"\0\0\0\0")
+    assert [o.status for o in route_batch([folder], out, jobs=1).outcomes] == ["ok"]

@@ -3,6 +3,7 @@ with the right kind of violation, in GDS and in DEF + LEF."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -240,7 +241,11 @@ def test_check_bad_inputs(routed, tmp_path):
     _, _, out = routed
     junk = tmp_path / "junk.gds"
     junk.write_bytes(b"not a layout at all")
+    (tmp_path / "junk.def").write_text("not a DEF at all\n")
+    (tmp_path / "junk.lef").write_text("not a LEF either\n")
     cases = [
+        (["check", BOARD, tmp_path / "junk.def"], "not a DEF"),
+        (["check", BOARD, out / "board2.gds", "--limit", "-1"], "--limit"),
         (["check", BOARD, tmp_path / "missing.gds"], "no such file"),
         (["check", BOARD, junk], "cannot read"),
         (["check", tmp_path / "nodesign.json", out / "board2.gds"], "nodesign.json"),
@@ -319,3 +324,17 @@ def test_klayout_draws_45_degree_def_ends_as_the_router_models_them(tmp_path):
     round_ends = LineString([(2.5, 2.5), (7.5, 7.5)]).buffer(0.2)
     assert shapes["diag"].hausdorff_distance(round_ends) > 0.015  # not the GDS's round ends
     assert shapes["flat"].symmetric_difference(box(2.5, 12.3, 9.5, 12.7)).area < 1e-6
+
+
+def test_def_check_matches_renamed_nets(tmp_path):
+    """Names DEF cannot spell (parentheses, a leading '-' or '*') are written renamed; the
+    DEF check maps them back instead of reporting shorts and opens."""
+    d = json.loads((ROOT / "designs" / "tiny.json").read_text())
+    d["nets"][1]["name"], d["nets"][2]["name"], d["nets"][3]["name"] = "d(0)", "-x", "*y"
+    src = tmp_path / "renamed.json"
+    src.write_text(json.dumps(d))
+    r = invoke(src, "-o", tmp_path / "out", "-q", "--check")
+    assert r.exit_code == 0, r.output
+    assert "GDS check: OK" in r.stdout and "DEF check: OK" in r.stdout
+    text = (tmp_path / "out" / "tiny.def").read_text()
+    assert "- d_0_" in text and "- _-x" in text and "- _*y" in text

@@ -337,3 +337,17 @@ def test_unroutable_net_quiet_subprocess(tmp_path):
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip() == "era-route: 1 of 4 nets failed"
     assert len(list(out.iterdir())) == 6 and leftovers(out) == []
+
+
+@pytest.mark.parametrize("args,needle", [(["--bogus"], "--bogus"), (["check"], "Missing argument"),
+                                         ([str(TINY), "--max-nodes", "lots"], "--max-nodes"),
+                                         (["batch"], "Missing argument")])
+def test_usage_errors_are_one_line(args, needle):
+    r = invoke(*args)
+    assert r.exit_code == 2
+    assert r.stderr.count("\n") == 1 and needle in r.stderr and "Usage" not in r.stderr, r.stderr
+
+
+def test_bare_command_shows_help():
+    r = invoke()
+    assert r.exit_code == 0 and "route" in r.stdout and "check" in r.stdout and "batch" in r.stdout

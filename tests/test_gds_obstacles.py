@@ -394,6 +394,8 @@ def _spec_error(tmp_path, **changes):
     ({"layers": {}}, "obstacles_from.layers", "at least one"),
     ({"layers": ["1/0"]}, "obstacles_from.layers", "expected an object"),
     ({"offset": [1]}, "obstacles_from.offset", "point"),
+    ({"offset": [3e6, 0]}, "obstacles_from.offset", "can hold"),
+    ({"offset": [0, -1e300]}, "obstacles_from.offset", "can hold"),
     ({"colour": "red"}, "obstacles_from.colour", "allowed keys"),
 ])
 def test_obstacles_from_errors(tmp_path, changes, path, fragment):
@@ -463,3 +465,15 @@ def test_layer_key_given_twice_in_the_file(tmp_path):
     with pytest.raises(DesignError) as exc:
         load_design(src)
     assert exc.value.path == "obstacles_from.layers.1/0" and "more than once" in exc.value.message
+
+
+def test_repaired_polygons_keep_every_part():
+    """make_valid may return collections of multipolygons and lines: every area part stays."""
+    from shapely.validation import make_valid
+
+    from era_route.layout import _polygons
+
+    bowtie_with_spike = make_valid(Polygon([(0, 0), (2, 2), (2, 0), (0, 2), (0, 0), (1, -1)]))
+    assert bowtie_with_spike.geom_type == "GeometryCollection"
+    parts = [p for p in _polygons(bowtie_with_spike) if p.area > 0]
+    assert sorted(round(p.area, 9) for p in parts) == [1.0, 1.0]

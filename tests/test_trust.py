@@ -121,13 +121,6 @@ def test_bytes_per_node_bounds_the_real_allocation(case):
 # --------------------------------------------------------------------------- interruption
 
 
-@pytest.fixture(autouse=True)
-def _restore_sigint():
-    """The CLI ignores further Ctrl-C once it stops on one; give pytest its handler back."""
-    yield
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-
-
 def test_interrupt_during_routing_writes_nothing(tmp_path, monkeypatch):
     real = er.route
 

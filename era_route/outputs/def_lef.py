@@ -21,7 +21,7 @@ the orthogonal pieces end flat at their nodes, inside the round ends of the GDS 
 default half-width square extension would reach beyond them and could break the spacing
 the router kept). KLayout's reader draws a 45-degree piece with octagonal ends whatever
 the extension: those reach at most 8 % of half a width (1/cos 22.5 deg) beyond the round
-end, which `era-route check` on the DEF will report if it ever costs spacing.
+end, and the router keeps its spacing at them too (`era_route.raster`).
 
 Net names are written verbatim unless they contain whitespace, ``;``, ``(``, ``)``,
 ``*`` or ``-`` at the start, which DEF cannot express; those characters are replaced by
