@@ -123,6 +123,25 @@ class CheckReport:
             or self.malformed
         )
 
+    def per_net(self) -> dict[str, int]:
+        """Violations per net name (a short or spacing violation counts for both nets)."""
+        out: dict[str, int] = {}
+
+        def add(name: str) -> None:
+            if not name.startswith("<obstacle"):
+                out[name] = out.get(name, 0) + 1
+
+        for v in self.shorts:
+            add(v.net_a)
+            add(v.net_b)
+        for v in self.spacing:
+            add(v.what_a)
+            add(v.what_b)
+        for rows in (self.opens, self.off_die, self.width):
+            for v in rows:
+                add(v.net)
+        return out
+
     def summary(self, limit: int = 10) -> str:
         head = "check: OK" if self.ok else "check: FAILED"
         counts = ", ".join(
@@ -132,6 +151,12 @@ class CheckReport:
         lines = [f"{head} ({counts})"]
         if self.stats:
             lines.append("  checked: " + ", ".join(f"{v} {k}" for k, v in self.stats.items()))
+        per_net = self.per_net()
+        if per_net:
+            worst = sorted(per_net.items(), key=lambda kv: (-kv[1], kv[0]))
+            shown = ", ".join(f"{n} ({c})" for n, c in worst[:limit])
+            more = f", ... and {len(worst) - limit} more" if len(worst) > limit else ""
+            lines.append(f"  nets with violations: {len(per_net)}: {shown}{more}")
 
         def section(title: str, rows: list[str]) -> None:
             if not rows:

@@ -338,3 +338,20 @@ def test_def_check_matches_renamed_nets(tmp_path):
     assert "GDS check: OK" in r.stdout and "DEF check: OK" in r.stdout
     text = (tmp_path / "out" / "tiny.def").read_text()
     assert "- d_0_" in text and "- _-x" in text and "- _*y" in text
+
+
+def test_summary_counts_violations_per_net(routed, tmp_path):
+    design, _, out = routed
+
+    def edit(ly, top):
+        a = _longest(ly, top)
+        other = sorted({s.property(1) for s in _wires(ly, top)} - {a.property(1)})[0]
+        s = top.shapes(ly.find_layer(10, 0)).insert(a.dpath)
+        s.set_property(1, other)
+        edit.pair = (a.property(1), other)
+
+    rep = er.check_gds(design, _gds_edit(out / "board2.gds", tmp_path / "short.gds", edit))
+    per = rep.per_net()
+    assert per[edit.pair[0]] >= 1 and per[edit.pair[1]] >= 1
+    assert "nets with violations:" in rep.summary() and edit.pair[1] in rep.summary()
+    assert er.check_gds(design, out / "board2.gds").per_net() == {}

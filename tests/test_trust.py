@@ -139,17 +139,25 @@ def test_interrupt_during_routing_writes_nothing(tmp_path, monkeypatch):
 
 
 def test_interrupt_while_writing_leaves_no_partial_file(tmp_path, monkeypatch):
-    """Ctrl-C between two files: the files written are whole, the one being written is absent."""
-    def interrupted(result, path):
-        Path(path).with_name(".half").write_text("x")  # (not an output name: must survive)
-        raise KeyboardInterrupt
+    """Ctrl-C in the middle of writing a file (its bytes are in the temporary file, not yet
+    synced and renamed): that file does not appear, no temporary is left, the ones before
+    it are whole."""
+    calls = []
+    real_fsync = os.fsync
 
-    monkeypatch.setattr("era_route.outputs.write_svg", interrupted)
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == 2:  # the second file written through atomic_write
+            raise KeyboardInterrupt
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
     out = tmp_path / "out"
     r = invoke(TINY, "-o", out, "--formats", "gds,def,json,svg")
     one_line_error(r, 130, "interrupted")
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".half", "tiny.def", "tiny.gds", "tiny.lef"]
+    assert len(calls) == 2 and not [n for n in names if ".tmp" in n], names
+    assert names == ["tiny.gds", "tiny.lef"], names  # the DEF was the one cut short
     assert er.check_gds(er.load_design(TINY), out / "tiny.gds").ok  # complete, not truncated
 
 
