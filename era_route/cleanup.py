@@ -281,9 +281,9 @@ def _run_free(blocked, forbidden, has_forb, corner_cutting, node, k, cnt, SR):
 
 
 @njit(**NUMBA_OPTS)
-def _shape_free(blocked, forbidden, has_forb, corner_cutting, a, dr, dc, diag_first, SR, SL, L):
-    """Whether the one-bend octile shape from flat node a by (dr, dc) is a legal path:
-    min(|dr|, |dc|) diagonal steps and the rest straight, diagonal first or straight first."""
+def _shape_dirs(dr, dc):
+    """(diagonal steps, straight steps, diagonal move, straight move) of the one-bend octile
+    shape covering (dr, dc)."""
     ar = abs(dr)
     ac = abs(dc)
     nd = min(ar, ac)
@@ -293,6 +293,14 @@ def _shape_free(blocked, forbidden, has_forb, corner_cutting, a, dr, dc, diag_fi
         ks = _dir(_sign(dr), 0)
     else:
         ks = _dir(0, _sign(dc))
+    return nd, ns, kd, ks
+
+
+@njit(**NUMBA_OPTS)
+def _shape_free(blocked, forbidden, has_forb, corner_cutting, a, dr, dc, diag_first, SR, SL, L):
+    """Whether the one-bend octile shape from flat node a by (dr, dc) is a legal path:
+    min(|dr|, |dc|) diagonal steps and the rest straight, diagonal first or straight first."""
+    nd, ns, kd, ks = _shape_dirs(dr, dc)
     if diag_first:
         ok, node = _run_free(blocked, forbidden, has_forb, corner_cutting, a, kd, nd, SR)
         if not ok:
@@ -309,15 +317,7 @@ def _shape_free(blocked, forbidden, has_forb, corner_cutting, a, dr, dc, diag_fi
 @njit(**NUMBA_OPTS)
 def _emit_shape(out, m, a, dr, dc, diag_first, SR):
     """Append the nodes of the shape from a by (dr, dc), a itself excluded; returns new m."""
-    ar = abs(dr)
-    ac = abs(dc)
-    nd = min(ar, ac)
-    ns = max(ar, ac) - nd
-    kd = _dir(_sign(dr), _sign(dc)) if nd > 0 else 0
-    if ar > ac:
-        ks = _dir(_sign(dr), 0)
-    else:
-        ks = _dir(0, _sign(dc))
+    nd, ns, kd, ks = _shape_dirs(dr, dc)
     node = a
     for part in range(2):
         first = (part == 0) == diag_first

@@ -10,20 +10,12 @@ from pathlib import Path
 
 import klayout.db as db
 import pytest
-from typer.testing import CliRunner
 
 import era_route as er
-from era_route.cli import app
+from test_cli import invoke
 
 ROOT = Path(__file__).resolve().parent.parent
 BOARD = ROOT / "designs" / "board2.json"
-
-
-def invoke(*args):
-    r = CliRunner().invoke(app, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r
 
 
 @pytest.fixture(scope="module")

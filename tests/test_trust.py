@@ -12,21 +12,13 @@ import tracemalloc
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
 
 import era_route as er
 from era_route import resources
-from era_route.cli import app
+from test_cli import invoke
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ROOT / "designs" / "tiny.json"
-
-
-def invoke(*args):
-    r = CliRunner().invoke(app, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r
 
 
 def one_line_error(r, code: int, *needles: str) -> str:
