@@ -654,8 +654,9 @@ class Router:
     def blockers(self, paths: list[np.ndarray], exclude: int = -1) -> list[int]:
         """Routed nets (in routing order) whose halo the paths enter: a node they block, or
         a move (or via) they forbid, is used by the paths. Each candidate (a routed net
-        registered in a tile the paths pass) is stamped into arrays over its own bounding
-        box plus the halo's reach, which hold its whole halo."""
+        registered in a tile the paths pass) is stamped into arrays over the part of its
+        bounding box (plus the halo's reach) that the paths' own bounding box overlaps: all
+        of its halo the paths can meet, and never more than the paths' extent."""
         self._ensure_index()
         L, R, C = self.shape
         cells = np.concatenate(paths)
@@ -667,13 +668,16 @@ class Router:
             back = np.where(ks < 8, (ks + 4) % 8, 17 - ks)
             steps += [np.column_stack([p[:-1], ks]), np.column_stack([p[1:], back])]
         steps = np.concatenate(steps) if steps else np.zeros((0, 4), dtype=np.int64)
+        (gr0, gc0), (gr1, gc1) = cells[:, 1:].min(axis=0), cells[:, 1:].max(axis=0) + 1
         hit = []
         for j in self._nets_in(self._tiles_of(paths, 0)):
             if j == exclude:
                 continue
             mine = np.concatenate(self.paths[j])
-            r0, c0 = np.maximum(mine[:, 1:].min(axis=0) - self.reach, 0)
-            r1, c1 = np.minimum(mine[:, 1:].max(axis=0) + self.reach + 1, (R, C))
+            r0, c0 = np.maximum(mine[:, 1:].min(axis=0) - self.reach, (gr0, gc0))
+            r1, c1 = np.minimum(mine[:, 1:].max(axis=0) + self.reach + 1, (gr1, gc1))
+            if r1 <= r0 or c1 <= c0:
+                continue
             sb = np.zeros((L, r1 - r0, c1 - c0), dtype=bool)
             sf = np.zeros((L, r1 - r0, c1 - c0), dtype=np.uint16)
             shift = np.array([0, r0, c0])
