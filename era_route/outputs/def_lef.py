@@ -143,7 +143,7 @@ def lef_text(design: Design) -> str:
     return "\n".join(out)
 
 
-def _points_text(points) -> tuple[str, int]:
+def points_text(points, to_units=to_dbu) -> tuple[str, int]:
     """DEF point list ( x y 0 ) ( * y 0 ) ..., consecutive duplicates dropped.
 
     Every point carries an explicit extension of 0: DEF's default extends a wire by half its
@@ -152,7 +152,7 @@ def _points_text(points) -> tuple[str, int]:
     the round end the router and the GDS use."""
     pts: list[tuple[int, int]] = []
     for x, y in points:
-        q = (to_dbu(x), to_dbu(y))
+        q = (to_units(x), to_units(y))
         if not pts or pts[-1] != q:
             pts.append(q)
     parts = []
@@ -187,7 +187,7 @@ def def_text(result: RoutingResult) -> str:
         pieces: list[str] = []
         if nr.status == "routed":
             for wire in nr.wires:
-                text, n = _points_text(wire.points)
+                text, n = points_text(wire.points)
                 if n < 2:
                     continue
                 pieces.append(f"{def_name(wire.layer)} {text}")

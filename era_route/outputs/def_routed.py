@@ -25,6 +25,7 @@ from pathlib import Path
 
 from ..result import RoutingResult
 from .atomic import atomic_write
+from .def_lef import points_text
 
 __all__ = ["routed_def_text", "write_routed_def"]
 
@@ -64,22 +65,9 @@ def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...]) -
     design = result.design
     pieces: list[str] = []
     for wire in nr.wires:
-        pts: list[tuple[int, int]] = []
-        for x, y in wire.points:
-            q = (u(x), u(y))
-            if not pts or pts[-1] != q:
-                pts.append(q)
-        if len(pts) < 2:
-            continue
-        parts = []
-        prev = None
-        for x, y in pts:
-            if prev is None:
-                parts.append(f"( {x} {y} )")
-            else:
-                parts.append(f"( {'*' if x == prev[0] else x} {'*' if y == prev[1] else y} )")
-            prev = (x, y)
-        pieces.append(f"{wire.layer} " + " ".join(parts))
+        text, n = points_text(wire.points, u)  # flat ends (extension 0), as in every DEF we write
+        if n >= 2:
+            pieces.append(f"{wire.layer} {text}")
     for via in nr.vias:
         vd = design.vias[via.index]
         pieces.append(f"{vd.lower} ( {u(via.x)} {u(via.y)} ) {via_names[via.index]}")
