@@ -32,7 +32,8 @@ from shapely.validation import explain_validity
 
 from .errors import DesignError
 from .layout import LayoutFile
-from .model import LAYER_DIRECTIONS, Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, GridSpec, Layer, Net, Obstacle, Pin,
+                    Rules, SpacingTable, ViaDef)
 
 __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
 
@@ -345,17 +346,24 @@ def _build(data: Any, source: str | None) -> Design:
     fine = grid.get("fine", False)
     if not isinstance(fine, bool):
         raise DesignError("grid.fine", f"expected true or false, got {json.dumps(fine)}")
-    if wire_width + spacing > pitch * (1.0 + 1e-9) and not fine:
-        raise DesignError(
-            "rules", f"wire_width + spacing = {_fmt(wire_width + spacing)} is more than grid.pitch "
-            f"{_fmt(pitch)}: wires on neighbouring grid tracks would violate the spacing; use a "
-            "pitch of at least wire_width + spacing, or set \"grid\": {\"fine\": true} to route on "
-            "the finer grid anyway (the router then keeps wires more than one track apart)")
     rules = Rules(wire_width=s(wire_width), spacing=s(spacing), via_cost=via_cost)
 
     # layers ---------------------------------------------------------------
     gds_used: dict[tuple[int, int], str] = {}
-    layers = _layers(data.get("layers", DEFAULT_LAYERS), "layers" in data, gds_used)
+    layers = _layers(data.get("layers", DEFAULT_LAYERS), "layers" in data, gds_used, s)
+    raw_rules = {ly.name: (wire_width if ly.width is None else ly.width / s(1.0),
+                           spacing if ly.spacing is None else ly.spacing / s(1.0)) for ly in layers}
+    for i, ly in enumerate(layers):
+        w_l, s_l = raw_rules[ly.name]
+        if w_l + s_l > pitch * (1.0 + 1e-9) and not fine:
+            own = ly.width is not None or ly.spacing is not None
+            where, what = (f"layers[{i}]", f"layer {ly.name}'s width + spacing") if own else \
+                ("rules", "wire_width + spacing")
+            raise DesignError(
+                where, f"{what} = {_fmt(w_l + s_l)} is more than grid.pitch "
+                f"{_fmt(pitch)}: wires on neighbouring grid tracks would violate the spacing; use a "
+                "pitch of at least width + spacing, or set \"grid\": {\"fine\": true} to route on "
+                "the finer grid anyway (the router then keeps wires more than one track apart)")
     layer_names = {layer.name for layer in layers}
     names_text = ", ".join(layer.name for layer in layers)
 
@@ -369,7 +377,8 @@ def _build(data: Any, source: str | None) -> Design:
         )
 
     # vias -----------------------------------------------------------------
-    vias = _vias(data, layers, wire_width, s, gds_used)
+    vias = _vias(data, layers, wire_width, s, gds_used, raw_rules)
+    half_width = {name: w / 2.0 for name, (w, _) in raw_rules.items()}
 
     # obstacles ------------------------------------------------------------
     obstacles: list[Obstacle] = []
@@ -404,7 +413,7 @@ def _build(data: Any, source: str | None) -> Design:
         pins = []
         for j, p in enumerate(raw_pins):
             ppath = f"{npath}.pins[{j}]"
-            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s, wire_width / 2.0,
+            pin, raw_box = _pin(p, ppath, die, layers[0].name, layer_names, names_text, s, half_width,
                                 from_layout)
             pins.append(pin)
             raw_pin_boxes.append((pin.layer, raw_box, i, ppath))
@@ -414,7 +423,7 @@ def _build(data: Any, source: str | None) -> Design:
     _check_pin_collisions(raw_pin_boxes, net_of_pin)
     if from_layout is not None:  # after the nets: label pins' shapes are pins, not obstacles
         obstacles.extend(from_layout.obstacles())
-    _check_pins_clear_of_obstacles(nets, obstacles, [layer.name for layer in layers], s(wire_width) / 2.0)
+    _check_pins_clear_of_obstacles(nets, obstacles, {n: s(h) for n, h in half_width.items()})
 
     return Design(
         name=name,
@@ -443,7 +452,7 @@ def _die(value: Any) -> tuple[float, float, float, float]:
     return (x0, y0, x1, y1)
 
 
-def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tuple[Layer, ...]:
+def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str], s: Any) -> tuple[Layer, ...]:
     arr = _array(value, "layers", "a list of layers")
     if not arr:
         raise DesignError("layers", "at least one layer is needed (omit 'layers' for one layer M1 at GDS 10/0)")
@@ -451,7 +460,8 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tu
     seen: dict[str, str] = {}
     for i, item in enumerate(arr):
         path = f"layers[{i}]"
-        d = _obj(item, path, ("name", "gds"), ("directions",), "a layer")
+        d = _obj(item, path, ("name", "gds"),
+                 ("directions", "width", "spacing", "direction", "spacing_table"), "a layer")
         lname = _name(d["name"], f"{path}.name", "the layer name")
         if lname in seen:
             raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
@@ -473,8 +483,48 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str]) -> tu
         if not isinstance(directions, str) or directions not in LAYER_DIRECTIONS:
             allowed = ", ".join(f'"{v}"' for v in LAYER_DIRECTIONS)
             raise DesignError(f"{path}.directions", f"expected one of {allowed}, got {_describe(directions)}")
-        out.append(Layer(name=lname, gds=gds, directions=directions))
+        width = s(_positive(d["width"], f"{path}.width", "the wire width")) if "width" in d else None
+        spacing = s(_non_negative(d["spacing"], f"{path}.spacing", "the spacing")) if "spacing" in d else None
+        direction = d.get("direction")
+        if direction is not None and direction not in PREFERRED_DIRECTIONS:
+            raise DesignError(f"{path}.direction", "expected \"horizontal\" or \"vertical\" (the preferred "
+                              f"direction), got {_describe(direction)}")
+        table = _spacing_table(d["spacing_table"], f"{path}.spacing_table", s) if "spacing_table" in d else None
+        out.append(Layer(name=lname, gds=gds, directions=directions, width=width, spacing=spacing,
+                         direction=direction, spacing_table=table))
     return tuple(out)
+
+
+def _ascending(value: Any, path: str, what: str) -> list[float]:
+    arr = _array(value, path, f"a list of {what}")
+    if not arr:
+        raise DesignError(path, f"expected at least one of {what}")
+    out = [_non_negative(v, f"{path}[{i}]", what) for i, v in enumerate(arr)]
+    if out[0] != 0:
+        raise DesignError(f"{path}[0]", f"the first of {what} must be 0, got {_fmt(out[0])}")
+    for i in range(1, len(out)):
+        if out[i] <= out[i - 1]:
+            raise DesignError(f"{path}[{i}]", f"{what} must increase, got {_fmt(out[i])} after {_fmt(out[i - 1])}")
+    return out
+
+
+def _spacing_table(value: Any, path: str, s: Any) -> SpacingTable:
+    """{"widths": [0, ...], "lengths": [0, ...], "spacings": [[per length] per width]}: LEF
+    SPACINGTABLE PARALLELRUNLENGTH ("lengths" may be left out: one column, run length 0)."""
+    d = _obj(value, path, ("widths", "spacings"), ("lengths",), "a spacing table")
+    widths = _ascending(d["widths"], f"{path}.widths", "widths")
+    lengths = _ascending(d.get("lengths", [0]), f"{path}.lengths", "lengths")
+    rows = _array(d["spacings"], f"{path}.spacings", "a list of rows, one per width")
+    if len(rows) != len(widths):
+        raise DesignError(f"{path}.spacings", f"expected {len(widths)} row(s), one per width, got {len(rows)}")
+    table = []
+    for i, row in enumerate(rows):
+        rp = f"{path}.spacings[{i}]"
+        row = _array(row, rp, "a row of spacings, one per length")
+        if len(row) != len(lengths):
+            raise DesignError(rp, f"expected {len(lengths)} spacing(s), one per length, got {len(row)}")
+        table.append(tuple(s(_non_negative(v, f"{rp}[{j}]", "a spacing")) for j, v in enumerate(row)))
+    return SpacingTable(tuple(s(v) for v in lengths), tuple(s(v) for v in widths), tuple(table))
 
 
 def _vias(
@@ -483,6 +533,7 @@ def _vias(
     wire_width: float,
     s: Any,
     gds_used: dict[tuple[int, int], str],
+    raw_rules: dict[str, tuple[float, float]],
 ) -> tuple[ViaDef, ...]:
     pairs = [(layers[i], layers[i + 1]) for i in range(len(layers) - 1)]
     layer_paths = {layer.name: f"layers[{i}]" for i, layer in enumerate(layers)}
@@ -505,7 +556,8 @@ def _vias(
                     "give 'vias' explicitly",
                 )
             gds_used[gds] = f"default via {vname}"
-            out.append(ViaDef(name=vname, gds=gds, size=s(wire_width), lower=lo.name, upper=up.name))
+            size = max(raw_rules[lo.name][0], raw_rules[up.name][0])  # the wider of the two wires
+            out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name))
         return tuple(out)
 
     arr = _array(data["vias"], "vias", "a list of vias")
@@ -520,7 +572,7 @@ def _vias(
     seen: dict[str, str] = {}
     for i, item in enumerate(arr):
         path = f"vias[{i}]"
-        d = _obj(item, path, ("name", "gds"), ("size",), "a via")
+        d = _obj(item, path, ("name", "gds"), ("size", "bottom", "cut", "top", "cut_spacing"), "a via")
         vname = _name(d["name"], f"{path}.name", "the via name")
         if vname in seen:
             raise DesignError(f"{path}.name", f"duplicate via name {vname!r} (also {seen[vname]})")
@@ -535,9 +587,34 @@ def _vias(
                 f"{path}.gds", f"GDS {gds[0]}/{gds[1]} is already used by {gds_used[gds]}; each via needs its own"
             )
         gds_used[gds] = path
-        size = _positive(d["size"], f"{path}.size", "the via size") if "size" in d else wire_width
         lo, up = pairs[i]
-        out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name))
+        wider = max(raw_rules[lo.name][0], raw_rules[up.name][0])
+        size = _positive(d["size"], f"{path}.size", "the via size") if "size" in d else wider
+        a = size / 2.0
+        rects = {}
+        for key in ("bottom", "cut", "top"):
+            rects[key] = _rect(d[key], f"{path}.{key}", f"the via's {key} rectangle") if key in d else (-a, -a, a, a)
+        for key, layer in (("bottom", lo), ("top", up)):
+            x0, y0, x1, y1 = rects[key]
+            if not (x0 <= 0.0 <= x1 and y0 <= 0.0 <= y1):
+                raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} must contain the "
+                                  "via centre (0, 0), where the wires meet it")
+            w_layer = raw_rules[layer.name][0]
+            if min(x1 - x0, y1 - y0) < w_layer * (1.0 - 1e-9):
+                raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} is narrower than "
+                                  f"{layer.name}'s wire width {_fmt(w_layer)}")
+            c = rects["cut"]
+            if not (x0 <= c[0] and y0 <= c[1] and c[2] <= x1 and c[3] <= y1):
+                raise DesignError(f"{path}.cut", f"the cut {_die_text(c)} is not inside the {key} metal "
+                                  f"{_die_text(rects[key])}")
+        cut_spacing = _non_negative(d["cut_spacing"], f"{path}.cut_spacing", "the cut spacing") \
+            if "cut_spacing" in d else 0.0
+        given = any(k in d for k in ("bottom", "cut", "top"))
+        out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name,
+                          bottom=tuple(s(v) for v in rects["bottom"]) if given else None,  # type: ignore[arg-type]
+                          cut=tuple(s(v) for v in rects["cut"]) if given else None,  # type: ignore[arg-type]
+                          top=tuple(s(v) for v in rects["top"]) if given else None,  # type: ignore[arg-type]
+                          cut_spacing=s(cut_spacing)))
     return tuple(out)
 
 
@@ -599,7 +676,7 @@ def _pin(
     layer_names: set[str],
     names_text: str,
     s: Any,
-    half_width: float,
+    half_widths: Mapping[str, float],
     from_layout: "_LayoutObstacles | None" = None,
 ) -> tuple[Pin, tuple[float, float, float, float]]:
     d = _obj(item, path, (), ("at", "rect", "label", "layer"), "a pin")
@@ -626,6 +703,7 @@ def _pin(
                 f"{path}.at", f"pin at ({_fmt(x)}, {_fmt(y)}) is outside the die {_die_text(die)}"
             )
         # a point pin is a disc of the wire width: it must not stick out of the die
+        half_width = half_widths[layer]
         hw = half_width - 1e-9 * max(1.0, abs(half_width))
         if not _inside(x - hw, y - hw, x + hw, y + hw, die):
             raise DesignError(
@@ -643,8 +721,8 @@ def _pin(
     return Pin(layer=layer, rect=(s(x0), s(y0), s(x1), s(y1)), path=path), (x0, y0, x1, y1)
 
 
-def _check_pins_clear_of_obstacles(nets: list[Net], obstacles: list[Obstacle], layer_names: list[str],
-                                   radius: float) -> None:
+def _check_pins_clear_of_obstacles(nets: list[Net], obstacles: list[Obstacle],
+                                   radii: Mapping[str, float]) -> None:
     """No obstacle may cover a pin: a point pin's copper (a disc of wire_width / 2) or part
     of a rect pin's area under an obstacle on the pin's layer is a design error."""
     if not obstacles:
@@ -653,6 +731,7 @@ def _check_pins_clear_of_obstacles(nets: list[Net], obstacles: list[Obstacle], l
     for net in nets:
         for pin in net.pins:
             geom = Point(pin.at) if pin.at is not None else box(*pin.rect)  # type: ignore[misc]
+            radius = radii[pin.layer]
             for k in sorted(int(k) for k in tree.query(geom, predicate="dwithin", distance=radius)):
                 ob = obstacles[k]
                 if ob.layer is not None and ob.layer != pin.layer:

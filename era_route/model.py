@@ -7,6 +7,8 @@ what the user gave.
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass, field
 
 from shapely.geometry import Polygon
@@ -17,26 +19,70 @@ from shapely.geometry import Polygon
 #: "horizontal" / "vertical": that preferred direction only (LEF DIRECTION with no
 #: wrong-way wiring). Vias are allowed on every layer whatever its directions.
 LAYER_DIRECTIONS = ("all", "manhattan", "horizontal", "vertical")
+#: Values of `Layer.direction`: the preferred wiring direction (LEF DIRECTION), or None.
+PREFERRED_DIRECTIONS = ("horizontal", "vertical")
+
+Rect = tuple[float, float, float, float]  # x0 y0 x1 y1, x0 < x1, y0 < y1
+
+
+@dataclass(frozen=True)
+class SpacingTable:
+    """LEF ``SPACINGTABLE PARALLELRUNLENGTH``: the spacing two shapes on a layer need, by
+    the width of the wider one (row i applies from ``widths[i]`` on) and the length they run
+    side by side (column j from ``lengths[j]`` on). ``widths[0]`` and ``lengths[0]`` are 0."""
+
+    lengths: tuple[float, ...]
+    widths: tuple[float, ...]
+    spacings: tuple[tuple[float, ...], ...]  # [width row][length column]
+
+    def spacing(self, width: float, run: float = math.inf) -> float:
+        """Spacing for a wider-shape `width` over a parallel run `run` (default: the longest
+        column, the value that holds whatever the run)."""
+        i = max(bisect.bisect_right(self.widths, width + 1e-9) - 1, 0)
+        j = max(bisect.bisect_right(self.lengths, run + 1e-9) - 1, 0)
+        return self.spacings[i][j]
 
 
 @dataclass(frozen=True)
 class Layer:
-    """A routing layer, bottom to top in `Design.layers`."""
+    """A routing layer, bottom to top in `Design.layers`.
+
+    `width` and `spacing` are the layer's own rules (None: `Rules.wire_width` /
+    `Rules.spacing`); `era_route.tech` resolves them, and every stage reads them there."""
 
     name: str
     gds: tuple[int, int]  # (layer, datatype) of its wires in GDS
-    directions: str = "all"  # one of LAYER_DIRECTIONS
+    directions: str = "all"  # one of LAYER_DIRECTIONS: the planar moves wires may take
+    width: float | None = None  # wire width
+    spacing: float | None = None  # minimum spacing of wires (narrow shapes) on the layer
+    direction: str | None = None  # preferred direction (PREFERRED_DIRECTIONS), informative
+    spacing_table: SpacingTable | None = None  # width-dependent spacing, if the design gives one
 
 
 @dataclass(frozen=True)
 class ViaDef:
-    """The via between `lower` and `upper` (adjacent layers): a square of `size` um."""
+    """The via between `lower` and `upper` (adjacent layers).
+
+    Its metal is the rectangle `bottom` on `lower` and `top` on `upper`, and its cut is
+    `cut` on the via's own GDS layer, each relative to the via centre (not necessarily
+    square or centred). None stands for the square of side `size` centred on the via, the
+    shorthand of design files that give only `size`."""
 
     name: str
     gds: tuple[int, int]
     size: float
     lower: str
     upper: str
+    bottom: Rect | None = None
+    cut: Rect | None = None
+    top: Rect | None = None
+    cut_spacing: float = 0.0  # minimum distance between cuts of this via layer
+
+    def rects(self) -> tuple[Rect, Rect, Rect]:
+        """(bottom, cut, top) rectangles relative to the via centre."""
+        a = self.size / 2.0
+        sq = (-a, -a, a, a)
+        return (self.bottom or sq, self.cut or sq, self.top or sq)
 
 
 @dataclass(frozen=True)

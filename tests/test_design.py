@@ -350,7 +350,7 @@ BAD = [
     ("via-gds-bad", _set(("vias",), [{"name": "V1", "gds": [15]}]), "vias[0].gds", "pair"),
     ("via-gds-clash", _set(("vias",), [{"name": "V1", "gds": [20, 0]}]), "vias[0].gds", "already used"),
     ("via-name-is-layer", _set(("vias",), [{"name": "M2", "gds": [15, 0]}]), "vias[0].name", "layer name"),
-    ("via-unknown-key", _set(("vias",), [{"name": "V1", "gds": [15, 0], "cut": 1}]), "vias[0].cut", "allowed"),
+    ("via-unknown-key", _set(("vias",), [{"name": "V1", "gds": [15, 0], "cuts": 1}]), "vias[0].cuts", "allowed"),
     (
         "default-via-gds-clash",
         _set(("layers",), [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [15, 0]}]),
