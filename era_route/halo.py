@@ -23,17 +23,20 @@ _DC = np.ascontiguousarray(grid.DIRS[:, 1])
 UP, DOWN = 8, 9
 assert (UP, DOWN) == (grid.UP, grid.DOWN)
 
-# stencil ids in the packed table; per via pair j the ids start at _PAIR0 + j * _PER_PAIR
-SEG_NODES, SEG_MOVES, NODE_NODES, NODE_MOVES = 0, 8, 16, 17
-_PAIR0, _PER_PAIR = 18, 11  # seg_vias[j][k] (8), node_vias[j], via_nodes[j], via_moves[j]
+# stencil ids in the packed table: per layer l from l * _PER_LAYER (seg_nodes[k], seg_moves[k],
+# seg_vias[side][k], node_nodes, node_moves, node_vias[side]); per via pair j from
+# L * _PER_LAYER + j * _PER_PAIR (per metal t = 0, 1: nodes, moves, vias[side]; then the cuts)
+SEG_NODES, SEG_MOVES, SEG_VIAS, NODE_NODES, NODE_MOVES, NODE_VIAS = 0, 8, 16, 32, 33, 34
+_PER_LAYER = 36
+_PER_METAL, _CUTS, _PER_PAIR = 4, 8, 9
 
 
 @lru_cache(maxsize=16)
 def pack(stencils: Stencils) -> tuple[np.ndarray, np.ndarray]:
     """(off (n, 3) int64 rows (dr, dc, k), start (ids + 1,) int64): stencil `i` is
     off[start[i]:start[i + 1]]; node and via stencils carry k = -1."""
-    P = len(stencils.via_sizes)
     parts: list[np.ndarray] = []
+    empty = np.zeros((0, 3), dtype=np.int64)
 
     def nodes(a):
         a = np.asarray(a, dtype=np.int64).reshape(-1, 2)
@@ -42,14 +45,19 @@ def pack(stencils: Stencils) -> tuple[np.ndarray, np.ndarray]:
     def moves(a):
         return np.asarray(a, dtype=np.int64).reshape(-1, 3)
 
-    parts += [nodes(stencils.seg_nodes[k]) for k in range(8)]
-    parts += [moves(stencils.seg_moves[k]) for k in range(8)]
-    parts += [nodes(stencils.node_nodes), moves(stencils.node_moves)]
-    for j in range(P):
-        parts += [nodes(stencils.seg_vias[j][k]) for k in range(8)]
-        parts += [nodes(stencils.node_vias[j]), nodes(stencils.via_nodes[j]), moves(stencils.via_moves[j])]
-    for j in range(P):
-        parts += [nodes(stencils.via_vias[j][j2]) for j2 in range(P)]
+    for ls in stencils.layers:
+        parts += [nodes(ls.seg_nodes[k]) for k in range(8)]
+        parts += [moves(ls.seg_moves[k]) for k in range(8)]
+        parts += [nodes(ls.seg_vias[side][k]) for side in range(2) for k in range(8)]
+        parts += [nodes(ls.node_nodes), moves(ls.node_moves), nodes(ls.node_vias[0]), nodes(ls.node_vias[1])]
+    for j, pair in enumerate(stencils.vias):
+        for t in range(2):
+            if pair is None:
+                parts += [empty] * _PER_METAL
+            else:
+                ms = pair[t]
+                parts += [nodes(ms.nodes), moves(ms.moves), nodes(ms.vias[0]), nodes(ms.vias[1])]
+        parts.append(nodes(stencils.cuts[j]))
     start = np.zeros(len(parts) + 1, dtype=np.int64)
     start[1:] = np.cumsum([len(p) for p in parts])
     return np.ascontiguousarray(np.concatenate(parts)), start
@@ -101,21 +109,29 @@ def _vias(sid, i, r, c, off, start, forb, forb2):
 
 
 @njit(**NUMBA_OPTS)
-def _end(lay, r, c, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
-    """The round wire end at a node: the single-node stencils."""
-    _block(NODE_NODES, lay, r, c, off, start, blocked, blocked2)
-    _forbid(NODE_MOVES, lay, r, c, off, start, forb, forb2, dr, dc)
-    for i in (lay - 1, lay):
-        if 0 <= i < L - 1 and i < n_pairs:
-            _vias(_PAIR0 + i * _PER_PAIR + 8, i, r, c, off, start, forb, forb2)
+def _both_sides(sid0, lay, r, c, off, start, forb, forb2, L):
+    """The via-site stencils sid0 (pair below the layer) and sid0 + 1 (pair above)."""
+    if lay >= 1:
+        _vias(sid0, lay - 1, r, c, off, start, forb, forb2)
+    if lay < L - 1:
+        _vias(sid0 + 1, lay, r, c, off, start, forb, forb2)
 
 
 @njit(**NUMBA_OPTS)
-def _stamp(path, n_pairs, off, start, blocked, forb, blocked2, forb2, dr, dc):
+def _end(lay, r, c, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
+    """The round wire end at a node: the single-node stencils."""
+    base = lay * _PER_LAYER
+    _block(base + NODE_NODES, lay, r, c, off, start, blocked, blocked2)
+    _forbid(base + NODE_MOVES, lay, r, c, off, start, forb, forb2, dr, dc)
+    _both_sides(base + NODE_VIAS, lay, r, c, off, start, forb, forb2, L)
+
+
+@njit(**NUMBA_OPTS)
+def _stamp(path, off, start, blocked, forb, blocked2, forb2, dr, dc):
     L = blocked.shape[0]
     n = path.shape[0]
     if n == 1:
-        _end(path[0, 0], path[0, 1], path[0, 2], n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+        _end(path[0, 0], path[0, 1], path[0, 2], off, start, forb, forb2, blocked, blocked2, dr, dc, L)
     for s in range(n - 1):
         la, ra, ca = path[s, 0], path[s, 1], path[s, 2]
         lb = path[s + 1, 0]
@@ -126,22 +142,25 @@ def _stamp(path, n_pairs, off, start, blocked, forb, blocked2, forb2, dr, dc):
             for m in range(8):
                 if dr[m] == ddr and dc[m] == ddc:
                     k = m
-            _block(SEG_NODES + k, la, ra, ca, off, start, blocked, blocked2)
-            _forbid(SEG_MOVES + k, la, ra, ca, off, start, forb, forb2, dr, dc)
-            for i in (la - 1, la):
-                if 0 <= i < L - 1 and i < n_pairs:
-                    _vias(_PAIR0 + i * _PER_PAIR + k, i, ra, ca, off, start, forb, forb2)
-        else:  # a via: its square on both layers, and the wire ends there
+            base = la * _PER_LAYER
+            _block(base + SEG_NODES + k, la, ra, ca, off, start, blocked, blocked2)
+            _forbid(base + SEG_MOVES + k, la, ra, ca, off, start, forb, forb2, dr, dc)
+            if la >= 1:
+                _vias(base + SEG_VIAS + k, la - 1, ra, ca, off, start, forb, forb2)
+            if la < L - 1:
+                _vias(base + SEG_VIAS + 8 + k, la, ra, ca, off, start, forb, forb2)
+        else:  # a via: its metal on both layers, its cut, and the wire ends there
             j = min(la, lb)
-            base = _PAIR0 + j * _PER_PAIR
-            for lay in (j, j + 1):
-                _block(base + 9, lay, ra, ca, off, start, blocked, blocked2)
-                _forbid(base + 10, lay, ra, ca, off, start, forb, forb2, dr, dc)
-                for i in (lay - 1, lay):
-                    if 0 <= i < L - 1 and i < n_pairs:
-                        _vias(_PAIR0 + n_pairs * _PER_PAIR + j * n_pairs + i, i, ra, ca, off, start, forb, forb2)
-            _end(la, ra, ca, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
-            _end(lb, ra, ca, n_pairs, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+            pair = L * _PER_LAYER + j * _PER_PAIR
+            for t in range(2):
+                lay = j + t
+                base = pair + t * _PER_METAL
+                _block(base, lay, ra, ca, off, start, blocked, blocked2)
+                _forbid(base + 1, lay, ra, ca, off, start, forb, forb2, dr, dc)
+                _both_sides(base + 2, lay, ra, ca, off, start, forb, forb2, L)
+            _vias(pair + _CUTS, j, ra, ca, off, start, forb, forb2)
+            _end(la, ra, ca, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+            _end(lb, ra, ca, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
 
 
 def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbidden: np.ndarray,
@@ -154,11 +173,13 @@ def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbid
     planar = step[:, 0] == 0
     if (step.max(initial=0) > 1) or np.any(~planar & (step[:, 1:].sum(axis=1) != 0)):
         raise ValueError("a path step is not a move (planar 8-neighbour or a via in place)")
-    lower = np.minimum(path[:-1, 0], path[1:, 0])[~planar]
-    if lower.size and lower.max() >= len(stencils.via_sizes):
-        raise ValueError(f"no via size for layers {int(lower.max())}-{int(lower.max()) + 1}")
+    if blocked.shape[0] > stencils.n_layers:
+        raise ValueError(f"the stencils have {stencils.n_layers} layer(s), the grid {blocked.shape[0]}")
+    for j in np.unique(np.minimum(path[:-1, 0], path[1:, 0])[~planar]).tolist():
+        if j >= len(stencils.vias) or stencils.vias[j] is None:
+            raise ValueError(f"no via for layers {j}-{j + 1}")
     off, start = pack(stencils)
-    _stamp(path, len(stencils.via_sizes), off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
+    _stamp(path, off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
 
 
 def stamp_checked_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbidden: np.ndarray) -> None:
@@ -166,7 +187,7 @@ def stamp_checked_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray
     before (a contiguous int64 (n, 3) array of moves): no checks, no copies. Rip-up
     re-stamps the remaining nets with it, many times per net."""
     off, start = pack(stencils)
-    _stamp(path, len(stencils.via_sizes), off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
+    _stamp(path, off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
 
 
 def warmup() -> None:

@@ -41,6 +41,7 @@ from shapely.geometry import LineString, Point, box as shapely_box
 
 from .grid import DIRS, DOWN, UP, GridGeometry, opposite
 from .model import LAYER_DIRECTIONS, Design
+from .tech import Tech
 
 TOL = 1e-6
 
@@ -226,15 +227,15 @@ def _nodes_near_rect(rect, grid, clearance):
     return rr[ir], cc[ic]
 
 
-def _squares_near_rect(rect, grid, half, clearance):
-    r0, r1, c0, c1 = _window(grid, rect, clearance + half)
+def _rects_near_rect(rect, grid, site, clearance):
+    r0, r1, c0, c1 = _window(grid, rect, clearance + _extent(site))
     if r1 <= r0 or c1 <= c0:
         return _EMPTY2
     rr = np.arange(r0, r1, dtype=np.int64)
     cc = np.arange(c0, c1, dtype=np.int64)
     x, y = _xy(grid, 0, cc)[0], _xy(grid, rr, 0)[1]
-    dx = _gap(x - half, x + half, rect[0], rect[2])
-    dy = _gap(y - half, y + half, rect[1], rect[3])
+    dx = _gap(x + site[0], x + site[2], rect[0], rect[2])
+    dy = _gap(y + site[1], y + site[3], rect[1], rect[3])
     d = np.hypot(dy[:, None], dx[None, :])
     ir, ic = np.nonzero(d < clearance - TOL)
     return rr[ir], cc[ic]
@@ -344,32 +345,48 @@ def moves_near(geom, grid: GridGeometry, clearance: float, fast: bool = True, oc
     return _both_directions(rows[hit], cols[hit], ks[hit])
 
 
-def squares_near(geom, grid: GridGeometry, half: float, clearance: float, fast: bool = True):
-    """(rows, cols) of nodes whose axis-aligned square of half side `half` is at
-    distance < clearance - TOL from `geom`."""
+def _extent(site) -> float:
+    """How far a site rectangle (relative to its node) reaches from the node."""
+    return max(abs(v) for v in site)
+
+
+def square(half: float) -> tuple[float, float, float, float]:
+    """The site rectangle of a square of half side `half` centred on its node."""
+    return (-half, -half, half, half)
+
+
+def rects_near(geom, grid: GridGeometry, site, clearance: float, fast: bool = True):
+    """(rows, cols) of nodes whose axis-aligned rectangle `site` (x0, y0, x1, y1 relative to
+    the node, e.g. a via's metal) is at distance < clearance - TOL from `geom`."""
     if geom is None or geom.is_empty:
         return _EMPTY2
+    site = tuple(float(v) for v in site)
     if fast:
         rect = rect_of(geom)
         if rect is not None:
-            return _squares_near_rect(rect, grid, half, clearance)
-    r0, r1, c0, c1 = _window(grid, geom.bounds, clearance + half)
+            return _rects_near_rect(rect, grid, site, clearance)
+    r0, r1, c0, c1 = _window(grid, geom.bounds, clearance + _extent(site))
     if r1 <= r0 or c1 <= c0:
         return _EMPTY2
     rr, cc = _mesh(r0, r1, c0, c1)
     x, y = _xy(grid, rr, cc)
-    if half > 1e-12:  # (a denormal-sized box makes GEOS divide by zero)
-        shapes = shapely.box(x - half, y - half, x + half, y + half)
+    if site[2] - site[0] > 1e-12 and site[3] - site[1] > 1e-12:  # (a denormal box makes GEOS divide by zero)
+        shapes = shapely.box(x + site[0], y + site[1], x + site[2], y + site[3])
     else:
-        shapes = shapely.points(x, y)
+        shapes = shapely.points(x + (site[0] + site[2]) / 2.0, y + (site[1] + site[3]) / 2.0)
     d = shapely.distance(geom, shapes)
     m = d < clearance - TOL
     return rr[m], cc[m]
 
 
+def squares_near(geom, grid: GridGeometry, half: float, clearance: float, fast: bool = True):
+    """`rects_near` for the square of half side `half` centred on each node."""
+    return rects_near(geom, grid, square(half), clearance, fast)
+
+
 class Near(NamedTuple):
     """What one piece of geometry blocks: nodes (rows, cols), planar moves (rows, cols, ks,
-    both directions) and, per requested via size, via sites (rows, cols)."""
+    both directions) and, per requested site rectangle, via sites (rows, cols)."""
 
     nodes: tuple[np.ndarray, np.ndarray]
     moves: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -382,10 +399,11 @@ _RASTER_CACHE = 256  # rasterise's own cache of `near` results: entries ...
 _RASTER_CACHE_WINDOW = 1024.0  # ... of shapes whose node window is at most this large
 
 
-def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[float, float]] = (),
+def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple] = (),
          cache: dict | None = None, octagon: float = 0.0) -> Near:
-    """`nodes_near`, `moves_near` (with `octagon`) and, for each (half, clearance) in
-    `squares`, `squares_near` of one geometry, clipped to the grid.
+    """`nodes_near`, `moves_near` (with `octagon`) and, for each (site, clearance) in
+    `squares`, `rects_near` of one geometry, clipped to the grid. A site is a rectangle
+    relative to the node (a via's metal), or a number: the half side of a centred square.
 
     The rules only see the geometry relative to the grid, so the result is computed once per
     shape and offset to the grid (on an unbounded grid) and translated: the many pins of one
@@ -403,13 +421,14 @@ def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple[flo
     local = shapely.get_coordinates(geom) - shift
     rings = ((len(geom.exterior.coords),) + tuple(len(r.coords) for r in geom.interiors)
              if geom.geom_type == "Polygon" else ())
-    key = (geom.geom_type, rings, p, clearance, octagon, tuple(squares), np.round(local, 9).tobytes())
+    squares = tuple((square(a) if isinstance(a, (int, float)) else tuple(a), c) for a, c in squares)
+    key = (geom.geom_type, rings, p, clearance, octagon, squares, np.round(local, 9).tobytes())
     pat = patterns.get(key)
     if pat is None:
         shape = shapely.transform(geom, lambda xy: xy - shift)
         frame = _InfiniteGrid(p)
         pat = Near(nodes_near(shape, frame, clearance), moves_near(shape, frame, clearance, octagon=octagon),
-                   tuple(squares_near(shape, frame, h, c) for h, c in squares))
+                   tuple(rects_near(shape, frame, site, c) for site, c in squares))
         if len(patterns) >= _PATTERNS_MAX:
             patterns.clear()
         patterns[key] = pat
@@ -445,40 +464,36 @@ class Raster:
     forbidden: np.ndarray  # uint16 (L, R, C)
 
 
-def via_defs_by_pair(design: Design) -> list:
-    """The ViaDef joining layers i and i+1 for each i (matched by layer names, falling back
-    to design.vias[i]); None where the design has none."""
-    names = [layer.name for layer in design.layers]
-    out = []
-    for i in range(len(names) - 1):
-        found = None
-        for v in design.vias:
-            if {v.lower, v.upper} == {names[i], names[i + 1]}:
-                found = v
-                break
-        if found is None and i < len(design.vias):
-            found = design.vias[i]
-        out.append(found)
-    return out
-
-
-def _die_masks(design: Design, grid: GridGeometry, halves: list):
+def _die_masks(design: Design, grid: GridGeometry, tech: Tech):
+    """Per layer, the nodes whose wire end leaves the die; per via pair, the sites where some
+    metal of the via leaves the die (every site where the pair has no via)."""
     X0, Y0, X1, Y1 = design.die
     x = _xy(grid, 0, np.arange(grid.cols))[0]
     y = _xy(grid, np.arange(grid.rows), 0)[1]
-    hw = design.rules.wire_width / 2.0
-    col_bad = (x - X0 < hw - TOL) | (X1 - x < hw - TOL)
-    row_bad = (y - Y0 < hw - TOL) | (Y1 - y < hw - TOL)
-    node_bad = row_bad[:, None] | col_bad[None, :]
+    node_bad = []
+    for ly in tech.layers:
+        hw = ly.half
+        col_bad = (x - X0 < hw - TOL) | (X1 - x < hw - TOL)
+        row_bad = (y - Y0 < hw - TOL) | (Y1 - y < hw - TOL)
+        node_bad.append(row_bad[:, None] | col_bad[None, :])
     via_bad = []
-    for a in halves:
-        if a is None:
+    for v in tech.vias:
+        if v is None:
             via_bad.append(np.ones((grid.rows, grid.cols), dtype=bool))
             continue
-        cb = (x - a < X0 - TOL) | (x + a > X1 + TOL)
-        rb = (y - a < Y0 - TOL) | (y + a > Y1 + TOL)
-        via_bad.append(rb[:, None] | cb[None, :])
+        bad = np.zeros((grid.rows, grid.cols), dtype=bool)
+        for r in (v.bottom, v.top):
+            cb = (x + r[0] < X0 - TOL) | (x + r[2] > X1 + TOL)
+            rb = (y + r[1] < Y0 - TOL) | (y + r[3] > Y1 + TOL)
+            bad |= rb[:, None] | cb[None, :]
+        via_bad.append(bad)
     return node_bad, via_bad
+
+
+def via_sites(tech: Tech) -> list[list[tuple[int, tuple[float, float, float, float]]]]:
+    """Per layer l, (pair j, metal rectangle) of each via with metal on l: the pair below
+    (its top metal) first, then the pair above (its bottom metal)."""
+    return [[(j, v.metal(l)) for j, v in tech.vias_on(l)] for l in range(len(tech.layers))]
 
 
 #: planar moves (grid.DIRS numbering) each `Layer.directions` value allows
@@ -518,15 +533,17 @@ def _tiles(grid: GridGeometry, bounds, margin: float):
 
 
 def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool = True) -> Raster:
-    """Blocked nodes and forbidden moves/vias from the design's obstacles and die.
+    """Blocked nodes and forbidden moves/vias from the design's obstacles and die, by the
+    rules of each layer (`era_route.tech`; w, s are the layer's width and its spacing to a
+    shape as wide as the obstacle, the shorter side of its bounding box):
 
     * node blocked if dist(node, obstacle) < s + w/2 - TOL or its wire disc leaves the die;
     * planar move forbidden (bit on both ends) if dist(segment, obstacle) < s + w/2 - TOL,
       or, for a 45-degree move, if the end octagon at either node is at < s - TOL;
-    * via between layers i, i+1 forbidden if its square is at < s - TOL from an obstacle
-      on layer i or i+1, or leaves the die: bit UP at (i, r, c), bit DOWN at (i+1, r, c).
-      UP on the top layer, DOWN on the bottom one, and both bits of a layer pair without a
-      ViaDef are always set;
+    * via between layers i, i+1 forbidden if its metal rectangle on layer i (i+1) is at
+      < s - TOL from an obstacle on that layer, or some of its metal leaves the die: bit UP
+      at (i, r, c), bit DOWN at (i+1, r, c). UP on the top layer, DOWN on the bottom one,
+      and both bits of a layer pair without a via are always set;
     * the planar moves a layer's `directions` rule disallows (e.g. the diagonals on a
       "manhattan" layer) are forbidden on every node of that layer (`direction_bits`).
 
@@ -536,63 +553,64 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
     """
     if grid is None:
         grid = GridGeometry.of(design)
+    tech = Tech.of(design)
     L, R, C = grid.shape
-    w, s = design.rules.wire_width, design.rules.spacing
     blocked = np.zeros((L, R, C), dtype=bool)
     forbidden = np.zeros((L, R, C), dtype=np.uint16)
     if L == 0 or R == 0 or C == 0:
         return Raster(grid, blocked, forbidden)
 
-    pairs = via_defs_by_pair(design)
-    halves = [None if v is None else v.size / 2.0 for v in pairs]
-    node_bad, via_bad = _die_masks(design, grid, halves)
-    blocked |= node_bad[None]
-    wire_clr = s + w / 2.0
+    node_bad, via_bad = _die_masks(design, grid, tech)
+    for lay in range(L):
+        blocked[lay] |= node_bad[lay]
+    sites = via_sites(tech)
 
-    sizes = sorted({a for a in halves if a is not None})
     # Small shapes near the die go through `near` with a cache of this call's own, so the
     # many copies of one cell in a layout (obstacles_from) cost one computation. Large
     # shapes (whose result would make a large cache entry) and shapes reaching outside the
     # die (whose window `near` would not clip to the grid) are computed on the grid itself.
     # Cache memory: at most _RASTER_CACHE entries of <= _RASTER_CACHE_WINDOW nodes (~200 B each).
     X0, Y0, X1, Y1 = design.die
-    reach = wire_clr + max(sizes, default=0.0) + 2.0 * grid.pitch
     patterns: dict = {}
     for ob in design.obstacles:
         geom = ob.polygon
-        layers = list(range(L)) if ob.layer is None else [design.layer_index(ob.layer)]
-        touched = sorted({i for lay in layers for i in (lay - 1, lay) if 0 <= i < L - 1})
-        want = sorted({halves[i] for i in touched if halves[i] is not None})
         gx0, gy0, gx1, gy1 = geom.bounds
-        window = ((gx1 - gx0 + 2.0 * reach) / grid.pitch) * ((gy1 - gy0 + 2.0 * reach) / grid.pitch)
-        if cache and window <= _RASTER_CACHE_WINDOW and X0 - reach <= gx0 and Y0 - reach <= gy0 \
-                and gx1 <= X1 + reach and gy1 <= Y1 + reach:
-            if len(patterns) >= _RASTER_CACHE:
-                patterns.clear()
-            got = near(geom, grid, wire_clr, [(a, s) for a in sizes], cache=patterns, octagon=w / 2.0)
-            parts = [(0, 0, got.nodes, got.moves, dict(zip(sizes, got.squares)))]
-        else:  # tile by tile: the temporary arrays stay small however large the shape
-            parts = ((r0, c0, nodes_near(geom, sub, wire_clr), moves_near(geom, sub, wire_clr, octagon=w / 2.0),
-                      {a: squares_near(geom, sub, a, s) for a in want})
-                     for r0, c0, sub in _tiles(grid, geom.bounds, reach))
-        for r0, c0, (rr, cc), (mr, mc, mk), squares in parts:
-            rr, cc, mr, mc = rr + r0, cc + c0, mr + r0, mc + c0
-            bits = (np.uint16(1) << mk.astype(np.uint16)).astype(np.uint16)
-            for lay in layers:
-                blocked[lay, rr, cc] = True
-                np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
-            for i in touched:
-                a = halves[i]
-                if a is not None:
-                    vr, vc = squares[a]
-                    via_bad[i][vr + r0, vc + c0] = True
+        ob_width = min(gx1 - gx0, gy1 - gy0)
+        # layers with the same rules against this obstacle share one computation
+        groups: dict[tuple, list[int]] = {}
+        for lay in (range(L) if ob.layer is None else [design.layer_index(ob.layer)]):
+            metal = tech.spacing(lay, ob_width)
+            key = (tech.clear_centre(lay, ob_width), tech.layers[lay].half,
+                   tuple((rect, metal) for _, rect in sites[lay]))
+            groups.setdefault(key, []).append(lay)
+        for (wire_clr, half, want), lays in groups.items():
+            reach = max([wire_clr] + [c + _extent(r) for r, c in want]) + 2.0 * grid.pitch
+            window = ((gx1 - gx0 + 2.0 * reach) / grid.pitch) * ((gy1 - gy0 + 2.0 * reach) / grid.pitch)
+            if cache and window <= _RASTER_CACHE_WINDOW and X0 - reach <= gx0 and Y0 - reach <= gy0 \
+                    and gx1 <= X1 + reach and gy1 <= Y1 + reach:
+                if len(patterns) >= _RASTER_CACHE:
+                    patterns.clear()
+                got = near(geom, grid, wire_clr, want, cache=patterns, octagon=half)
+                parts = [(0, 0, got.nodes, got.moves, got.squares)]
+            else:  # tile by tile: the temporary arrays stay small however large the shape
+                parts = ((r0, c0, nodes_near(geom, sub, wire_clr), moves_near(geom, sub, wire_clr, octagon=half),
+                          tuple(rects_near(geom, sub, r, c) for r, c in want))
+                         for r0, c0, sub in _tiles(grid, geom.bounds, reach))
+            for r0, c0, (rr, cc), (mr, mc, mk), squares in parts:
+                rr, cc, mr, mc = rr + r0, cc + c0, mr + r0, mc + c0
+                bits = (np.uint16(1) << mk.astype(np.uint16)).astype(np.uint16)
+                for lay in lays:
+                    blocked[lay, rr, cc] = True
+                    np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
+                    for (j, _), (vr, vc) in zip(sites[lay], squares):
+                        via_bad[j][vr + r0, vc + c0] = True
 
     for i in range(L - 1):
         forbidden[i][via_bad[i]] |= np.uint16(1 << UP)
         forbidden[i + 1][via_bad[i]] |= np.uint16(1 << DOWN)
     forbidden[L - 1] |= np.uint16(1 << UP)
     forbidden[0] |= np.uint16(1 << DOWN)
-    for lay, layer in enumerate(design.layers):
+    for lay, layer in enumerate(tech.layers):
         bits = direction_bits(layer.directions)
         if bits:
             forbidden[lay] |= np.uint16(bits)
@@ -616,40 +634,76 @@ def _offsets3(res) -> np.ndarray:
     return np.unique(a, axis=0) if len(a) else a
 
 
-@dataclass(frozen=True, eq=False)
-class Stencils:
-    """Offsets (relative to the routed node/segment start) that routed copper blocks.
+_NO_OFFSETS2 = np.zeros((0, 2), dtype=np.int64)
 
-    For a routed unit segment from (0, 0) along planar move k, on its layer (a 45-degree one
-    with its end octagons, see the module docstring; every move stencil applies the
-    end-octagon rule to the 45-degree moves it lists):
-      seg_nodes[k]    (n, 2) (dr, dc): node centre at < w + s - TOL from the segment;
-      seg_moves[k]    (m, 3) (dr, dc, k'): move from (dr, dc) along k' at < w + s - TOL;
-      seg_vias[j][k]  (n, 2): via of via_sizes[j] whose square is at < s + w/2 - TOL.
-    For a routed single node (centreline = the point): node_nodes, node_moves, node_vias[j].
-    For a routed via square of via_sizes[j] (on each layer it touches): via_nodes[j],
-    via_moves[j] (clearance s + w/2), via_vias[j][j2] (square-square, clearance s).
+
+@dataclass(frozen=True, eq=False)
+class LayerStencils:
+    """What routed wire copper on one layer (width w, spacing s) blocks, as offsets from the
+    routed node. Side 0 of a via list is the pair below the layer (its top metal lies on the
+    layer), side 1 the pair above (its bottom metal); an absent pair has no offsets.
+
+    For a routed unit segment from (0, 0) along planar move k (a 45-degree one with its end
+    octagons, see the module docstring):
+      seg_nodes[k]        (n, 2) (dr, dc): node centre at < w + s - TOL from the segment;
+      seg_moves[k]        (m, 3) (dr, dc, k'): move from (dr, dc) along k' at < w + s - TOL;
+      seg_vias[side][k]   (n, 2): via site whose metal on this layer is at < s + w/2 - TOL.
+    For a routed single node (a round wire end): node_nodes, node_moves, node_vias[side].
     """
 
-    pitch: float
-    wire_width: float
-    spacing: float
-    via_sizes: tuple
     seg_nodes: tuple
     seg_moves: tuple
     seg_vias: tuple
     node_nodes: np.ndarray
     node_moves: np.ndarray
     node_vias: tuple
-    via_nodes: tuple
-    via_moves: tuple
-    via_vias: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class MetalStencils:
+    """What one metal rectangle of a routed via blocks on its layer: nodes and moves (the
+    layer's s + w/2 from the rectangle) and, per side as in LayerStencils, via sites whose
+    metal on the layer is at < s - TOL."""
+
+    nodes: np.ndarray
+    moves: np.ndarray
+    vias: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class Stencils:
+    """Offsets (relative to the routed node / segment start) that routed copper blocks, for
+    every layer and via pair of one technology on one pitch (`Stencils.of`).
+
+    `layers[l]`: wire stencils of layer l; `vias[j]`: (on layer j, on layer j+1) metal
+    stencils of the via joining j and j+1, None where there is none; `cuts[j]`: the sites of
+    vias of the same pair whose cut comes closer than the cut spacing."""
+
+    pitch: float
+    layers: tuple
+    vias: tuple
+    cuts: tuple
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.layers)
+
+    @classmethod
+    def of(cls, tech: Tech, pitch: float) -> "Stencils":
+        """The stencils of `tech` on a grid of `pitch`."""
+        rules = tuple((ly.width, ly.spacing) for ly in tech.layers)
+        vias = tuple(None if v is None else (v.bottom, v.top, v.cut, v.cut_spacing) for v in tech.vias)
+        return _build_stencils(float(pitch), rules, vias)
 
     @classmethod
     def build(cls, pitch: float, wire_width: float, spacing: float,
               via_sizes: Sequence[float] = ()) -> "Stencils":
-        return _build_stencils(float(pitch), float(wire_width), float(spacing),
-                               tuple(float(v) for v in via_sizes))
+        """Uniform rules: len(via_sizes) + 1 layers of one width and spacing, joined by square
+        vias of the given sizes (the stencils of a design that states only `rules`)."""
+        w, s = float(wire_width), float(spacing)
+        rules = ((w, s),) * (len(via_sizes) + 1)
+        vias = tuple((square(v / 2.0), square(v / 2.0), square(v / 2.0), 0.0) for v in map(float, via_sizes))
+        return _build_stencils(float(pitch), rules, vias)
 
 
 def routed_segment(k: int, pitch: float) -> LineString:
@@ -663,18 +717,14 @@ def routed_via(size: float) -> "shapely.Polygon":
     return shapely_box(-a, -a, a, a)
 
 
-@lru_cache(maxsize=64)
-def _build_stencils(pitch, w, s, via_sizes) -> Stencils:
-    g = _InfiniteGrid(pitch)
+def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
     wire_wire = w + s  # centreline vs centreline
-    wire_via = s + w / 2.0  # centreline vs via square
+    wire_via = s + w / 2.0  # centreline vs via metal
     via_via = s
-    halves = [v / 2.0 for v in via_sizes]
-
     r = w / 2.0
-    segs = [routed_segment(k, pitch) for k in range(8)]
+    segs = [routed_segment(k, g.pitch) for k in range(8)]
     # a routed 45-degree piece also has its end octagons (copper polygons: clearance s + w/2
-    # to a new centreline, s to a via square)
+    # to a new centreline, s to via metal)
     octs = [shapely.union_all(end_octagons(*np.asarray(g_.coords).T, r)) if k % 2 else None
             for k, g_ in enumerate(segs)]
 
@@ -688,29 +738,62 @@ def _build_stencils(pitch, w, s, via_sizes) -> Stencils:
     def cat3(a, b):
         return tuple(np.concatenate([x, y]) for x, y in zip(a, b))
 
+    def site_offsets(site, f):
+        return _NO_OFFSETS2 if site is None else _offsets2(f(site))
+
     seg_nodes = tuple(_offsets2(with_octs(k, lambda q: nodes_near(q, g, wire_wire, fast=False),
                                           lambda q: nodes_near(q, g, wire_via, fast=False), cat2))
                       for k in range(8))
     seg_moves = tuple(_offsets3(with_octs(k, lambda q: moves_near(q, g, wire_wire, False, r),
                                           lambda q: moves_near(q, g, wire_via, False, r), cat3))
                       for k in range(8))
-    seg_vias = tuple(tuple(_offsets2(with_octs(k, lambda q: squares_near(q, g, a, wire_via, fast=False),
-                                               lambda q: squares_near(q, g, a, via_via, fast=False), cat2))
+    seg_vias = tuple(tuple(site_offsets(site, lambda a, k=k: with_octs(
+                               k, lambda q: rects_near(q, g, a, wire_via, fast=False),
+                               lambda q: rects_near(q, g, a, via_via, fast=False), cat2))
                            for k in range(8))
-                     for a in halves)
-
+                     for site in sides)
     pt = Point(0.0, 0.0)
-    node_nodes = _offsets2(nodes_near(pt, g, wire_wire, fast=False))
-    node_moves = _offsets3(moves_near(pt, g, wire_wire, False, r))
-    node_vias = tuple(_offsets2(squares_near(pt, g, a, wire_via, fast=False)) for a in halves)
+    return LayerStencils(seg_nodes, seg_moves, seg_vias,
+                         _offsets2(nodes_near(pt, g, wire_wire, fast=False)),
+                         _offsets3(moves_near(pt, g, wire_wire, False, r)),
+                         tuple(site_offsets(site, lambda a: rects_near(pt, g, a, wire_via, fast=False))
+                               for site in sides))
 
-    sq = [routed_via(v) for v in via_sizes]
-    via_nodes = tuple(_offsets2(nodes_near(q, g, wire_via, fast=False)) for q in sq)
-    via_moves = tuple(_offsets3(moves_near(q, g, wire_via, False, r)) for q in sq)
-    via_vias = tuple(tuple(_offsets2(squares_near(q, g, a2, via_via, fast=False)) for a2 in halves)
-                     for q in sq)
-    return Stencils(pitch, w, s, via_sizes, seg_nodes, seg_moves, seg_vias, node_nodes,
-                    node_moves, node_vias, via_nodes, via_moves, via_vias)
+
+def _metal_stencils(g, metal, w: float, s: float, sides) -> MetalStencils:
+    q = shapely_box(*metal)
+    return MetalStencils(_offsets2(nodes_near(q, g, s + w / 2.0, fast=False)),
+                         _offsets3(moves_near(q, g, s + w / 2.0, False, w / 2.0)),
+                         tuple(_NO_OFFSETS2 if a is None else _offsets2(rects_near(q, g, a, s, fast=False))
+                               for a in sides))
+
+
+@lru_cache(maxsize=64)
+def _build_stencils(pitch: float, rules: tuple, vias: tuple) -> Stencils:
+    """rules[l] = (width, spacing) of layer l; vias[j] = (bottom, top, cut, cut_spacing) of
+    the via joining layers j and j+1, or None."""
+    g = _InfiniteGrid(pitch)
+    L = len(rules)
+
+    def metal_on(j, lay):
+        if not 0 <= j < len(vias) or vias[j] is None:
+            return None
+        return vias[j][0] if lay == j else vias[j][1]
+
+    sides = [(metal_on(lay - 1, lay), metal_on(lay, lay)) for lay in range(L)]
+    layers = tuple(_layer_stencils(g, w, s, sides[lay]) for lay, (w, s) in enumerate(rules))
+    out_vias, cuts = [], []
+    for j, v in enumerate(vias):
+        if v is None:
+            out_vias.append(None)
+            cuts.append(_NO_OFFSETS2)
+            continue
+        bottom, top, cut, cut_spacing = v
+        out_vias.append(tuple(_metal_stencils(g, metal, *rules[lay], sides[lay])
+                              for metal, lay in ((bottom, j), (top, j + 1))))
+        cuts.append(_offsets2(rects_near(shapely_box(*cut), g, cut, cut_spacing, fast=False))
+                    if cut_spacing > 0 else _NO_OFFSETS2)
+    return Stencils(pitch, layers, tuple(out_vias), tuple(cuts))
 
 
 # --------------------------------------------------------------------------------------
@@ -776,10 +859,12 @@ def path_moves(path) -> tuple[np.ndarray, np.ndarray]:
 
 def path_halo(path, stencils: Stencils, shape) -> Halo:
     """Everything the copper of a routed path (sequence of (layer, row, col) nodes, one move
-    apart) blocks, for nets other than its own. `shape` is (L, R, C); the via between layers
-    i and i+1 has size stencils.via_sizes[i]. Includes the path's own nodes/moves."""
+    apart) blocks, for nets other than its own. `shape` is (L, R, C) with L the stencils'
+    layer count. Includes the path's own nodes/moves."""
     L, R, C = shape
     RC = R * C
+    if L > stencils.n_layers:
+        raise ValueError(f"the stencils have {stencils.n_layers} layer(s), the grid {L}")
     p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
     nodes: list[np.ndarray] = []
     mflat: list[np.ndarray] = []
@@ -788,44 +873,48 @@ def path_halo(path, stencils: Stencils, shape) -> Halo:
         z = np.zeros(0, dtype=np.int64)
         return Halo(z, z, z)
     ks, planar = path_moves(p)
-    nv = len(stencils.via_sizes)
 
-    def emit(lay, rows, cols, node_off, move_off, via_off_of_pair):
+    def forbid_vias(i, rows, cols, offsets):
+        v = apply_offsets(rows, cols, offsets, (R, C))
+        mflat.extend([i * RC + v, (i + 1) * RC + v])
+        mk.extend([np.full(len(v), UP, dtype=np.int64), np.full(len(v), DOWN, dtype=np.int64)])
+
+    def emit(lay, rows, cols, node_off, move_off, via_offs):
         nodes.append(lay * RC + apply_offsets(rows, cols, node_off, (R, C)))
         f, k = apply_move_offsets(rows, cols, move_off, (R, C))
         mflat.append(lay * RC + f)
         mk.append(k)
-        for i in (lay - 1, lay):  # via pairs with metal on this layer
-            if 0 <= i < L - 1 and i < nv:
-                v = apply_offsets(rows, cols, via_off_of_pair(i), (R, C))
-                mflat.extend([i * RC + v, (i + 1) * RC + v])
-                mk.extend([np.full(len(v), UP, dtype=np.int64),
-                           np.full(len(v), DOWN, dtype=np.int64)])
+        for side, i in enumerate((lay - 1, lay)):  # via pairs with metal on this layer
+            if 0 <= i < L - 1:
+                forbid_vias(i, rows, cols, via_offs[side])
 
     # planar segments, grouped by layer and direction
     starts = p[:-1][planar]
     sk = ks[planar]
     for lay in np.unique(starts[:, 0]) if len(starts) else []:
         on = starts[:, 0] == lay
+        ls = stencils.layers[int(lay)]
         for k in np.unique(sk[on]):
             sel = on & (sk == k)
-            emit(int(lay), starts[sel, 1], starts[sel, 2], stencils.seg_nodes[k],
-                 stencils.seg_moves[k], lambda i, k=k: stencils.seg_vias[i][k])
+            emit(int(lay), starts[sel, 1], starts[sel, 2], ls.seg_nodes[k], ls.seg_moves[k],
+                 (ls.seg_vias[0][k], ls.seg_vias[1][k]))
 
-    # vias: the square on both layers, plus the wire end disc at the via node on each layer
+    # vias: the metal on both layers, the cut, and the wire end at the via node on each layer
     vsel = ~planar
     if vsel.any():
         a = p[:-1][vsel]
         b = p[1:][vsel]
         lower = np.minimum(a[:, 0], b[:, 0])
         for j in np.unique(lower):
+            j = int(j)
             at = lower == j
             rr, cc = a[at, 1], a[at, 2]
-            if j >= nv:
-                raise ValueError(f"no via size for layers {j}-{j + 1}")
-            for lay in (int(j), int(j) + 1):
-                emit(lay, rr, cc, stencils.via_nodes[j], stencils.via_moves[j],
-                     lambda i, j=j: stencils.via_vias[j][i])
+            if j >= len(stencils.vias) or stencils.vias[j] is None:
+                raise ValueError(f"no via for layers {j}-{j + 1}")
+            for t, lay in ((0, j), (1, j + 1)):
+                ms = stencils.vias[j][t]
+                emit(lay, rr, cc, ms.nodes, ms.moves, ms.vias)
+            forbid_vias(j, rr, cc, stencils.cuts[j])
         ends = np.concatenate([a, b])
     else:
         ends = np.zeros((0, 3), dtype=np.int64)
@@ -835,8 +924,8 @@ def path_halo(path, stencils: Stencils, shape) -> Halo:
         ends = np.unique(ends, axis=0)
         for lay in np.unique(ends[:, 0]):
             on = ends[:, 0] == lay
-            emit(int(lay), ends[on, 1], ends[on, 2], stencils.node_nodes, stencils.node_moves,
-                 lambda i: stencils.node_vias[i])
+            ls = stencils.layers[int(lay)]
+            emit(int(lay), ends[on, 1], ends[on, 2], ls.node_nodes, ls.node_moves, ls.node_vias)
 
     node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, dtype=np.int64)
     if mflat:

@@ -43,7 +43,8 @@ from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net, Pin
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .raster import Stencils, near, path_moves, rasterise, via_defs_by_pair
+from .raster import Stencils, near, path_moves, rasterise, via_sites
+from .tech import Tech, rect_width
 from .result import NetResult, RipupSummary, RoutingResult, Via, Wire
 from .resources import check_grid_size
 from .search import ALGORITHMS, Searcher, warmup
@@ -164,31 +165,33 @@ class _StubClearance:
     TOL = 1e-6
 
     def __init__(self, design: Design) -> None:
-        w, s = design.rules.wire_width, design.rules.spacing
-        self.reach = w + s  # the largest clearance below
+        tech = Tech.of(design)
         names = [layer.name for layer in design.layers]
         self.geoms: list[list] = [[] for _ in names]
         self.clr: list[list[float]] = [[] for _ in names]
         self.owner: list[list[int]] = [[] for _ in names]  # -1: an obstacle
         for o in design.obstacles:
+            ow = rect_width(o.polygon.bounds)
             for li in (range(len(names)) if o.layer is None else [names.index(o.layer)]):
-                self._add(li, o.polygon, s + w / 2.0, -1)
+                self._add(li, o.polygon, tech.clear_centre(li, ow), -1)
         for i, net in enumerate(design.nets):
             for pin in net.pins:
                 li = names.index(pin.layer)
                 for ln, r in pin.shapes:  # a pin of several shapes: all of them (main included)
-                    self._add(names.index(ln), box(*r), s + w / 2.0, i)
+                    lj = names.index(ln)
+                    self._add(lj, box(*r), tech.clear_centre(lj, rect_width(r)), i)
                 if pin.shapes:
                     continue
                 if pin.rect is not None:
-                    self._add(li, box(*pin.rect), s + w / 2.0, i)
+                    self._add(li, box(*pin.rect), tech.clear_centre(li, rect_width(pin.rect)), i)
                 else:
-                    self._add(li, Point(*pin.at), w + s, i)
+                    self._add(li, Point(*pin.at), tech.centre_to_centre(li), i)
         self.trees = [shapely.STRtree(g) for g in self.geoms]
+        self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
+        self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
         # stubs chosen so far, hashed by cells of `cell` um so a check looks only nearby
         self.cell = 4.0 * design.grid.pitch + self.reach
         self.stubs: dict[tuple[int, int, int], list[tuple[LineString, int]]] = {}
-        self.w_s = w + s
 
     def _cells(self, layer: int, geom, margin: float):
         x0, y0, x1, y1 = geom.bounds
@@ -208,7 +211,7 @@ class _StubClearance:
             if self.owner[layer][k] != net and \
                     shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - self.TOL:
                 return False
-        return all(owner == net or shapely.distance(stub, other) >= self.w_s - self.TOL
+        return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - self.TOL
                    for key in self._cells(layer, stub, self.reach)
                    for other, owner in self.stubs.get(key, ()))
 
@@ -244,10 +247,9 @@ class Router:
         self.base_forb = raster.forbidden.copy()
         L, R, C = self.grid.shape
         self.shape = (L, R, C)
-        self.via_pairs = via_defs_by_pair(design)
-        w, s = design.rules.wire_width, design.rules.spacing
-        self.stencils = Stencils.build(self.grid.pitch, w, s,
-                                       [v.size if v is not None else w for v in self.via_pairs])
+        self.tech = Tech.of(design)
+        self.via_sites = via_sites(self.tech)
+        self.stencils = Stencils.of(self.tech, self.grid.pitch)
         self.searcher = Searcher(self.hard_blocked.copy(), corner_cutting=corner_cutting,
                                  via_cost=design.rules.via_cost,
                                  forbidden_moves=self.hard_forb.copy())
@@ -351,7 +353,7 @@ class Router:
     def _reserve(self, i: int, sites: list[_PinSite]) -> None:
         """Block, for every net but i, what is too close to net i's pin copper."""
         d, g = self.design, self.grid
-        w, s = d.rules.wire_width, d.rules.spacing
+        tech = self.tech
         L, R, C = self.shape
         RC = R * C
         nodes, mflat, mbits = [], [], []
@@ -367,11 +369,14 @@ class Router:
             else:
                 geoms = [(geom, centreline, site.layer)]
             for gm, cl, lay in geoms:
-                pairs = [j for j in (lay - 1, lay)  # vias with metal on this layer
-                         if 0 <= j < L - 1 and self.via_pairs[j] is not None]
-                clr = w + s if cl else s + w / 2.0
-                got = near(gm, g, clr, [(self.via_pairs[j].size / 2.0, s + w / 2.0 if cl else s)
-                                        for j in pairs], octagon=w / 2.0)
+                sites = self.via_sites[lay]  # vias with metal on this layer
+                pairs = [j for j, _ in sites]
+                if cl:  # a centreline (stub, point pin): keeps a wire's clearances
+                    clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
+                else:  # copper (a pin shape) as wide as its shorter side
+                    width = rect_width(gm.bounds)
+                    clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
+                got = near(gm, g, clr, [(rect, metal) for _, rect in sites], octagon=tech.layers[lay].half)
                 rr, cc = got.nodes
                 nodes.append(lay * RC + rr * C + cc)
                 mr, mc, mk = got.moves

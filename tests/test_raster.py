@@ -321,20 +321,26 @@ def test_stencils_equal_brute_force(pitch, wf, sf, vf):
             nodes |= brute_stencil_nodes(octs, pitch, s + h)
             moves |= brute_stencil_moves(octs, pitch, s + h, h)
             vs = [a | brute_stencil_squares(octs, pitch, v / 2, s) for a, v in zip(vs, vias)]
-        assert tset(S.seg_nodes[k]) == nodes
-        assert tset(S.seg_moves[k]) == moves
-        for j, v in enumerate(vias):
-            assert tset(S.seg_vias[j][k]) == vs[j]
+        for lay, ls in enumerate(S.layers):  # uniform rules: every layer has the same wire stencils
+            assert tset(ls.seg_nodes[k]) == nodes
+            assert tset(ls.seg_moves[k]) == moves
+        for j, v in enumerate(vias):  # via j's metal lies on layer j (side 1) and j + 1 (side 0)
+            assert tset(S.layers[j].seg_vias[1][k]) == vs[j]
+            assert tset(S.layers[j + 1].seg_vias[0][k]) == vs[j]
     pt = Point(0, 0)
-    assert tset(S.node_nodes) == brute_stencil_nodes(pt, pitch, w + s)
-    assert tset(S.node_moves) == brute_stencil_moves(pt, pitch, w + s, h)
+    assert tset(S.layers[0].node_nodes) == brute_stencil_nodes(pt, pitch, w + s)
+    assert tset(S.layers[0].node_moves) == brute_stencil_moves(pt, pitch, w + s, h)
     for j, v in enumerate(vias):
-        assert tset(S.node_vias[j]) == brute_stencil_squares(pt, pitch, v / 2, s + w / 2)
+        assert tset(S.layers[j].node_vias[1]) == brute_stencil_squares(pt, pitch, v / 2, s + w / 2)
         sq = box(-v / 2, -v / 2, v / 2, v / 2)
-        assert tset(S.via_nodes[j]) == brute_stencil_nodes(sq, pitch, s + w / 2)
-        assert tset(S.via_moves[j]) == brute_stencil_moves(sq, pitch, s + w / 2, h)
-        for j2, v2 in enumerate(vias):
-            assert tset(S.via_vias[j][j2]) == brute_stencil_squares(sq, pitch, v2 / 2, s)
+        for t in (0, 1):  # its metal on the lower and on the upper layer
+            ms = S.vias[j][t]
+            assert tset(ms.nodes) == brute_stencil_nodes(sq, pitch, s + w / 2)
+            assert tset(ms.moves) == brute_stencil_moves(sq, pitch, s + w / 2, h)
+            lay = j + t
+            for side, j2 in enumerate((lay - 1, lay)):
+                want = brute_stencil_squares(sq, pitch, vias[j2] / 2, s) if 0 <= j2 < len(vias) else set()
+                assert tset(ms.vias[side]) == want
 
 
 def test_stencil_cache_and_symmetry():
@@ -342,12 +348,12 @@ def test_stencil_cache_and_symmetry():
     assert Stencils.build(1.0, 0.4, 0.4, (0.6,)) is a
     # a move in seg_moves is listed from both ends
     for k in range(8):
-        m = tset(a.seg_moves[k])
+        m = tset(a.layers[0].seg_moves[k])
         for dr, dc, kk in m:
             assert (dr + DIRS[kk][0], dc + DIRS[kk][1], opposite(kk)) in m
         # the routed segment itself and its own nodes are included
         assert (0, 0, k) in m
-        assert {(0, 0), tuple(DIRS[k])} <= tset(a.seg_nodes[k])
+        assert {(0, 0), tuple(DIRS[k])} <= tset(a.layers[0].seg_nodes[k])
 
 
 # ------------------------------------------------------------------------------------
@@ -356,7 +362,7 @@ def test_stencil_cache_and_symmetry():
 
 
 def test_crossing_diagonal_forbidden_adjacent_track_allowed():
-    S = Stencils.build(1.0, 0.4, 0.4, [])
+    S = Stencils.build(1.0, 0.4, 0.4, []).layers[0]
     m1 = tset(S.seg_moves[1])  # routed (0,0)->(1,1)
     assert (0, 1, 3) in m1 and (1, 0, 7) in m1  # the crossing diagonal, both directions
     m0 = tset(S.seg_moves[0])  # routed (0,0)->(0,1)
@@ -366,7 +372,7 @@ def test_crossing_diagonal_forbidden_adjacent_track_allowed():
 
 
 def test_touching_at_exact_spacing_is_legal():
-    S = Stencils.build(1.0, 0.5, 0.5, [])  # w + s == 1.0 == pitch
+    S = Stencils.build(1.0, 0.5, 0.5, []).layers[0]  # w + s == 1.0 == pitch
     m0 = tset(S.seg_moves[0])
     assert (1, 0, 0) not in m0 and (-1, 0, 0) not in m0
     assert (1, 0) not in tset(S.seg_nodes[0]) and (1, 1) not in tset(S.seg_nodes[0])
@@ -587,7 +593,7 @@ def test_stamp_path_rejects_what_path_halo_rejects():
     z = (np.zeros((3, 4, 4), dtype=bool), np.zeros((3, 4, 4), dtype=np.uint16))
     with pytest.raises(ValueError, match="not a move"):
         stamp_path(np.array([(0, 0, 0), (0, 0, 2)]), S, *z, *z)
-    with pytest.raises(ValueError, match="no via size"):
+    with pytest.raises(ValueError, match="no via|the stencils have"):
         stamp_path(np.array([(1, 1, 1), (2, 1, 1)]), S, *z, *z)
     assert not z[0].any() and not z[1].any()
 

@@ -21,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 
 import era_route as er
+from era_route.tech import Tech
 from era_route.check import check_gds
 from era_route.grid import DIRS, UP, GridGeometry
 from era_route.outputs import report_dict, write_all, write_report
@@ -61,20 +62,20 @@ def check(design, result, directory: Path):
 def gds_wire_lengths(design, gds_path) -> dict[str, float]:
     """Per net, the summed length (um) of its wire paths on the routing layers' (L, D).
 
-    Every wire piece must be a round-ended 2-point path of the wire width carrying the
-    net name as property 1.
+    Every wire piece must be a round-ended 2-point path of its layer's width carrying the
+    net name as property 1; boxes there are via metal.
     """
     layout = db.Layout()
     layout.read(str(gds_path))
     top = layout.cell(design.name)
-    w = int(round(design.rules.wire_width / DBU))
     out: dict[str, float] = {}
-    for layer in design.layers:
+    for lay, layer in enumerate(design.layers):
         li = layout.find_layer(*layer.gds)
         if li is None:
             continue
+        w = int(round(Tech.of(design).width(lay) / DBU))
         for s in top.shapes(li).each():
-            if s.is_text():
+            if s.is_text() or s.is_box():
                 continue
             assert s.is_path(), f"non-path shape {s} on wire layer {layer.name}"
             p = s.path
