@@ -1,20 +1,23 @@
 """Rasterising geometry onto the routing grid: blocked nodes, forbidden moves and vias.
 
-Geometry model (all lengths in um):
+Geometry model (all lengths in um; w and s are the rules of the layer concerned, read from
+`era_route.tech`, so every layer has its own):
 
 * a wire is a polyline through node centres with width ``w`` and round ends/joins, so its
   copper is ``centreline.buffer(w / 2)``;
-* a via of size ``v`` at a node is an axis-aligned square of side ``v`` centred on the node,
-  metal on both layers it joins;
+* a via at a node is its metal rectangles relative to the node (not necessarily square or
+  centred): the bottom one on the lower layer, the top one on the upper layer; its cut,
+  on the via layer, keeps the cut spacing from other cuts of that layer;
 * copper of different nets, and copper and obstacles on the same layer, must be at least
-  ``s`` apart; a distance ``d`` violates when ``d < required - TOL``.
+  ``s`` apart (for an obstacle, the layer's spacing for a shape of its width, which a LEF
+  spacing table raises for wide shapes); a distance ``d`` violates when ``d < required - TOL``.
 
 Against foreign geometry ``F`` on a layer this gives three tests, each implemented once
 below and used both for obstacles (`rasterise`) and for routed copper (`Stencils`):
 
 * node blocked:       ``dist(node, F)    < s + w/2 - TOL``   (`nodes_near`)
 * planar move banned: ``dist(segment, F) < s + w/2 - TOL``   (`moves_near`)
-* via banned:         ``dist(square, F)  < s - TOL``         (`squares_near`)
+* via banned:         ``dist(metal, F)   < s - TOL``         (`rects_near`, per metal rectangle)
 
 A 45-degree move is also banned when the *octagon* at either end node is closer than ``s``:
 KLayout's LEF/DEF reader (and so a DEF the router writes) draws each end of a 45-degree
@@ -23,9 +26,9 @@ corners ``w/2 / cos 22.5deg`` out; `end_octagons`). Routed 45-degree pieces carr
 octagons in their stencils too. Orthogonal pieces end flat in the DEF (extension 0), inside
 the round ends, so they need nothing more.
 
-Routed copper is itself "centreline buffered by w/2" (or a via square), so against a routed
-centreline the clearances become ``w + s`` (node / move) and ``s + w/2`` (via square);
-against a routed via square they are ``s + w/2`` (node / move) and ``s`` (via square).
+Routed copper is itself "centreline buffered by w/2" (or via metal), so against a routed
+centreline the clearances become ``w + s`` (node / move) and ``s + w/2`` (via metal);
+against routed via metal they are ``s + w/2`` (node / move) and ``s`` (via metal).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from shapely.geometry import LineString, Point, box as shapely_box
 
 from .grid import DIRS, DOWN, UP, GridGeometry, opposite
 from .model import LAYER_DIRECTIONS, Design
-from .tech import Tech
+from .tech import Tech, centre_clearance, centre_to_centre
 
 TOL = 1e-6
 
@@ -718,8 +721,8 @@ def routed_via(size: float) -> "shapely.Polygon":
 
 
 def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
-    wire_wire = w + s  # centreline vs centreline
-    wire_via = s + w / 2.0  # centreline vs via metal
+    wire_wire = centre_to_centre(w, s)  # centreline vs centreline
+    wire_via = centre_clearance(w, s)  # centreline vs via metal
     via_via = s
     r = w / 2.0
     segs = [routed_segment(k, g.pitch) for k in range(8)]
@@ -762,8 +765,9 @@ def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
 
 def _metal_stencils(g, metal, w: float, s: float, sides) -> MetalStencils:
     q = shapely_box(*metal)
-    return MetalStencils(_offsets2(nodes_near(q, g, s + w / 2.0, fast=False)),
-                         _offsets3(moves_near(q, g, s + w / 2.0, False, w / 2.0)),
+    clr = centre_clearance(w, s)
+    return MetalStencils(_offsets2(nodes_near(q, g, clr, fast=False)),
+                         _offsets3(moves_near(q, g, clr, False, w / 2.0)),
                          tuple(_NO_OFFSETS2 if a is None else _offsets2(rects_near(q, g, a, s, fast=False))
                                for a in sides))
 

@@ -1,4 +1,4 @@
-"""Sequential net routing on the grid: the only module that changes the grid.
+"""Sequential net routing on the grid: the module that owns the grid and changes it.
 
 For each net in order, a tree grows from its first pin: every next pin (the one nearest
 the tree) is joined by one search from all nodes already on the tree. Once the net is
@@ -22,9 +22,11 @@ its halo touches. Removing a net resets its tiles to the base state and re-stamp
 routed nets registered there: exact (stamps are ORs, so the state is a function of the set
 of routed nets), and proportional to the length of the nets involved, not to the grid.
 
-When a net fails, it is routed once more with no wires on the grid (obstacles and pin
-reservations only, `wire_free_routes`): no path there means "no path at all"; otherwise the
-routed nets whose halos that path crosses are the ones in its way.
+The router is split by job: `era_route.pins` finds where each pin meets the grid and what
+its copper reserves; this module owns the grid (reservations, commit / uncommit, the tile
+index, tree growth); `era_route.diagnose` says why a net fails and `era_route.ripup` rips
+up and reroutes, both through the Router's state; `era_route.wires` turns grid paths into
+the result's geometry. Every rule comes from the per-layer technology (`era_route.tech`).
 """
 
 from __future__ import annotations
@@ -32,20 +34,21 @@ from __future__ import annotations
 import math
 import random
 import time
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import shapely
-from shapely.geometry import LineString, Point, box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
-from .model import Design, Net, Pin
+from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .raster import Stencils, near, path_moves, rasterise, via_sites
-from .tech import Tech, rect_width
-from .result import NetResult, RipupSummary, RoutingResult, Via, Wire
+from .pins import PinSite, StubClearance, pin_reservation, pin_site
+from .raster import Stencils, rasterise
+from .tech import Tech
+from . import diagnose
+from . import ripup as ripup_mod
+from .result import NetResult, RipupSummary, RoutingResult
+from .wires import fill_geometry
 from .resources import check_grid_size
 from .search import ALGORITHMS, Searcher, warmup
 
@@ -54,17 +57,6 @@ WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins
 TILE = 32  # nodes per side of the tiles that index routed nets (rip-up, blockers)
 CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "constrained" counts
 SQRT2 = math.sqrt(2.0)
-
-
-@dataclass
-class _PinSite:
-    """Where a pin meets the grid: its entry nodes, and its copper for the halo."""
-
-    pin: Pin
-    layer: int
-    nodes: np.ndarray  # (n, 3) layer/row/col entry nodes (a rect pin: every node inside)
-    stub: tuple[tuple[float, float], ...] | None  # point pin -> its node: 1 or 2 orthogonal pieces
-    problem: str | None = None
 
 
 def _hpwl(net: Net) -> float:
@@ -148,78 +140,6 @@ def _mst_length(points: list[np.ndarray]) -> float:
     return total
 
 
-def _stub_routes(x: float, y: float, nx: float, ny: float) -> list[tuple[tuple[float, float], ...]]:
-    """The ways to run a stub from an off-grid pin (x, y) to its node (nx, ny): one straight
-    piece when they share a row or column, else an L of a horizontal and a vertical piece
-    (either way round). Orthogonal pieces keep the DEF inside the round-ended model (they
-    end flat, extension 0), where a 45-degree piece would end in an octagon."""
-    if round(x / 0.001) == round(nx / 0.001) or round(y / 0.001) == round(ny / 0.001):  # nm, as written
-        return [((x, y), (nx, ny))]
-    return [((x, y), (nx, y), (nx, ny)), ((x, y), (x, ny), (nx, ny))]
-
-
-class _StubClearance:
-    """What a pin stub must keep clear of, per layer: obstacles, other nets' pins and the
-    stubs already chosen for other nets (the same spacing rule as everywhere)."""
-
-    TOL = 1e-6
-
-    def __init__(self, design: Design) -> None:
-        tech = Tech.of(design)
-        names = [layer.name for layer in design.layers]
-        self.geoms: list[list] = [[] for _ in names]
-        self.clr: list[list[float]] = [[] for _ in names]
-        self.owner: list[list[int]] = [[] for _ in names]  # -1: an obstacle
-        for o in design.obstacles:
-            ow = rect_width(o.polygon.bounds)
-            for li in (range(len(names)) if o.layer is None else [names.index(o.layer)]):
-                self._add(li, o.polygon, tech.clear_centre(li, ow), -1)
-        for i, net in enumerate(design.nets):
-            for pin in net.pins:
-                li = names.index(pin.layer)
-                for ln, r in pin.shapes:  # a pin of several shapes: all of them (main included)
-                    lj = names.index(ln)
-                    self._add(lj, box(*r), tech.clear_centre(lj, rect_width(r)), i)
-                if pin.shapes:
-                    continue
-                if pin.rect is not None:
-                    self._add(li, box(*pin.rect), tech.clear_centre(li, rect_width(pin.rect)), i)
-                else:
-                    self._add(li, Point(*pin.at), tech.centre_to_centre(li), i)
-        self.trees = [shapely.STRtree(g) for g in self.geoms]
-        self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
-        self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
-        # stubs chosen so far, hashed by cells of `cell` um so a check looks only nearby
-        self.cell = 4.0 * design.grid.pitch + self.reach
-        self.stubs: dict[tuple[int, int, int], list[tuple[LineString, int]]] = {}
-
-    def _cells(self, layer: int, geom, margin: float):
-        x0, y0, x1, y1 = geom.bounds
-        c = self.cell
-        for ix in range(int(np.floor((x0 - margin) / c)), int(np.floor((x1 + margin) / c)) + 1):
-            for iy in range(int(np.floor((y0 - margin) / c)), int(np.floor((y1 + margin) / c)) + 1):
-                yield (layer, ix, iy)
-
-    def _add(self, layer: int, geom, clearance: float, owner: int) -> None:
-        self.geoms[layer].append(geom)
-        self.clr[layer].append(clearance)
-        self.owner[layer].append(owner)
-
-    def clear(self, layer: int, stub, net: int) -> bool:
-        """Whether a stub (centreline) of `net` on `layer` keeps its spacing."""
-        for k in self.trees[layer].query(stub, predicate="dwithin", distance=self.reach):
-            if self.owner[layer][k] != net and \
-                    shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - self.TOL:
-                return False
-        return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - self.TOL
-                   for key in self._cells(layer, stub, self.reach)
-                   for other, owner in self.stubs.get(key, ()))
-
-    def add_stub(self, layer: int, stub, net: int) -> None:
-        for key in self._cells(layer, stub, 0.0):
-            self.stubs.setdefault(key, []).append((stub, net))
-
-
 class Router:
     """Routes one design; `route()` is the public entry point."""
 
@@ -248,7 +168,6 @@ class Router:
         L, R, C = self.grid.shape
         self.shape = (L, R, C)
         self.tech = Tech.of(design)
-        self.via_sites = via_sites(self.tech)
         self.stencils = Stencils.of(self.tech, self.grid.pitch)
         self.searcher = Searcher(self.hard_blocked.copy(), corner_cutting=corner_cutting,
                                  via_cost=design.rules.via_cost,
@@ -259,9 +178,9 @@ class Router:
         self._forb_owner = np.zeros(self.shape, dtype=own_t)
         self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
         self._shared_forb: dict[int, dict[int, int]] = {}  # node -> {net: its pin-halo bits}
-        self._foreign = _StubClearance(design)
-        self.sites: list[list[_PinSite]] = [[self._site(i, p) for p in net.pins]
-                                            for i, net in enumerate(design.nets)]
+        foreign = StubClearance(design)
+        self.sites: list[list[PinSite]] = [[pin_site(design, self.grid, self.hard_blocked, foreign, i, p)
+                                            for p in net.pins] for i, net in enumerate(design.nets)]
         self._halo_nodes: list[np.ndarray] = []
         self._halo_forb: list[np.ndarray] = []
         for i, sites in enumerate(self.sites):
@@ -282,122 +201,19 @@ class Router:
         self.order_idx = net_order(design, order, seed=seed, free=free)
         self.timings["rasterise"] = time.perf_counter() - t0
 
-    # pins --------------------------------------------------------------------------------
-    def _site(self, net: int, pin: Pin) -> _PinSite:
-        """Entry nodes of a pin: the free nodes inside a rect pin; for a point pin (or a rect
-        holding no free node) the nearest free node whose stub (one or two orthogonal pieces)
-        keeps clear of obstacles and of other nets' pins and stubs."""
-        d, g = self.design, self.grid
-        layer = d.layer_index(pin.layer)
-        if pin.shapes:  # several shapes, maybe on several layers: the free nodes inside any
-            found = []
-            for ln, r in pin.shapes:
-                li = d.layer_index(ln)
-                r0, r1, c0, c1 = g.index_window(*r)
-                rr, cc = np.mgrid[r0:r1, c0:c1]
-                rr, cc = rr.ravel(), cc.ravel()
-                free = ~self.hard_blocked[li, rr, cc]
-                found.append(np.stack([np.full(free.sum(), li), rr[free], cc[free]], axis=1))
-            nodes = np.unique(np.concatenate(found).astype(np.int64), axis=0)
-            if len(nodes):
-                return _PinSite(pin, layer, nodes, None)
-        elif pin.rect is not None:
-            r0, r1, c0, c1 = g.index_window(*pin.rect)
-            rr, cc = np.mgrid[r0:r1, c0:c1]
-            rr, cc = rr.ravel(), cc.ravel()
-            free = ~self.hard_blocked[layer, rr, cc]
-            if free.any():
-                nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1)
-                return _PinSite(pin, layer, nodes.astype(np.int64), None)
-        x, y = pin.centre
-        r, c = g.nearest(x, y)
-        reach = 3
-        rr, cc = np.mgrid[max(r - reach, 0):min(r + reach + 1, g.rows),
-                          max(c - reach, 0):min(c + reach + 1, g.cols)]
-        rr, cc = rr.ravel(), cc.ravel()
-        free = ~self.hard_blocked[layer, rr, cc]
-        rr, cc = rr[free], cc[free]
-        xs, ys = g.xy(rr, cc)
-        if pin.rect is not None:  # a rect too small for a node: the stub leaves its edge
-            px = np.clip(xs, pin.rect[0], pin.rect[2])
-            py = np.clip(ys, pin.rect[1], pin.rect[3])
-        else:
-            px, py = np.full(len(xs), x), np.full(len(ys), y)
-        order = np.lexsort((cc, rr, np.hypot(xs - px, ys - py)))  # nearest first, ties by row/col
-        for k in order:
-            rr_k, cc_k = int(rr[k]), int(cc[k])
-            nx, ny = float(xs[k]), float(ys[k])
-            x, y = float(px[k]), float(py[k])
-            if (nx, ny) == (x, y):
-                return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), None)
-            for pts in _stub_routes(x, y, nx, ny):
-                stub = LineString(pts)
-                if self._foreign.clear(layer, stub, net):
-                    self._foreign.add_stub(layer, stub, net)
-                    return _PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), pts)
-        cx, cy = pin.centre
-        return _PinSite(pin, layer, np.zeros((0, 3), dtype=np.int64), None,
-                        f"pin {pin.path} at ({cx:g}, {cy:g}) has no free grid node within "
-                        f"{reach} pitches that a stub can reach clear of obstacles and "
-                        f"other nets' pins")
-
-    def _pin_copper(self, site: _PinSite):
-        """(geometry, is_centreline) of a pin's copper on its layer."""
-        pin = site.pin
-        if pin.rect is not None and site.stub is None and len(site.nodes):
-            return box(*pin.rect), False
-        if site.stub is not None:
-            return LineString(site.stub), True
-        return Point(*pin.centre), True
-
-    def _reserve(self, i: int, sites: list[_PinSite]) -> None:
+    def _reserve(self, i: int, sites: list[PinSite]) -> None:
         """Block, for every net but i, what is too close to net i's pin copper."""
-        d, g = self.design, self.grid
-        tech = self.tech
-        L, R, C = self.shape
-        RC = R * C
-        nodes, mflat, mbits = [], [], []
-        for site in sites:
-            geom, centreline = self._pin_copper(site)
-            if site.pin.shapes:  # every shape of the pin is its copper, and the stub if any
-                geoms = [(box(*r), False, d.layer_index(ln)) for ln, r in site.pin.shapes]
-                if site.stub is not None:
-                    geoms.append((geom, True, site.layer))
-            elif site.pin.rect is not None and site.stub is not None:
-                # a rect pin without a node inside: its box is copper too, joined by the stub
-                geoms = [(box(*site.pin.rect), False, site.layer), (geom, True, site.layer)]
-            else:
-                geoms = [(geom, centreline, site.layer)]
-            for gm, cl, lay in geoms:
-                sites = self.via_sites[lay]  # vias with metal on this layer
-                pairs = [j for j, _ in sites]
-                if cl:  # a centreline (stub, point pin): keeps a wire's clearances
-                    clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
-                else:  # copper (a pin shape) as wide as its shorter side
-                    width = rect_width(gm.bounds)
-                    clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
-                got = near(gm, g, clr, [(rect, metal) for _, rect in sites], octagon=tech.layers[lay].half)
-                rr, cc = got.nodes
-                nodes.append(lay * RC + rr * C + cc)
-                mr, mc, mk = got.moves
-                mflat.append(lay * RC + mr * C + mc)
-                mbits.append(mk)
-                for j, (vr, vc) in zip(pairs, got.squares):
-                    v = vr * C + vc
-                    mflat += [j * RC + v, (j + 1) * RC + v]
-                    mbits += [np.full(len(v), UP), np.full(len(v), DOWN)]
-        node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, np.int64)
+        node_idx, flat, kbits = pin_reservation(self.design, self.grid, sites)
         own = self._owner.reshape(-1)
         cur = own[node_idx]
         own[node_idx] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
         self.searcher.blocked[np.unravel_index(node_idx, self.shape)] = True
         self._halo_nodes.append(node_idx)
 
-        if mflat:
-            flat = np.concatenate(mflat).astype(np.int64)
+        if len(flat):
             uf, inv = np.unique(flat, return_inverse=True)
             mine = np.zeros(len(uf), dtype=np.uint16)  # net i's bits per node
-            np.bitwise_or.at(mine, inv, (np.uint16(1) << np.concatenate(mbits).astype(np.uint16)).astype(np.uint16))
+            np.bitwise_or.at(mine, inv, (np.uint16(1) << kbits.astype(np.uint16)).astype(np.uint16))
             pf = self._pin_forb.reshape(-1)
             fo = self._forb_owner.reshape(-1)
             cur = fo[uf]
@@ -537,7 +353,7 @@ class Router:
         if reason is None:
             self._commit(paths)
             self._register(i, paths)
-            self._fill_geometry(res, sites, paths)
+            fill_geometry(res, self.design, self.grid, sites, paths)
             res.status = "routed"
         else:
             res.reason = reason
@@ -579,7 +395,7 @@ class Router:
         ok = reach[nodes[:, 0], nodes[:, 1] - r0, nodes[:, 2] - c0]
         return nodes[ok] if ok.any() else nodes
 
-    def _grow_tree(self, net: Net, sites: list[_PinSite], searcher: Searcher | None = None,
+    def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
                    entries: list[np.ndarray] | None = None):
         """(paths, expanded, reason or None) of net's tree on `searcher` (default: the
         router's grid, with wires; a searcher passed explicitly is a grid without other nets'
@@ -629,96 +445,18 @@ class Router:
             tree = np.concatenate([tree, cells, entries[j]])
         return paths, expanded, None
 
-    # why a net fails -----------------------------------------------------------------------
+    # diagnosis and rip-up: era_route.diagnose, era_route.ripup -------------------------------
     def wire_free_routes(self, nets: list[int]) -> None:
-        """Route each of `nets` (not yet known) with every other net's wires ignored
-        (obstacles and pin reservations still apply), into `ghost_paths[i]` = (paths, None)
-        or (None, why not). These routes never change, so each is searched once. All of
-        them share one switch of the searcher's grid to base | pins and back to hard | pins
-        (work proportional to the grid, once per batch: once per rip-up pass at most)."""
-        todo = [i for i in nets if i not in self.ghost_paths and not any(s.problem for s in self.sites[i])]
-        if not todo:
-            return
-        srch, pins = self.searcher, self._owner != 0
-        np.bitwise_or(self.base_blocked, pins, out=srch.blocked)
-        np.bitwise_or(self.base_forb, self._pin_forb, out=srch.forbidden)
-        base = (self.base_blocked, self.base_forb)
-        try:
-            for i in todo:
-                self._release(i, True, hard=base)
-                try:  # a searcher passed explicitly: a grid without wires
-                    paths, expanded, reason = self._grow_tree(self.design.nets[i], self.sites[i], srch)
-                finally:
-                    self._release(i, False, hard=base)
-                self.diagnose_expanded += expanded
-                self.ghost_paths[i] = (None, reason) if reason is not None else (paths, None)
-        finally:
-            np.bitwise_or(self.hard_blocked, pins, out=srch.blocked)
-            np.bitwise_or(self.hard_forb, self._pin_forb, out=srch.forbidden)
+        diagnose.wire_free_routes(self, nets)
 
     def blockers(self, paths: list[np.ndarray], exclude: int = -1) -> list[int]:
-        """Routed nets (in routing order) whose halo the paths enter: a node they block, or
-        a move (or via) they forbid, is used by the paths. Each candidate (a routed net
-        registered in a tile the paths pass) is stamped into arrays over the part of its
-        bounding box (plus the halo's reach) that the paths' own bounding box overlaps: all
-        of its halo the paths can meet, and never more than the paths' extent."""
-        self._ensure_index()
-        L, R, C = self.shape
-        cells = np.concatenate(paths)
-        steps = []  # (layer, row, col, move) of every step, both ways
-        for p in paths:
-            if len(p) < 2:
-                continue
-            ks, _ = path_moves(p)
-            back = np.where(ks < 8, (ks + 4) % 8, 17 - ks)
-            steps += [np.column_stack([p[:-1], ks]), np.column_stack([p[1:], back])]
-        steps = np.concatenate(steps) if steps else np.zeros((0, 4), dtype=np.int64)
-        (gr0, gc0), (gr1, gc1) = cells[:, 1:].min(axis=0), cells[:, 1:].max(axis=0) + 1
-        hit = []
-        for j in self._nets_in(self._tiles_of(paths, 0)):
-            if j == exclude:
-                continue
-            mine = np.concatenate(self.paths[j])
-            r0, c0 = np.maximum(mine[:, 1:].min(axis=0) - self.reach, (gr0, gc0))
-            r1, c1 = np.minimum(mine[:, 1:].max(axis=0) + self.reach + 1, (gr1, gc1))
-            if r1 <= r0 or c1 <= c0:
-                continue
-            sb = np.zeros((L, r1 - r0, c1 - c0), dtype=bool)
-            sf = np.zeros((L, r1 - r0, c1 - c0), dtype=np.uint16)
-            shift = np.array([0, r0, c0])
-            for path in self.paths[j]:  # its halo, in window coordinates
-                stamp_checked_path(np.ascontiguousarray(path - shift), self.stencils, sb, sf)
-            inn = (cells[:, 1] >= r0) & (cells[:, 1] < r1) & (cells[:, 2] >= c0) & (cells[:, 2] < c1)
-            c = cells[inn] - shift
-            sin = (steps[:, 1] >= r0) & (steps[:, 1] < r1) & (steps[:, 2] >= c0) & (steps[:, 2] < c1)
-            m = steps[sin]
-            if sb[c[:, 0], c[:, 1], c[:, 2]].any() or \
-                    ((sf[m[:, 0], m[:, 1] - r0, m[:, 2] - c0] >> m[:, 3].astype(np.uint16)) & 1).any():
-                hit.append(j)
-        rank = {net: k for k, net in enumerate(self.order_idx)}
-        return sorted(hit, key=rank.__getitem__)
+        return diagnose.blockers(self, paths, exclude)
 
     def explain(self, i: int) -> list[int] | None:
-        """Why failed net i fails, into its result: "no path at all" (None), or the routed
-        nets in the way of its wire-free route (their indices)."""
-        res = self.results[i]
-        res.blocked_by = []
-        bad = [site.problem for site in self.sites[i] if site.problem]
-        if bad:  # a pin that cannot reach the grid
-            res.reason = f"no path at all: {bad[0]}"
-            return None
-        self.wire_free_routes([i])
-        ghost, why = self.ghost_paths[i]
-        if ghost is None:
-            res.reason = f"no path at all, even with the other nets' wires ignored: {why}"
-            return None
-        hit = self.blockers(ghost, exclude=i)
-        res.blocked_by = [self.design.nets[j].name for j in hit]
-        if hit:
-            res.reason = (f"blocked by already-routed net{'s' if len(hit) > 1 else ''} "
-                          f"{', '.join(res.blocked_by)} (with other nets' wires ignored it routes, "
-                          f"through their wires)")
-        return hit
+        return diagnose.explain(self, i)
+
+    def ripup(self, passes: int, deadline: float | None = None) -> RipupSummary:
+        return ripup_mod.ripup(self, passes, deadline)
 
     def _free_around(self, i: int) -> tuple[int, int]:
         """(free nodes around net i's most crowded pin, around all its pins): nodes within
@@ -737,157 +475,6 @@ class Router:
             own = self._owner[w]
             counts.append(int(np.count_nonzero(~self.base_blocked[w] & ((own == 0) | (own == i + 1)))))
         return (min(counts), sum(counts)) if counts else (0, 0)
-
-    # rip-up and reroute ----------------------------------------------------------------------
-    def ripup(self, passes: int, deadline: float | None = None) -> RipupSummary:
-        """Rip-up and reroute: passes over the failed nets, in routing order.
-
-        For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
-        one alone whose removal lets f route, then all together, see `_rip_sets`); f is
-        routed, then they are rerouted in routing order. An attempt is kept only if more of
-        these nets are routed than before; otherwise the grid and the results go back
-        exactly as they were. So the number of routed nets only grows and nothing can cycle;
-        an attempt (f, the same nets ripped) is never tried twice; a pass that keeps no
-        attempt ends the loop.
-        """
-        stats = RipupSummary(enabled=True)
-        nets = self.design.nets
-        tried: set[tuple[int, tuple[int, ...]]] = set()
-        ripped = [0] * len(nets)
-        rank = {net: k for k, net in enumerate(self.order_idx)}
-        stopped = None
-        while stopped is None:
-            failed = [i for i in self.order_idx if self.results[i].status != "routed"]
-            if not failed:
-                stopped = "done"
-            elif stats.passes == passes:
-                stopped = "passes"
-            if stopped is not None:
-                break
-            stats.passes += 1
-            kept = False
-            self.wire_free_routes(failed)
-            for f in failed:
-                if self.results[f].status == "routed":
-                    continue
-                if deadline is not None and time.perf_counter() > deadline:
-                    stopped = "time"
-                    break
-                hit = self.explain(f)
-                if not hit:
-                    continue
-                for rip in self._rip_sets(f, hit):
-                    if (f, rip) in tried:
-                        continue
-                    tried.add((f, rip))
-                    stats.attempts += 1
-                    for j in rip:
-                        ripped[j] += 1
-                    if self._attempt(f, list(rip), rank):
-                        stats.accepted += 1
-                        kept = True
-                        break
-            if stopped is None and not kept:
-                stopped = "done"
-        stats.stopped = stopped
-        stats.ripped = {nets[j].name: ripped[j] for j in sorted(range(len(nets)), key=lambda j: nets[j].name)
-                        if ripped[j]}
-        for j, r in enumerate(self.results):
-            r.ripped = ripped[j]
-        return stats
-
-    def _rip_sets(self, f: int, hit: list[int]):
-        """The sets of routed nets to rip up for failed net f, in the order to try them:
-        each single net of `hit` whose removal alone lets f route (checked by a search on
-        the grid without that net's wires), then all of `hit` together."""
-        for j in hit if len(hit) > 1 else ():
-            paths = self.paths[j]
-            self._uncommit(j)
-            self._release(f, True)
-            try:
-                _, expanded, reason = self._grow_tree(self.design.nets[f], self.sites[f])
-            finally:
-                self._release(f, False)
-            self.diagnose_expanded += expanded
-            self._commit(paths)
-            self._register(j, paths)
-            if reason is None:
-                yield (j,)
-        yield tuple(hit)
-
-    def _attempt(self, f: int, rip: list[int], rank: dict[int, int]) -> bool:
-        """Rip up `rip`, route f, reroute them (in routing order); keep it (True) if more
-        of these nets are routed than before, else put everything back exactly (False)."""
-        saved = {j: (self.paths[j], self.results[j]) for j in [f] + rip}
-        for j in rip:
-            self._uncommit(j)
-        if self.route_net(f).status == "routed":
-            for j in rip:
-                self.route_net(j)
-        if sum(self.paths[j] is not None for j in saved) > len(rip):
-            return True
-        touched = sorted(saved, key=rank.__getitem__)
-        for j in touched:  # undo: back to exactly the state before the attempt
-            if self.paths[j] is not None:
-                self._uncommit(j)
-        for j in touched:
-            paths, res = saved[j]
-            if paths is not None:
-                self._commit(paths)
-                self._register(j, paths)
-            self.results[j] = res
-        return False
-
-    def _fill_geometry(self, res: NetResult, sites: list[_PinSite], paths: list[np.ndarray]) -> None:
-        g = self.grid
-        layers = self.design.layers
-        for site in sites:
-            if site.stub is not None:
-                res.wires.append(Wire(layers[site.layer].name, site.stub, stub=True))
-        for path in paths:
-            if len(path) < 2:
-                continue
-            start = 0
-            for k in range(1, len(path) + 1):
-                if k == len(path) or path[k, 0] != path[start, 0]:
-                    run = path[start:k]
-                    if len(run) >= 2:
-                        pts = _merge_collinear(run[:, 1:])
-                        xs, ys = g.xy(pts[:, 0], pts[:, 1])
-                        res.wires.append(Wire(layers[int(run[0, 0])].name,
-                                              tuple((float(x), float(y)) for x, y in zip(xs, ys))))
-                        b45, b90 = _bends(run[:, 1:])
-                        res.bends45 += b45
-                        res.bends90 += b90
-                    if k < len(path):
-                        lo = min(int(path[k - 1, 0]), int(path[k, 0]))
-                        x, y = g.xy(path[k, 1], path[k, 2])
-                        res.vias.append(Via(lo, float(x), float(y)))
-                    start = k
-        res.length = sum(wire.length for wire in res.wires)
-
-
-def _merge_collinear(rc: np.ndarray) -> np.ndarray:
-    """Drop interior points where the direction does not change."""
-    if len(rc) <= 2:
-        return rc
-    d = np.diff(rc, axis=0)
-    turn = np.any(d[1:] != d[:-1], axis=1)
-    keep = np.concatenate([[True], turn, [True]])
-    return rc[keep]
-
-
-def _bends(rc: np.ndarray) -> tuple[int, int]:
-    """(45-degree, 90-degree-or-sharper) direction changes along a planar run."""
-    if len(rc) < 3:
-        return 0, 0
-    d = np.diff(rc, axis=0)
-    ang = np.arctan2(d[:, 0], d[:, 1])
-    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
-    b45 = int(np.count_nonzero(np.isclose(turn, np.pi / 4)))
-    b90 = int(np.count_nonzero(turn > np.pi / 4 + 1e-9))
-    return b45, b90
-
 
 def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner_cutting: bool = False,
           progress: Callable[[int, int, NetResult], None] | None = None,

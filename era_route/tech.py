@@ -23,7 +23,6 @@ copper it draws on the layer (wire or via metal).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from .model import Design, Rect, SpacingTable, ViaDef
@@ -84,6 +83,17 @@ class ViaTech:
         raise ValueError(f"via {self.name} has no metal on layer {layer}")
 
 
+def centre_clearance(width: float, spacing: float) -> float:
+    """How far a wire centreline of `width` stays from foreign copper it must be `spacing`
+    from: the one place this formula is written."""
+    return spacing + width / 2.0
+
+
+def centre_to_centre(width: float, spacing: float) -> float:
+    """How far apart two wire centrelines of `width` stay to be `spacing` apart."""
+    return width + spacing
+
+
 def rect_width(r: Rect) -> float:
     """Width of a rectangle in the sense of the spacing rules: its shorter side."""
     return min(r[2] - r[0], r[3] - r[1])
@@ -127,12 +137,12 @@ class Tech:
     # clearance formulas ----------------------------------------------------------------
     def clear_centre(self, layer: int, width: float = 0.0) -> float:
         """How far a wire centreline on `layer` stays from foreign copper of `width`."""
-        return self.spacing(layer, width) + self.layers[layer].half
+        return centre_clearance(self.layers[layer].width, self.spacing(layer, width))
 
     def centre_to_centre(self, layer: int) -> float:
         """How far apart two wire centrelines of different nets on `layer` stay."""
         ly = self.layers[layer]
-        return ly.width + ly.spacing
+        return centre_to_centre(ly.width, ly.spacing)
 
     @property
     def max_reach(self) -> float:

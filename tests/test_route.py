@@ -21,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 
 import era_route as er
+from era_route.pins import pin_copper
 from era_route.tech import Tech
 from era_route.check import check_gds
 from era_route.grid import DIRS, UP, GridGeometry
@@ -541,7 +542,7 @@ def test_pin_reservations_release_exactly_the_own_net(which):
         blocked = np.zeros(router.shape, dtype=bool)
         forb = np.zeros(router.shape, dtype=np.uint16)
         for site in router.sites[net_index]:
-            geom, centreline = router._pin_copper(site)
+            geom, centreline = pin_copper(site)
             pieces = [(geom, centreline)]
             if site.pin.rect is not None and site.stub is not None:
                 pieces.append((box(*site.pin.rect), False))
