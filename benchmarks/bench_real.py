@@ -1,14 +1,17 @@
 """Real placed designs: era-route against qrouter on ../shared/designs-real.
 
     python benchmarks/bench_real.py [--designs watchdog,gcd,ispd18_test1] [--no-qrouter]
-                                    [--out docs/bench/real_table.md]
+                                    [--wiring octilinear,manhattan] [--out docs/bench/real_table.md]
 
-For each design (DEF + LEF, see ../shared/designs-real/README.md), in a fresh process:
-era_route.load_def (default layers and grid, docs/lefdef.md), era_route.route (its defaults:
-rip-up and clean-up on), then the GDS and the routed DEF are written and the GDS goes
-through the independent checker (era_route.check_gds). Reported: wall time of load + route
-+ write (the check is timed apart), peak memory (max RSS of the process), nets routed /
-failed, total wirelength and vias, the check's verdict.
+For each design (DEF + LEF, see ../shared/designs-real/README.md) and each wiring mode, in a
+fresh process: era_route.load_def (every LEF routing layer with its own rules, default grid,
+docs/lefdef.md), era_route.route (its defaults: rip-up and clean-up on), then the GDS and
+the routed DEF are written and both go through the independent checker
+(era_route.check_gds, era_route.check_def with the design's LEFs). Reported: wall time of
+load + route + write (the checks are timed apart), peak memory (max RSS of the process),
+nets routed / failed, total wirelength and vias, the checks' verdicts. Manhattan wiring
+(LEF preferred directions, wrong way banned) is the like-for-like comparison with qrouter;
+octilinear shows what 45-degree wiring buys.
 
 Wirelength and vias are counted the same way for both routers, from the NETS section of
 each one's routed DEF (segment lengths, one via per via-name token; qrouter's extra
@@ -152,12 +155,14 @@ def _units(text: str) -> int:
 # --------------------------------------------------------------------------------------
 # era-route, one design per process
 # --------------------------------------------------------------------------------------
-def run_era(key: str, out_dir: Path, ripup_time: float | None = None) -> dict:
+def run_era(key: str, out_dir: Path, ripup_time: float | None = None, mode: str = "octilinear") -> dict:
     import era_route as er
+    from era_route.tech import Tech
 
     def_rel, lef_rel = DESIGNS[key]
+    lefs = [REAL / x for x in lef_rel]
     t0 = time.perf_counter()
-    design = er.load_def(REAL / def_rel, [REAL / x for x in lef_rel])
+    design = er.load_def(REAL / def_rel, lefs, wiring=mode)
     t_load = time.perf_counter() - t0
     result = er.route(design, ripup_time_s=ripup_time)
     t_route = time.perf_counter() - t0 - t_load
@@ -165,8 +170,11 @@ def run_era(key: str, out_dir: Path, ripup_time: float | None = None) -> dict:
     wall = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     t1 = time.perf_counter()
-    report = er.check_gds(design, written["gds"], failed_nets=[n.name for n in result.failed])
+    failed = [n.name for n in result.failed]
+    report = er.check_gds(design, written["gds"], failed_nets=failed)
+    def_report = er.check_def(design, written["def"], lefs, failed_nets=failed)
     t_check = time.perf_counter() - t1
+    tech = Tech.of(design)
     text = written["def"].read_text()
     w = wiring(text, design.imported.units)
     skipped = len(design.imported.skipped_nets)
@@ -175,9 +183,10 @@ def run_era(key: str, out_dir: Path, ripup_time: float | None = None) -> dict:
         failed=len(result.failed), failed_names=sorted(n.name for n in result.failed)[:40],
         wl=sum(v[0] for v in w.values()), vias=sum(v[1] for v in w.values()),
         wl_model=result.total_length, timings=dict(result.timings), wall_s=wall, load_s=t_load, route_s=t_route, check_s=t_check,
-        rss_mb=rss, check_ok=report.ok, check=report.summary(limit=3).splitlines()[0],
+        rss_mb=rss, check_ok=report.ok and def_report.ok, check=report.summary(limit=3).splitlines()[0],
+        def_check=def_report.summary(limit=3).splitlines()[0], wiring=mode,
         layers=[ly.name for ly in design.layers], pitch=design.grid.pitch,
-        width=design.rules.wire_width, spacing=design.rules.spacing,
+        rules=[f"{ly.name} {ly.width:g}/{ly.spacing:g}" for ly in tech.layers],
         ripup=dict(passes=result.ripup.passes, accepted=result.ripup.accepted, stopped=result.ripup.stopped,
                    limit_s=ripup_time),
         warnings=list(design.warnings),
@@ -226,7 +235,7 @@ def run_qrouter_watchdog(work: Path) -> dict | None:
 # table
 # --------------------------------------------------------------------------------------
 def table(rows: list[dict]) -> str:
-    head = ("| design | signal nets | era-route routed / failed | era-route WL um | era-route vias | era-route wall s "
+    head = ("| design | wiring | signal nets | era-route routed / failed | era-route WL um | era-route vias | era-route wall s "
             "| era-route peak MB | check | qrouter from | qrouter failed | qrouter WL um (+stub) | qrouter vias "
             "| qrouter wall s | qrouter peak MB | WL era/qr | wall era/qr |")
     lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
@@ -237,7 +246,7 @@ def table(rows: list[dict]) -> str:
                     else "n/a (fewer nets routed)")
         t_ratio = e["wall_s"] / q["wall_s"] if q.get("wall_s") else float("nan")
         lines.append(
-            f"| {r['design']} | {e['nets'] + e['skipped_signal']} | {e['routed']} / {e['failed'] + e['skipped_signal']} "
+            f"| {r['design']} | {e.get('wiring', 'octilinear')} | {e['nets'] + e['skipped_signal']} | {e['routed']} / {e['failed'] + e['skipped_signal']} "
             f"| {e['wl']:.1f} | {e['vias']} | {e['wall_s']:.2f} | {e['rss_mb']:.0f} | "
             f"{'clean' if e['check_ok'] else 'FAILED'} | {q['source']} | {q['failed']} | "
             f"{q['wl']:.1f} (+{q['stub_wl']:.1f}) | {q['vias']} | {q['wall_s']:.2f} | {q['rss_mb']:.1f} | "
@@ -256,22 +265,26 @@ def main() -> None:
     ap.add_argument("--ripup-time", type=float, default=None,
                     help="Seconds of rip-up and reroute per design [default: no limit; a limit makes the "
                          "result depend on the machine's speed].")
+    ap.add_argument("--wiring", default="octilinear,manhattan",
+                    help="Wiring modes to run, comma-separated [default: both].")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: route one design in this process
     ap.add_argument("--json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         with tempfile.TemporaryDirectory() as tmp:
-            res = run_era(args.one, Path(tmp), args.ripup_time)
+            res = run_era(args.one, Path(tmp), args.ripup_time, args.wiring)
         args.json.write_text(json.dumps(res))
         return
     if not REAL.is_dir():
         sys.exit(f"{REAL} is absent: nothing to benchmark")
     rows = []
-    for key in [k.strip() for k in args.designs.split(",") if k.strip()]:
+    modes = [m.strip() for m in args.wiring.split(",") if m.strip()]
+    for key, mode in [(k.strip(), m) for k in args.designs.split(",") if k.strip() for m in modes]:
         with tempfile.TemporaryDirectory() as tmp:
             js = Path(tmp) / "era.json"
             extra = [] if args.ripup_time is None else ["--ripup-time", str(args.ripup_time)]
-            subprocess.run([sys.executable, __file__, "--one", key, "--json", str(js), *extra], check=True)
+            subprocess.run([sys.executable, __file__, "--one", key, "--wiring", mode, "--json", str(js), *extra],
+                           check=True)
             era = json.loads(js.read_text())
             # signal nets the importer could not route at all count as failed (they are
             # in 'skipped' with power and single-terminal nets; only the unreachable ones)
@@ -283,28 +296,28 @@ def main() -> None:
                 q = run_qrouter_watchdog(work)
             if q is None or "error" in q:
                 q = dict(README_QROUTER[key], source="README (1.4.90" + (", run B)" if key == "ispd18_test1" else ")"))
-        rows.append(dict(design=key, era=era, qrouter=q))
-        print(f"{key}: era-route {era['routed']}/{era['nets']} routed, {era['wl']:.1f} um, {era['vias']} vias, "
-              f"{era['wall_s']:.2f} s, {era['rss_mb']:.0f} MB, check {'clean' if era['check_ok'] else 'FAILED'}; "
+        rows.append(dict(design=key, wiring=mode, era=era, qrouter=q))
+        print(f"{key} ({mode}): era-route {era['routed']}/{era['nets']} routed, {era['wl']:.1f} um, {era['vias']} vias, "
+              f"{era['wall_s']:.2f} s, {era['rss_mb']:.0f} MB, GDS check: {era['check']}, DEF check: {era['def_check']}; "
               f"qrouter ({q['source']}) {q['failed']} failed, {q['wl']:.1f} um, {q['vias']} vias, {q['wall_s']:.2f} s",
               flush=True)
     stored = json.loads(args.results.read_text()) if args.results.is_file() else {}
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     for r in rows:
-        stored[r["design"]] = dict(r, run=stamp)
+        stored[f"{r['design']}/{r['wiring']}"] = dict(r, run=stamp)
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")
-    rows = [stored[k] for k in DESIGNS if k in stored]
+    rows = [stored[f"{k}/{m}"] for k in DESIGNS for m in ("octilinear", "manhattan") if f"{k}/{m}" in stored]
     md = table(rows)
     notes = []
     for r in rows:
         e = r["era"]
-        notes.append(f"* {r['design']} (run {r.get('run', '?')}): layers {', '.join(e['layers'])}, pitch {e['pitch']:g} um, width "
-                     f"{e['width']:g} / spacing {e['spacing']:g} um; load {e['load_s']:.2f} s, route "
+        notes.append(f"* {r['design']}, {e.get('wiring', 'octilinear')} (run {r.get('run', '?')}): pitch {e['pitch']:g} um, "
+                     f"width / spacing um {', '.join(e['rules'])}; load {e['load_s']:.2f} s, route "
                      f"{e['route_s']:.2f} s"
                      + (" (of which " + ", ".join(f"{k} {v:.2f} s" for k, v in e["timings"].items()) + ")"
                         if e.get("timings") else "")
-                     + f", check {e['check_s']:.2f} s ({e['check']}); rip-up passes "
+                     + f", checks {e['check_s']:.2f} s (GDS: {e['check']}; DEF: {e['def_check']}); rip-up passes "
                      f"{e['ripup']['passes']}, accepted {e['ripup']['accepted']}, stopped by "
                      f"{e['ripup'].get('stopped', '?')}"
                      + (f" (limit {e['ripup']['limit_s']:g} s)" if e['ripup'].get('limit_s') else "")

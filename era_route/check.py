@@ -1,35 +1,53 @@
 """Independent design-rule and connectivity checker for a routed design.
 
 This module shares no code with the router: it reads the GDS file the router wrote back
-with KLayout, rebuilds the copper with Shapely, and compares it with the `Design`.
+with KLayout (or a routed DEF with KLayout's LEF/DEF reader), rebuilds the copper with
+Shapely, and compares it with the `Design`. The rules it checks against are the design's
+own, read through `era_route.tech` (per-layer width, spacing and spacing table; per-pair
+via rectangles and cut spacing): the model, not the router.
 
 GDS conventions (what the writer produces; top cell = ``design.name``, dbu 0.001 um):
 
-* for every design layer with ``gds = (L, D)``:
-  - ``(L, D)``: routed wires, PATHS of width ``rules.wire_width`` with round ends, GDS user
-    property 1 = net name. Text labels on this layer are ignored.
-  - ``(L, D+1)``: pins (boxes, property 1 = net name). The checker takes pin copper from the
-    design, not from these shapes; they are only checked for a net property.
+* for every design layer l with ``gds = (L, D)``:
+  - ``(L, D)``: copper, GDS user property 1 = net name. Routed wires are PATHS of the
+    layer's width (``Tech.layers[l].width``) with round ends; boxes and polygons (the metal
+    of vias, patches) are copper exactly as drawn. Text labels on this layer are ignored.
+  - ``(L, D+1)``: pins (a point pin is a square of the layer's width; property 1 = net
+    name). The checker takes pin copper from the design, not from these shapes; they are
+    only checked for a net property.
   - ``(L, D+2)``: obstacles. Ignored here: obstacles come from ``design.obstacles``.
-* vias: boxes on ``design.vias[i].gds``, property 1 = net name; a via square is metal on
-  both of its layers (``vias[i].lower`` and ``vias[i].upper``).
+* a via of pair j (``Tech.via(j)``, joining layers j and j+1) at (x, y) is three boxes, each
+  with property 1 = net name: its bottom metal (``ViaTech.bottom`` shifted to (x, y)) on
+  layer j's ``(L, D)``, its top metal on layer j+1's ``(L, D)``, and its cut
+  (``ViaTech.cut``) on the via's gds ``(VL, VD)``. The cut is what joins the two layers: it
+  connects the copper of its net that it touches on each of them, and it must be enclosed
+  by copper of its net on both.
 * ``(0, 0)``: die outline, ignored.
 
 Geometry is kept exact: a round-ended path is its spine (split into segments) plus a radius
 ``width / 2`` (i.e. ``LineString(spine).buffer(width / 2)`` with round caps and joins), so the
 distance between two pieces of copper is ``distance(core_a, core_b) - r_a - r_b`` with no
-polygon approximation. Point pins are a disc of radius ``wire_width / 2``; rect pins, vias and
-obstacles are polygons (radius 0).
+polygon approximation. Point pins are a disc of the pin layer's width; rect pins, via metal,
+boxes and obstacles are polygons (radius 0).
 
-Rules checked (``tol`` = 0.001 um, the GDS grid):
+Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own layer:
 
-1. shorts: copper of two different nets touching or overlapping on one layer;
-2. spacing: copper of different nets, and copper and obstacles, on one layer at least
-   ``rules.spacing - tol`` apart (pairs made only of design pins and obstacles are the
-   design's business and are not reported);
-3. opens: all pins of a net in one connected component of its copper (touching within a
-   layer; a via joins its two layers);
-4. off-die: every routed shape (its real, round-capped extent) inside ``design.die``.
+1. shorts: copper of two different nets touching or overlapping on one layer (or a cut
+   landing on another net's copper);
+2. spacing: copper of different nets, and copper and obstacles, on layer l at least
+   ``spacing_l - tol`` apart, where ``spacing_l`` is the layer's spacing, or where the layer
+   has a spacing table, ``max(layer spacing, table.spacing(width of the wider shape))``
+   (the table's longest parallel-run column). The width of a shape is its shorter side
+   for a rectangle, the wire's width for a wire, and the shorter side of the bounding box
+   for any other polygon (conservative). Pairs made only of design pins and obstacles are
+   the design's business and are not reported;
+3. width: wires no narrower than their layer's width, boxes and polygons nowhere narrower;
+4. enclosure: every via cut covered by copper of its net on both of its layers;
+5. cut spacing: cuts of different vias on one cut layer at least ``ViaTech.cut_spacing -
+   tol`` apart (where that is > 0), whatever their nets;
+6. opens: all pins of a net in one connected component of its copper (touching within a
+   layer; a cut joins its two layers);
+7. off-die: every routed shape (its real, round-capped extent) inside ``design.die``.
 """
 
 from __future__ import annotations
@@ -41,10 +59,12 @@ from typing import Iterable, Mapping, NamedTuple, Sequence
 import klayout.db as db
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon, box
+import shapely.affinity
+from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from .model import Design
+from .tech import Tech, ViaTech
 
 TOL = 0.001  # um: GDS database unit; spacing may be short by this much
 TOUCH = 1e-6  # um: copper closer than this touches (connects, or shorts)
@@ -93,9 +113,31 @@ class Width(NamedTuple):
     location: tuple[float, float]
 
 
+class Enclosure(NamedTuple):
+    """A via cut not covered by copper of its net on one of its two metal layers."""
+
+    net: str
+    via: str  # the via's name
+    layer: str  # the metal layer lacking the enclosure
+    location: tuple[float, float]  # centre of the cut
+
+
+class CutSpacing(NamedTuple):
+    net_a: str
+    net_b: str  # may be net_a: two vias of one net too close
+    via: str  # the via (cut layer) name
+    distance: float
+    required: float
+    location: tuple[float, float]
+
+
 class Malformed(NamedTuple):
     what: str
     detail: str
+
+
+_KINDS = ("shorts", "spacing", "opens", "off_die", "width", "enclosure", "cut_spacing",
+          "unknown", "malformed")
 
 
 @dataclass
@@ -105,7 +147,9 @@ class CheckReport:
     spacing_locations: list[tuple[float, float]] = field(default_factory=list)  # parallel
     opens: list[Open] = field(default_factory=list)
     off_die: list[OffDie] = field(default_factory=list)
-    width: list[Width] = field(default_factory=list)  # copper narrower than rules.wire_width
+    width: list[Width] = field(default_factory=list)  # copper narrower than its layer's width
+    enclosure: list[Enclosure] = field(default_factory=list)  # one per (cut, metal layer)
+    cut_spacing: list[CutSpacing] = field(default_factory=list)  # one per (a, b, via), the worst
     unknown: list[Unknown] = field(default_factory=list)  # shapes without a net property
     malformed: list[Malformed] = field(default_factory=list)  # breaks the GDS conventions
     notes: list[str] = field(default_factory=list)  # informational; do not affect `ok`
@@ -113,15 +157,7 @@ class CheckReport:
 
     @property
     def ok(self) -> bool:
-        return not (
-            self.shorts
-            or self.spacing
-            or self.opens
-            or self.off_die
-            or self.width
-            or self.unknown
-            or self.malformed
-        )
+        return not any(getattr(self, k) for k in _KINDS)
 
     def per_net(self) -> dict[str, int]:
         """Violations per net name (a short or spacing violation counts for both nets)."""
@@ -137,17 +173,18 @@ class CheckReport:
         for v in self.spacing:
             add(v.what_a)
             add(v.what_b)
-        for rows in (self.opens, self.off_die, self.width):
+        for v in self.cut_spacing:
+            add(v.net_a)
+            if v.net_b != v.net_a:
+                add(v.net_b)
+        for rows in (self.opens, self.off_die, self.width, self.enclosure):
             for v in rows:
                 add(v.net)
         return out
 
     def summary(self, limit: int = 10) -> str:
         head = "check: OK" if self.ok else "check: FAILED"
-        counts = ", ".join(
-            f"{len(getattr(self, k))} {k.replace('_', '-')}"
-            for k in ("shorts", "spacing", "opens", "off_die", "width", "unknown", "malformed")
-        )
+        counts = ", ".join(f"{len(getattr(self, k))} {k.replace('_', '-')}" for k in _KINDS)
         lines = [f"{head} ({counts})"]
         if self.stats:
             lines.append("  checked: " + ", ".join(f"{v} {k}" for k, v in self.stats.items()))
@@ -192,6 +229,16 @@ class CheckReport:
              for v in self.width],
         )
         section(
+            "enclosure",
+            [f"via {v.via} of {v.net} at {_fmt_pt(v.location)}: cut not covered by {v.net}'s "
+             f"copper on {v.layer}" for v in self.enclosure],
+        )
+        section(
+            "cut spacing",
+            [f"{v.net_a} / {v.net_b} cuts of {v.via}: {v.distance:.4f} um < {v.required:g} um at "
+             f"{_fmt_pt(v.location)}" for v in self.cut_spacing],
+        )
+        section(
             "without net property",
             [f"{u.kind} on {u.layer}, extent {_fmt_box(u.bbox)}" for u in self.unknown],
         )
@@ -208,22 +255,62 @@ def _fmt_box(b: tuple[float, float, float, float]) -> str:
     return f"({b[0]:.3f}, {b[1]:.3f})-({b[2]:.3f}, {b[3]:.3f})"
 
 
+# --------------------------------------------------------------------------- the rules
+
+
+class _Rules:
+    """The design's rules as the checker applies them (read from `era_route.tech`)."""
+
+    def __init__(self, design: Design) -> None:
+        self.tech = Tech.of(design)
+        self.width = [ly.width for ly in self.tech.layers]
+        # the layer's own minimum spacing (the resolved `LayerTech.spacing` is the router's
+        # rule among its widest copper; the check applies the table by the shapes' widths)
+        self.base = [float(design.rules.spacing if ly.spacing is None else ly.spacing)
+                     for ly in design.layers]
+        self.table = [lt.table for lt in self.tech.layers]
+        self.max_spacing = []
+        for s, t in zip(self.base, self.table):
+            self.max_spacing.append(max([s] + ([v for row in t.spacings for v in row] if t else [])))
+
+    def spacing(self, layer: int, wider: np.ndarray) -> np.ndarray:
+        """Required spacing on `layer` between shapes whose wider one has width `wider`."""
+        s = self.base[layer]
+        t = self.table[layer]
+        if t is None:
+            return np.full(len(wider), s)
+        uniq, inv = np.unique(np.round(wider, 9), return_inverse=True)
+        vals = np.array([max(s, t.spacing(float(w))) for w in uniq])
+        return vals[inv]
+
+
+def _geom_width(geom: BaseGeometry) -> float:
+    """Width in the sense of the spacing rules: the shorter side of its bounding box (exact
+    for a rectangle, conservative for any other polygon)."""
+    x0, y0, x1, y1 = geom.bounds
+    return float(min(x1 - x0, y1 - y0))
+
+
 # --------------------------------------------------------------------------- copper items
 
 _PIN, _WIRE, _VIA, _OBST, _OTHER = "pin", "wire", "via", "obstacle", "copper"
 
 
 class _Items:
-    """Flat columns of copper/obstacle pieces: core geometry + radius, per layer."""
+    """Flat columns of copper/obstacle pieces: core geometry + radius, per layer; and the
+    via cuts, per adjacent layer pair."""
 
     def __init__(self, design: Design) -> None:
         self.design = design
+        self.rules = _Rules(design)
+        self.tech = self.rules.tech
         self.layer_names = [layer.name for layer in design.layers]
         self.layer_ix = {n: i for i, n in enumerate(self.layer_names)}
         self.net_names: list[str] = [net.name for net in design.nets]
         self.net_ix: dict[str, int] = {n: i for i, n in enumerate(self.net_names)}
         self.core: list[BaseGeometry] = []
         self.radius: list[float] = []
+        self.width: list[float] = []  # width of the shape the piece belongs to (spacing tables)
         self.layer: list[int] = []
         self.net: list[int] = []  # -1 for obstacles
         self.kind: list[str] = []
@@ -232,6 +319,16 @@ class _Items:
         self.n_groups = 0
         self.pin_groups: dict[int, list[tuple[int, str]]] = {}  # net -> [(group, desc)]
         self.routed_nets: set[int] = set()
+        # cuts: geometry, net, pair (lower layer), connectivity group, via instance
+        self.cut_geom: list[BaseGeometry] = []
+        self.cut_net: list[int] = []
+        self.cut_pair: list[int] = []
+        self.cut_group: list[int] = []
+        self.cut_via: list[int] = []  # cuts of one via instance (a DEF via array) share it
+        self.n_vias = 0
+        # boxes whose Shapely geometry is made in one go by `flush` (index, bounds)
+        self._boxes: list[tuple[int, tuple[float, float, float, float]]] = []
+        self._cut_boxes: list[tuple[int, tuple[float, float, float, float]]] = []
 
     def net_id(self, name: str) -> int:
         i = self.net_ix.get(name)
@@ -245,6 +342,10 @@ class _Items:
         self.n_groups += 1
         return self.n_groups - 1
 
+    def new_via(self) -> int:
+        self.n_vias += 1
+        return self.n_vias - 1
+
     def add(
         self,
         net: int,
@@ -254,9 +355,12 @@ class _Items:
         kind: str,
         group: int,
         label: str = "",
+        width: float | None = None,
     ) -> None:
         self.core.append(core)
         self.radius.append(radius)
+        self.width.append(float(width) if width is not None
+                          else (2.0 * radius if radius > 0 else _geom_width(core)))
         self.layer.append(layer)
         self.net.append(net)
         self.kind.append(kind)
@@ -264,6 +368,37 @@ class _Items:
         self.label.append(label)
         if kind in (_WIRE, _VIA, _OTHER):
             self.routed_nets.add(net)
+
+    def add_box(self, net: int, layer: int, bounds, kind: str, group: int | None = None) -> int:
+        """A rectangle (x0, y0, x1, y1); its geometry is made by `flush`."""
+        g = self.new_group() if group is None else group
+        self._boxes.append((len(self.core), tuple(bounds)))
+        self.add(net, layer, None, 0.0, kind, g,  # type: ignore[arg-type]
+                 width=min(bounds[2] - bounds[0], bounds[3] - bounds[1]))
+        return g
+
+    def add_cut_box(self, net: int, pair: int, bounds, via: int | None = None) -> int:
+        self._cut_boxes.append((len(self.cut_geom), tuple(bounds)))
+        return self.add_cut(net, pair, None, via)  # type: ignore[arg-type]
+
+    def flush(self) -> None:
+        """Make the geometry of the boxes added since the last call."""
+        for pending, out in ((self._boxes, self.core), (self._cut_boxes, self.cut_geom)):
+            if pending:
+                b = np.array([bb for _, bb in pending], dtype=float)
+                for (i, _), g in zip(pending, shapely.box(b[:, 0], b[:, 1], b[:, 2], b[:, 3])):
+                    out[i] = g
+                pending.clear()
+
+    def add_cut(self, net: int, pair: int, geom: BaseGeometry, via: int | None = None) -> int:
+        g = self.new_group()
+        self.cut_geom.append(geom)
+        self.cut_net.append(net)
+        self.cut_pair.append(pair)
+        self.cut_group.append(g)
+        self.cut_via.append(self.new_via() if via is None else via)
+        self.routed_nets.add(net)
+        return g
 
     def add_spine(self, net: int, layer: int, pts: Sequence[tuple[float, float]], r: float,
                   kind: str = _WIRE, group: int | None = None) -> int:
@@ -281,9 +416,9 @@ class _Items:
         return g
 
     def add_geometry(self, net: int, layer: int, geom: BaseGeometry, kind: str,
-                     group: int | None = None) -> list[int]:
-        """Polygons as they are; lines and points as wire spines of width wire_width."""
-        r = self.design.rules.wire_width / 2.0
+                     group: int | None = None, width: float | None = None) -> list[int]:
+        """Polygons as they are; lines and points as wire spines of the layer's width."""
+        r = self.rules.width[layer] / 2.0
         groups = []
         for part in shapely.get_parts(geom):
             if part.is_empty:
@@ -291,19 +426,26 @@ class _Items:
             g = self.new_group() if group is None else group
             groups.append(g)
             if isinstance(part, Polygon):
-                self.add(net, layer, part, 0.0, kind, g)
+                self.add(net, layer, part, 0.0, kind, g, width=width)
             elif isinstance(part, LineString):
                 self.add_spine(net, layer, list(part.coords), r, kind, g)
             elif isinstance(part, Point):
                 self.add(net, layer, part, r, kind, g)
             else:  # LinearRing etc.
-                self.add(net, layer, part, 0.0, kind, g)
+                self.add(net, layer, part, 0.0, kind, g, width=width)
         return groups
+
+    def add_via(self, net: int, pair: int, x: float, y: float) -> None:
+        """A whole via of `pair` centred at (x, y): its two metal rectangles and its cut."""
+        v = self.tech.via(pair)
+        assert v is not None
+        self.add_box(net, v.lower, _shifted(v.bottom, x, y), _VIA)
+        self.add_box(net, v.upper, _shifted(v.top, x, y), _VIA)
+        self.add_cut_box(net, pair, _shifted(v.cut, x, y))
 
     def add_design(self) -> None:
         """Pins (as copper of their net) and obstacles from the design."""
         d = self.design
-        r = d.rules.wire_width / 2.0
         for net in d.nets:
             ni = self.net_id(net.name)
             plist = self.pin_groups.setdefault(ni, [])
@@ -317,11 +459,11 @@ class _Items:
                 if pin.shapes:  # a pin of several shapes (LEF ports): one piece of copper
                     for sl, sr in pin.shapes:
                         if sl in self.layer_ix:
-                            self.add(ni, self.layer_ix[sl], box(*sr), 0.0, _PIN, g)
+                            self.add_box(ni, self.layer_ix[sl], sr, _PIN, g)
                 elif pin.rect is not None:
-                    self.add(ni, li, box(*pin.rect), 0.0, _PIN, g)
+                    self.add_box(ni, li, pin.rect, _PIN, g)
                 else:
-                    self.add(ni, li, Point(pin.at), r, _PIN, g)
+                    self.add(ni, li, Point(pin.at), self.rules.width[li] / 2.0, _PIN, g)
                 plist.append((g, desc))
         for k, ob in enumerate(d.obstacles):
             label = f"<obstacle {ob.path or f'obstacles[{k}]'}>"
@@ -331,6 +473,10 @@ class _Items:
                     continue
                 for part in shapely.get_parts(ob.polygon):
                     self.add(-1, li, part, 0.0, _OBST, -1, label)
+
+
+def _shifted(r, x: float, y: float) -> tuple[float, float, float, float]:
+    return (r[0] + x, r[1] + y, r[2] + x, r[3] + y)
 
 
 # --------------------------------------------------------------------------- the check
@@ -354,15 +500,16 @@ class _UnionFind:
 
 
 def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str]) -> CheckReport:
+    items.flush()
     d = items.design
-    spacing = d.rules.spacing
-    limit = spacing - TOL
+    rules = items.rules
     x0, y0, x1, y1 = d.die
     uf = _UnionFind(items.n_groups)
     failed = set(failed_nets)
 
     core = np.array(items.core, dtype=object)
     radius = np.array(items.radius, dtype=float)
+    width = np.array(items.width, dtype=float)
     layer = np.array(items.layer, dtype=int)
     net = np.array(items.net, dtype=int)
     kind = np.array(items.kind, dtype=object)
@@ -371,7 +518,7 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
     is_obst = kind == _OBST
     is_pin = kind == _PIN
 
-    # (4) off-die: a convex die contains a piece iff it contains its real bounding box.
+    # (7) off-die: a convex die contains a piece iff it contains its real bounding box.
     if len(core):
         bounds = shapely.bounds(core)
         ext = bounds + np.stack([-radius, -radius, radius, radius], axis=1)
@@ -398,15 +545,21 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
 
     shorts: dict[tuple[str, str, str], Short] = {}
     viol: dict[tuple[str, str, str], tuple[Spacing, tuple[float, float]]] = {}
+    trees: dict[int, tuple[np.ndarray, shapely.STRtree]] = {}
 
+    # (1, 2) shorts and spacing, layer by layer with the layer's own rules
     for li, lname in enumerate(items.layer_names):
         idx = np.flatnonzero(layer == li)
-        if len(idx) < 2:
+        if not len(idx):
             continue
         cores = core[idx]
         rad = radius[idx]
         tree = shapely.STRtree(cores)
-        qi, qj = tree.query(cores, predicate="dwithin", distance=max(limit, TOUCH) + rad + rad.max())
+        trees[li] = (idx, tree)
+        if len(idx) < 2:
+            continue
+        reach = max(rules.max_spacing[li] - TOL, TOUCH)
+        qi, qj = tree.query(cores, predicate="dwithin", distance=reach + rad + rad.max())
         keep = qi < qj
         a, b = idx[qi[keep]], idx[qj[keep]]
         if not len(a):
@@ -418,8 +571,11 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
             uf.union(int(group[i]), int(group[j]))
         # pairs that matter for shorts/spacing: different owners, at least one routed piece
         diff = ~same & ~(is_obst[a] & is_obst[b])
-        relevant = diff & (routed[a] | routed[b]) & (dist < limit)
-        for i, j, dd in zip(a[relevant], b[relevant], dist[relevant]):
+        cand = diff & (routed[a] | routed[b]) & (dist < max(reach, 2 * TOUCH))
+        a, b, dist = a[cand], b[cand], dist[cand]
+        required = rules.spacing(li, np.maximum(width[a], width[b]))
+        relevant = (dist < required - TOL) | (dist <= TOUCH)
+        for i, j, dd, req in zip(a[relevant], b[relevant], dist[relevant], required[relevant]):
             i, j = int(i), int(j)
             if is_obst[i]:
                 i, j = j, i  # copper first
@@ -437,8 +593,12 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
             key = (ca, cb, lname)
             dd = max(float(dd), 0.0)
             old = viol.get(key)
-            if old is None or dd < old[0].distance:
-                viol[key] = (Spacing(ca, cb, lname, dd, spacing), loc)
+            if old is None or dd - float(req) < old[0].distance - old[0].required:
+                viol[key] = (Spacing(ca, cb, lname, dd, float(req)), loc)
+
+    # (4, 5) cuts: they join their two layers, need their net's metal on both, keep apart
+    if items.cut_geom:
+        _check_cuts(items, report, uf, trees, shorts, core, radius, net, is_obst)
 
     report.shorts.extend(shorts.values())
     for key, (v, loc) in viol.items():
@@ -447,7 +607,7 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
         report.spacing.append(v)
         report.spacing_locations.append(loc)
 
-    # (3) opens
+    # (6) opens
     for ni, pins in items.pin_groups.items():
         name = items.net_names[ni]
         if name in failed or len(pins) < 2:
@@ -474,7 +634,110 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
         pins=int(is_pin.sum()),
         obstacle_pieces=int(is_obst.sum()),
     )
+    if items.cut_geom:
+        report.stats["cuts"] = len(items.cut_geom)
     return report
+
+
+def _check_cuts(items: _Items, report: CheckReport, uf: _UnionFind, trees, shorts,
+                core, radius, net, is_obst) -> None:
+    tech = items.tech
+    cgeom = np.array(items.cut_geom, dtype=object)
+    cnet = np.array(items.cut_net, dtype=int)
+    cpair = np.array(items.cut_pair, dtype=int)
+    cgroup = np.array(items.cut_group, dtype=int)
+    cvia = np.array(items.cut_via, dtype=int)
+    cb = shapely.bounds(cgeom)
+    # the cut less the tolerance: metal may fall short of the cut's edge by `tol`
+    shrunk = shapely.box(np.minimum(cb[:, 0] + TOL, (cb[:, 0] + cb[:, 2]) / 2),
+                         np.minimum(cb[:, 1] + TOL, (cb[:, 1] + cb[:, 3]) / 2),
+                         np.maximum(cb[:, 2] - TOL, (cb[:, 0] + cb[:, 2]) / 2),
+                         np.maximum(cb[:, 3] - TOL, (cb[:, 1] + cb[:, 3]) / 2))
+    sb = shapely.bounds(shrunk)
+    corners = [shapely.points(sb[:, i], sb[:, j]) for i, j in ((0, 1), (2, 1), (0, 3), (2, 3))]
+    centre = np.stack([(cb[:, 0] + cb[:, 2]) / 2, (cb[:, 1] + cb[:, 3]) / 2], axis=1)
+
+    def via_name(c: int) -> str:
+        v = tech.via(int(cpair[c]))
+        return v.name if v is not None else f"pair {int(cpair[c])}"
+
+    for side in (0, 1):  # the lower, then the upper layer of each cut
+        lay = cpair + side
+        for li in np.unique(lay):
+            li = int(li)
+            cs = np.flatnonzero(lay == li)
+            lname = items.layer_names[li] if 0 <= li < len(items.layer_names) else str(li)
+            covered = np.zeros(len(cs), dtype=bool)
+            if li in trees:
+                idx, tree = trees[li]
+                rmax = float(radius[idx].max()) if len(idx) else 0.0
+                qc, qi = tree.query(cgeom[cs], predicate="dwithin", distance=rmax + TOUCH)
+                k = idx[qi]
+                c = cs[qc]
+                keep = ~is_obst[k]
+                k, c, qc = k[keep], c[keep], qc[keep]
+                dist = shapely.distance(core[k], cgeom[c]) - radius[k]
+                same = (net[k] == cnet[c]) & (dist <= TOUCH)
+                for kk, cc in zip(k[same], c[same]):
+                    uf.union(int(cgroup[cc]), int(items.group[kk]))
+                # another net's copper reaching into the cut: the cut joins them
+                inside = ~same & (net[k] >= 0) & (shapely.distance(core[k], shrunk[c]) - radius[k] <= 0)
+                for kk, cc in zip(k[inside], c[inside]):
+                    na, nb = items.net_names[cnet[cc]], items.net_names[net[kk]]
+                    if nb < na:
+                        na, nb = nb, na
+                    shorts.setdefault((na, nb, lname), Short(na, nb, lname, tuple(map(float, centre[cc]))))
+                # enclosure: one piece covering the cut alone (capsules and discs are convex:
+                # they cover a rectangle iff they hold its four corners), else the union
+                ks, cc_, qs = k[same], c[same], qc[same]
+                one = np.zeros(len(ks), dtype=bool)
+                if len(ks):
+                    r = radius[ks]
+                    poly = r <= 0
+                    if poly.any():
+                        one[poly] = shapely.covers(core[ks[poly]], shrunk[cc_[poly]])
+                    if (~poly).any():
+                        far = np.max([shapely.distance(core[ks[~poly]], cn[cc_[~poly]]) for cn in corners],
+                                     axis=0)
+                        one[~poly] = far <= r[~poly] + 1e-9
+                    covered[qs[one]] = True
+                    for q in np.unique(qs[~covered[qs]]):
+                        parts = [core[kk] if radius[kk] <= 0 else core[kk].buffer(radius[kk], quad_segs=64)
+                                 for kk in ks[qs == q]]
+                        if shapely.union_all(parts).covers(shrunk[cs[q]]):
+                            covered[q] = True
+            for q in np.flatnonzero(~covered):
+                cc = int(cs[q])
+                report.enclosure.append(Enclosure(items.net_names[cnet[cc]], via_name(cc), lname,
+                                                  (round(float(centre[cc, 0]), 6), round(float(centre[cc, 1]), 6))))
+
+    # cut spacing, per cut layer
+    worst: dict[tuple[str, str, str], CutSpacing] = {}
+    for pair in np.unique(cpair):
+        v = tech.via(int(pair))
+        need = v.cut_spacing if v is not None else 0.0
+        if need <= 0:
+            continue
+        cs = np.flatnonzero(cpair == pair)
+        if len(cs) < 2:
+            continue
+        tree = shapely.STRtree(cgeom[cs])
+        qi, qj = tree.query(cgeom[cs], predicate="dwithin", distance=need)
+        keep = qi < qj
+        a, b = cs[qi[keep]], cs[qj[keep]]
+        a, b = a[cvia[a] != cvia[b]], b[cvia[a] != cvia[b]]
+        dist = shapely.distance(cgeom[a], cgeom[b])
+        # two overlapping cuts of one net are one (oversized) cut, not two vias
+        bad = (dist < need - TOL) & ~((cnet[a] == cnet[b]) & (dist <= TOUCH))
+        for i, j, dd in zip(a[bad], b[bad], dist[bad]):
+            na, nb = items.net_names[cnet[i]], items.net_names[cnet[j]]
+            if nb < na:
+                na, nb = nb, na
+            key = (na, nb, v.name)
+            if key not in worst or dd < worst[key].distance:
+                worst[key] = CutSpacing(na, nb, v.name, float(dd), float(need),
+                                        _location(cgeom[i], cgeom[j]))
+    report.cut_spacing.extend(worst.values())
 
 
 def _location(a: BaseGeometry, b: BaseGeometry) -> tuple[float, float]:
@@ -495,18 +758,20 @@ def check_result_geometry(
 ) -> CheckReport:
     """Check copper given as geometry: ``nets[net][layer_name]`` is that net's copper.
 
-    Polygons are taken as they are; LineStrings and Points as wire spines of width
-    ``rules.wire_width`` (round caps and joins). Copper of a net on one layer connects where it
-    touches; layers connect only through ``vias[net]``, a list of ``(via_index, square)``
-    (``square`` a polygon, or an (x, y) centre for a square of ``design.vias[i].size``), which
-    is copper on both of the via's layers. Design pins and obstacles are added here.
+    Polygons are taken as they are; LineStrings and Points as wire spines of their layer's
+    width (round caps and joins). Copper of a net on one layer connects where it touches;
+    layers connect only through ``vias[net]``, a list of ``(pair, where)``: the via
+    ``Tech.via(pair)`` joining layers ``pair`` and ``pair + 1``; ``where`` an (x, y) centre
+    (the via's bottom metal, cut and top metal rectangles there), or a polygon that is metal
+    on both layers and the cut. Design pins and obstacles are added here.
     """
     report = report if report is not None else CheckReport()
     items = _Items(design)
     items.add_design()
+    names = {n.name for n in design.nets}
     for name, per_layer in nets.items():
         ni = items.net_id(name)
-        if name not in {n.name for n in design.nets}:
+        if name not in names:
             report.malformed.append(Malformed(f"net {name!r}", "copper of a net not in the design"))
         for lname, geom in per_layer.items():
             li = items.layer_ix.get(lname)
@@ -516,41 +781,28 @@ def check_result_geometry(
             items.add_geometry(ni, li, geom, _OTHER)
     for name, vlist in (vias or {}).items():
         ni = items.net_id(name)
-        for vi, geom in vlist:
-            _add_via(items, report, ni, int(vi), geom)
+        for pair, where in vlist:
+            v = items.tech.via(int(pair))
+            if v is None:
+                report.malformed.append(Malformed(f"via of net {name!r}", f"no via joins layers {pair} and {int(pair) + 1}"))
+                continue
+            if isinstance(where, BaseGeometry):
+                for li in (v.lower, v.upper):
+                    items.add_geometry(ni, li, where, _VIA, items.new_group())
+                items.add_cut(ni, v.pair, where)
+            else:
+                items.add_via(ni, v.pair, float(where[0]), float(where[1]))
     return _check_items(items, report, failed_nets)
-
-
-def _via_layers(design: Design, vi: int) -> tuple[int, int] | None:
-    names = [layer.name for layer in design.layers]
-    vd = design.vias[vi]
-    if vd.lower in names and vd.upper in names:
-        return names.index(vd.lower), names.index(vd.upper)
-    if vi + 1 < len(names):
-        return vi, vi + 1
-    return None
-
-
-def _add_via(items: _Items, report: CheckReport, ni: int, vi: int, geom) -> None:
-    d = items.design
-    if not 0 <= vi < len(d.vias):
-        report.malformed.append(Malformed(f"via of net {items.net_names[ni]!r}", f"no via {vi}"))
-        return
-    if not isinstance(geom, BaseGeometry):
-        x, y = geom
-        h = d.vias[vi].size / 2.0
-        geom = box(x - h, y - h, x + h, y + h)
-    lays = _via_layers(d, vi)
-    if lays is None:
-        report.malformed.append(Malformed(f"via {d.vias[vi].name}", "its layers are not in the design"))
-        return
-    g = items.new_group()
-    for li in lays:
-        items.add_geometry(ni, li, geom, _VIA, group=g)
 
 
 def _dbox(b) -> tuple[float, float, float, float]:
     return (float(b.left), float(b.bottom), float(b.right), float(b.top))
+
+
+def _size_ok(bb, rect) -> bool:
+    # the writer rounds each side of a via rect to the grid on its own: 1 dbu either way
+    return (abs(bb.width() - (rect[2] - rect[0])) <= TOL + 1e-9
+            and abs(bb.height() - (rect[3] - rect[1])) <= TOL + 1e-9)
 
 
 def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> CheckReport:
@@ -576,21 +828,22 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
 
     items = _Items(design)
     items.add_design()
+    tech = items.tech
     design_nets = {n.name for n in design.nets}
-    w = design.rules.wire_width
 
     roles: dict[tuple[int, int], tuple[str, int]] = {}
     for i, layer in enumerate(design.layers):
         L, D = layer.gds
         for role, key in (("wire", (L, D)), ("pin", (L, D + 1)), ("obstacle", (L, D + 2))):
             roles.setdefault(key, (role, i))
-    for i, vd in enumerate(design.vias):
-        if tuple(vd.gds) in roles:
-            report.notes.append(f"via {vd.name} gds {vd.gds} collides with a layer's; read as {roles[tuple(vd.gds)][0]}")
-        roles.setdefault(tuple(vd.gds), ("via", i))
+    for j, vt in enumerate(tech.vias):
+        if vt is None:
+            continue
+        if vt.gds in roles and roles[vt.gds][0] != "via":
+            report.notes.append(f"via {vt.name} gds {vt.gds} collides with a layer's; read as {roles[vt.gds][0]}")
+        roles.setdefault(vt.gds, ("via", j))
 
     unknown_nets: set[str] = set()
-    other_copper = 0
     for lidx in layout.layer_indexes():
         info = layout.get_info(lidx)
         key = (info.layer, info.datatype)
@@ -604,14 +857,14 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
         rname, ri = role
         if rname == "obstacle":
             continue
-        if rname == "via":
-            lname = f"via {design.vias[ri].name}"
-        else:
-            lname = design.layers[ri].name
+        vt: ViaTech | None = tech.via(ri) if rname == "via" else None
+        lname = f"via {vt.name}" if vt is not None else design.layers[ri].name
+        w = 0.0 if vt is not None else items.rules.width[ri]
         it = layout.begin_shapes(top.cell_index(), lidx)
         while not it.at_end():
             shape = it.shape()
             trans = it.dtrans()
+            itrans = it.trans()
             it.next()
             if shape.is_text():
                 continue
@@ -624,27 +877,26 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                     report.unknown.append(Unknown(f"{lname} pins", "pin", _dbox(shape.dbbox().transformed(trans))))
                 continue
             if net is None:
-                k = "wire" if shape.is_path() else ("via" if rname == "via" else ("box" if shape.is_box() else "polygon"))
+                k = "wire" if shape.is_path() else ("via" if vt is not None else ("box" if shape.is_box() else "polygon"))
                 report.unknown.append(Unknown(lname, k, _dbox(shape.dbbox().transformed(trans))))
                 continue
             if net not in design_nets and net not in unknown_nets:
                 unknown_nets.add(net)
                 report.malformed.append(Malformed(f"net {net!r}", "copper of a net not in the design"))
             ni = items.net_id(net)
-            if rname == "via":
-                vd = design.vias[ri]
+            if vt is not None:  # a via cut
                 bb = shape.dbbox().transformed(trans)
-                if not shape.is_box() or abs(bb.width() - vd.size) > TOL or abs(bb.height() - vd.size) > TOL:
+                if not shape.is_box() or not _size_ok(bb, vt.cut):
+                    c = vt.cut
                     report.malformed.append(Malformed(
-                        f"via {vd.name} of net {net!r} at {_fmt_pt((bb.center().x, bb.center().y))}",
-                        f"expected a {vd.size} um square box, got {bb.width():.4f} x {bb.height():.4f}"
-                        + ("" if shape.is_box() else " non-box"),
+                        f"via {vt.name} of net {net!r} at {_fmt_pt((bb.center().x, bb.center().y))}",
+                        f"expected a {c[2] - c[0]:g} x {c[3] - c[1]:g} um cut box, got "
+                        f"{bb.width():.4f} x {bb.height():.4f}" + ("" if shape.is_box() else " non-box"),
                     ))
                 if shape.is_box():
-                    geom = box(*_dbox(bb))
+                    items.add_cut_box(ni, vt.pair, _dbox(bb))
                 else:
-                    geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
-                _add_via(items, report, ni, ri, geom)
+                    items.add_cut(ni, vt.pair, _dpolygon_to_shapely(shape.dpolygon.transformed(trans)))
                 continue
             if shape.is_path():
                 dpath = shape.dpath.transformed(trans)
@@ -655,7 +907,7 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                 elif width > w + TOL:
                     report.malformed.append(Malformed(
                         f"wire of net {net!r} on {lname} at {_fmt_pt(pts[0]) if pts else '?'}",
-                        f"width {width:.4f} um, rules.wire_width is {w} um",
+                        f"width {width:.4f} um, the layer's wire width is {w:g} um",
                     ))
                 if dpath.round and pts:
                     g = items.add_spine(ni, ri, pts, width / 2.0, _WIRE)
@@ -666,23 +918,23 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                         joins = shapely.union_all([Point(p).buffer(2.0 * width) for p in pts[1:-1]])
                         corner = _dpolygon_to_shapely(dpath.polygon()).intersection(joins)
                         if not corner.is_empty:
-                            items.add_geometry(ni, ri, corner, _WIRE, g)
+                            items.add_geometry(ni, ri, corner, _WIRE, g, width=width)
                 else:
                     report.malformed.append(Malformed(
                         f"wire of net {net!r} on {lname} at {_fmt_pt(pts[0]) if pts else '?'}",
                         "path is not round-ended (checked as its exact polygon)",
                     ))
-                    items.add_geometry(ni, ri, _dpolygon_to_shapely(dpath.polygon()), _WIRE)
+                    items.add_geometry(ni, ri, _dpolygon_to_shapely(dpath.polygon()), _WIRE, width=width)
+            elif shape.is_box() and trans.is_ortho():  # via metal, patches: copper as drawn
+                bb = _dbox(shape.dbbox().transformed(trans))
+                bw = min(bb[2] - bb[0], bb[3] - bb[1])
+                if bw < w - TOL:
+                    report.width.append(Width(net, lname, bw, w, ((bb[0] + bb[2]) / 2, (bb[1] + bb[3]) / 2)))
+                items.add_box(ni, ri, bb, _OTHER)
             else:
-                if shape.is_box():
-                    geom = box(*_dbox(shape.dbbox().transformed(trans)))
-                else:
-                    geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
-                other_copper += 1
-                _check_width(report, net, lname, shape.polygon.transformed(it.trans()), layout.dbu, w)
+                geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
+                _check_width(report, net, lname, shape.polygon.transformed(itrans), layout.dbu, w)
                 items.add_geometry(ni, ri, geom, _OTHER)
-    if other_copper:
-        report.notes.append(f"{other_copper} boxes/polygons on wire layers read as copper")
     return _check_items(items, report, failed_nets)
 
 
@@ -699,17 +951,36 @@ def _check_width(report: CheckReport, net: str, lname: str, poly, dbu: float, w:
         report.width.append(Width(net, lname, worst.distance() * dbu, w, (c.x * dbu, c.y * dbu)))
 
 
+def _unescape(name: str) -> str:
+    """A DEF name without its escape backslashes: ``a\\[1\\]`` and ``a[1]`` are one net."""
+    return name.replace("\\", "")
+
+
+def _inst_transforms(inst) -> list:
+    """The placements of a (possibly arrayed) instance, as DCplxTrans."""
+    t = inst.dcplx_trans
+    if not inst.is_regular_array():
+        return [t]
+    a, b = inst.da, inst.db
+    return [db.DCplxTrans(a * i + b * k) * t
+            for i in range(max(inst.na, 1)) for k in range(max(inst.nb, 1))]
+
+
 def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterable[str] = ()) -> CheckReport:
     """Read a routed DEF (with its LEF files) through KLayout's LEF/DEF reader and check it.
 
     Wires are the regular routing of the NETS section: the reader gives each piece as a path
-    or polygon with the net name as property 1 and the ends the DEF asks for (flat at an
-    extension of 0, half a width beyond the point by default, octagons on 45-degree pieces),
-    so the checker takes their exact polygons. Net names are matched through the renaming a
-    DEF needs (`_def_spelling`). Vias are instances of the
-    reader's via cells (`VIA_<name>`); they carry no net name, so a via belongs to the net
-    whose copper it touches (touching two nets is a short). Pins and obstacles come from the
-    design, as for `check_gds`; special nets, cell geometry and IO pin shapes are not read.
+    or polygon with the net name as property 1, the width the DEF or the LEF layer gives and
+    the ends the DEF asks for (flat at an extension of 0, half a width beyond the point by
+    default, octagons on 45-degree pieces), so the checker takes their exact polygons, and
+    checks them with the same per-layer rules as `check_gds`. Net names are matched through
+    the renaming a DEF needs (`_def_spelling`) and its escapes (``a\\[1\\]`` is ``a[1]``, both
+    ways). Vias are instances of the reader's via cells (``VIA_<name>``), drawn from the LEF
+    VIA: metal on the design's layers, cuts on the LEF cut layer between them. They carry no
+    net name, so a via belongs to the net whose copper its metal touches (touching two nets
+    is a short); its cuts are checked as in `check_gds` (enclosure, cut spacing). Pins and
+    obstacles come from the design, as for `check_gds`; special nets, cell geometry and IO
+    pin shapes are not read.
     """
     report = CheckReport()
     opt = db.LoadLayoutOptions()
@@ -730,22 +1001,26 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
     top = layout.top_cell()
     if top is None or not top.name:  # KLayout reads any text as an empty DEF
         raise RuntimeError("no DESIGN statement in it: not a DEF file")
-    if top.name != design.name:
+    if top.name != design.name and _unescape(top.name) != _unescape(design.name):
         report.malformed.append(Malformed("DESIGN", f"is {top.name!r}, the design is {design.name!r}"))
 
     items = _Items(design)
     items.add_design()
     design_nets = {n.name for n in design.nets}
-    from_def: dict[str, str] = {}  # DEF cannot spell every name: the DEF spelling -> the design's
+    # DEF cannot spell every name, and escapes some characters: the DEF spelling, without
+    # escapes -> the design's name
+    from_def: dict[str, str] = {}
     for name in sorted(design_nets):
-        spelt = _def_spelling(name)
-        if spelt != name:
-            if spelt in design_nets or spelt in from_def:
-                report.malformed.append(Malformed(f"net {name!r}", f"its DEF spelling {spelt!r} is "
-                                                  "another net's name: the DEF cannot tell them apart"))
-            from_def.setdefault(spelt, name)
+        keys = {_unescape(name), _unescape(_def_spelling(name))}
+        for k in sorted(keys):
+            other = from_def.get(k)
+            if other is not None and other != name:
+                report.malformed.append(Malformed(f"net {name!r}", f"its DEF spelling {k!r} is also "
+                                                  f"{other!r}'s: the DEF cannot tell them apart"))
+                continue
+            from_def[k] = name
     unknown_nets: set[str] = set()
-    w = design.rules.wire_width
+    rules = items.rules
     dbu = layout.dbu
     layer_of: dict[int, int] = {}
     for lidx in layout.layer_indexes():
@@ -754,6 +1029,7 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             layer_of[lidx] = items.layer_ix[name]
     for lidx, ri in layer_of.items():
         lname = design.layers[ri].name
+        w = rules.width[ri]
         for shape in top.shapes(lidx).each():
             if shape.is_text() or not (shape.is_path() or shape.is_box() or shape.is_polygon()
                                        or shape.is_simple_polygon()):
@@ -763,19 +1039,24 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             if prop is None:
                 report.unknown.append(Unknown(lname, "wire" if shape.is_path() else "polygon", bb))
                 continue
-            net = from_def.get(str(prop), str(prop))
+            net = from_def.get(_unescape(str(prop)), str(prop))
             if net not in design_nets and net not in unknown_nets:
                 unknown_nets.add(net)
                 report.malformed.append(Malformed(f"net {net!r}", "copper of a net not in the design"))
             ni = items.net_id(net)
-            if shape.is_path() and shape.dpath.width < w - TOL:
-                p0 = next(iter(shape.dpath.each_point()))
-                report.width.append(Width(net, lname, shape.dpath.width, w, (p0.x, p0.y)))
-            elif not shape.is_path():
+            geom = _dpolygon_to_shapely(shape.dpolygon)
+            if shape.is_path():
+                sw = shape.dpath.width
+                if sw < w - TOL:
+                    p0 = next(iter(shape.dpath.each_point()))
+                    report.width.append(Width(net, lname, sw, w, (p0.x, p0.y)))
+            else:
                 _check_width(report, net, lname, shape.polygon, dbu, w)
-            items.add(ni, ri, _dpolygon_to_shapely(shape.dpolygon), 0.0, _WIRE, items.new_group())
+                sw = _geom_width(geom) if shape.is_box() or _is_rect(geom) else w
+            items.add(ni, ri, geom, 0.0, _WIRE, items.new_group(), width=sw)
 
-    # vias: one group per instance, on every design layer its cell has metal on
+    # vias: each instance's metal on the design's layers, its cuts on the layers between
+    items.flush()
     obstacles = []
     for li in range(len(design.layers)):
         shapes = [items.core[k] for k in range(len(items.core)) if items.layer[k] == li and items.kind[k] == _OBST]
@@ -784,38 +1065,100 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
     for li in range(len(design.layers)):
         idx = [k for k in range(len(items.core)) if items.layer[k] == li and items.net[k] >= 0]
         trees[li] = (idx, shapely.STRtree([items.core[k] for k in idx]) if idx else None)
+    reach = max(rules.width) if rules.width else 0.0
+    cells: dict[int, tuple[list, list]] = {}  # via cell -> (metal [(layer, geom)], cuts [geom])
+    n_cuts_unpaired = 0
+    placed = []  # (via name, pair, metal [(layer, geom)], cuts [geom])
     for inst in top.each_inst():
         cell = inst.cell
         if not cell.name.startswith(prefix):
             continue
-        trans = inst.dcplx_trans
-        metal = []
-        for lidx, ri in layer_of.items():
-            for shape in cell.shapes(lidx).each():
-                if shape.is_box() or shape.is_polygon() or shape.is_simple_polygon() or shape.is_path():
-                    metal.append((ri, _dpolygon_to_shapely(shape.dpolygon.transformed(trans))))
-        if not metal:
+        if cell.cell_index() not in cells:
+            metal, cuts = [], []
+            for lidx in layout.layer_indexes():
+                ri = layer_of.get(lidx)
+                for shape in cell.shapes(lidx).each():
+                    if shape.is_box() or shape.is_polygon() or shape.is_simple_polygon() or shape.is_path():
+                        (metal if ri is not None else cuts).append((ri, _dpolygon_to_shapely(shape.dpolygon)))
+            cells[cell.cell_index()] = (metal, cuts)
+        metal0, cuts0 = cells[cell.cell_index()]
+        if not metal0:
             continue
+        lays = sorted({ri for ri, _ in metal0})
+        pair = lays[0] if len(lays) == 2 and lays[1] == lays[0] + 1 and items.tech.via(lays[0]) else None
+        for trans in _inst_transforms(inst):
+            mat = _affine(trans)
+            placed.append((cell.name[len(prefix):], pair,
+                           [(ri, shapely.affinity.affine_transform(g, mat)) for ri, g in metal0],
+                           [shapely.affinity.affine_transform(g, mat) for _, g in cuts0]))
+    # a via's net: that of the wire or pin copper its metal touches, directly or through the
+    # vias it touches (a via stack between two layers' wires, or down onto a pin)
+    direct: list[set[int]] = []
+    for _, _, metal, _ in placed:
         nets: set[int] = set()
         for ri, geom in metal:
             idx, tree = trees[ri]
             if tree is None:
                 continue
-            for k in tree.query(geom, predicate="dwithin", distance=w):
+            for k in tree.query(geom, predicate="dwithin", distance=reach):
                 k = idx[int(k)]
                 if shapely.distance(items.core[k], geom) - items.radius[k] <= TOUCH:
                     nets.add(items.net[k])
-        bb = _dbox(inst.dbbox())
+        direct.append(nets)
+    stack = _UnionFind(len(placed))
+    for li in range(len(design.layers)):
+        owner = [v for v, (_, _, metal, _) in enumerate(placed) for ri, _ in metal if ri == li]
+        geoms = [g for _, _, metal, _ in placed for ri, g in metal if ri == li]
+        if len(geoms) < 2:
+            continue
+        qa, qb = shapely.STRtree(geoms).query(geoms, predicate="dwithin", distance=TOUCH)
+        for a, b in zip(qa[qa < qb], qb[qa < qb]):
+            if owner[a] != owner[b]:
+                stack.union(owner[a], owner[b])
+    cluster: dict[int, set[int]] = {}
+    for v, nets in enumerate(direct):
+        cluster.setdefault(stack.find(v), set()).update(nets)
+    for v, (vname, pair, metal, cuts) in enumerate(placed):
+        nets = cluster[stack.find(v)]
         if not nets:
             if all(obstacles[ri] is not None and obstacles[ri].covers(geom) for ri, geom in metal):
                 continue  # part of an obstacle (a special net's via in an imported design)
-            report.unknown.append(Unknown(f"via {cell.name[len(prefix):]}", "via", bb))
+            bb = shapely.bounds(shapely.union_all([g for _, g in metal]))
+            report.unknown.append(Unknown(f"via {vname}", "via", tuple(map(float, bb))))
             continue
-        g = items.new_group()
-        ni = min(nets)  # touching several nets is a short, found below
+        ni = min(direct[v]) if direct[v] else min(nets)  # touching several nets: a short, found below
+        if pair is None or not cuts:  # its metal is all one piece of copper
+            if cuts:
+                n_cuts_unpaired += 1
+            g = items.new_group()
+            for ri, geom in metal:
+                items.add(ni, ri, geom, 0.0, _VIA, g)
+            continue
         for ri, geom in metal:
-            items.add(ni, ri, geom, 0.0, _VIA, g)
+            items.add(ni, ri, geom, 0.0, _VIA, items.new_group())
+        vid = items.new_via()
+        for cg in cuts:
+            items.add_cut(ni, pair, cg, via=vid)
+    if n_cuts_unpaired:
+        report.notes.append(f"{n_cuts_unpaired} vias not between two adjacent design layers: "
+                            "their cuts are not checked")
     return _check_items(items, report, failed_nets)
+
+
+def _affine(t) -> list[float]:
+    """A KLayout DCplxTrans as a Shapely affine matrix [a, b, d, e, xoff, yoff]."""
+    m = db.DCplxTrans(t)
+    p0 = m * db.DPoint(0, 0)
+    px = m * db.DPoint(1, 0)
+    py = m * db.DPoint(0, 1)
+    return [px.x - p0.x, py.x - p0.x, px.y - p0.y, py.y - p0.y, p0.x, p0.y]
+
+
+def _is_rect(g: BaseGeometry) -> bool:
+    if not isinstance(g, Polygon) or g.interiors:
+        return False
+    x0, y0, x1, y1 = g.bounds
+    return abs(g.area - (x1 - x0) * (y1 - y0)) <= 1e-9 * max(1.0, (x1 - x0) * (y1 - y0))
 
 
 def _def_spelling(name: str) -> str:

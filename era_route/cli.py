@@ -85,7 +85,7 @@ def _guard(what: str, body: Callable[[], None]) -> None:
               "(please report it with the design)", EXIT_INTERNAL)
 
 
-def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None):
+def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None, wiring: str | None = None):
     import era_route as er
 
     if design.suffix.lower() == ".def" or lef:  # a placed LEF/DEF design (docs/lefdef.md)
@@ -96,7 +96,7 @@ def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None
         chosen = None if layers is None else (int(layers) if layers.strip().isdigit()
                                               else [x.strip() for x in layers.split(",") if x.strip()])
         try:
-            model = er.load_def(design, lef, layers=chosen)
+            model = er.load_def(design, lef, layers=chosen, **({"wiring": wiring} if wiring else {}))
         except er.DesignError as exc:
             _fail(f"{design}: {exc}")
         except OSError as exc:
@@ -106,6 +106,8 @@ def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None
         return model
     if layers is not None:
         _fail("--layers is for a DEF design (DESIGN.def with --lef)")
+    if wiring is not None:
+        _fail("--wiring is for a DEF design (DESIGN.def with --lef)")
     try:
         return er.load_design(design)
     except er.DesignError as exc:
@@ -145,18 +147,21 @@ def route_command(
     layers: Optional[str] = typer.Option(
         None, "--layers", help="For DESIGN.def: routing layers, a count from the lowest pin layer up or "
                                "comma-separated LEF names [default: see docs/lefdef.md]."),
+    wiring: Optional[str] = typer.Option(
+        None, "--wiring", help="For DESIGN.def: octilinear (45-degree moves on every layer) or manhattan "
+                               "(each layer its LEF preferred direction only) [default: octilinear]."),
 ) -> None:
     """Route DESIGN and write GDS, DEF/LEF, a report and a picture into the output directory."""
     if ripup_passes < 0:
         _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
     route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
-                                               lef, layers, route_opts))
+                                               lef, layers, route_opts, wiring))
 
 
 def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: str, check: bool,
            max_nodes: int | None, quiet: bool, lef: list[Path] | None = None, layers: str | None = None,
-           route_opts: dict | None = None) -> None:
+           route_opts: dict | None = None, wiring: str | None = None) -> None:
     import time
 
     import era_route as er
@@ -174,7 +179,7 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
     _positive(max_nodes, "--max-nodes")
 
     t0 = time.perf_counter()
-    model = _load(design, lef, layers)
+    model = _load(design, lef, layers, wiring)
     t_load = time.perf_counter() - t0
 
     out_dir = out if out is not None else Path.cwd() / f"{model.name}_routed"
@@ -197,15 +202,17 @@ def _writable_dir(out_dir: Path) -> list[Path]:
 
     created = []
     missing = [p for p in [out_dir, *out_dir.parents] if not p.exists()][::-1]
+    probe = out_dir / f".era-route-probe-{os.getpid()}"
     try:
         if out_dir.exists() and not out_dir.is_dir():
             raise NotADirectoryError(20, "exists and is not a directory")
         for p in missing:
             p.mkdir()
             created.append(p)
-        probe = out_dir / f".era-route-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        try:
+            probe.write_bytes(b"")
+        finally:  # also when Ctrl-C comes while the probe exists: it must not keep the folder
+            probe.unlink(missing_ok=True)
     except OSError as exc:
         _remove_if_empty(created)
         _fail(f"-o {out_dir}: cannot write there: {exc.strerror or exc}")

@@ -3,9 +3,11 @@
 Geometry (cell pin shapes, cell OBS, IO pin shapes, special-net wiring and vias, routing
 blockages) comes from KLayout's LEF/DEF reader; connectivity (COMPONENTS, PINS, NETS,
 SPECIALNETS), the DEF units, the die and the TRACKS come from a small tokenizer over the
-DEF text; the routing layers (width, spacing, pitch, direction) and the fixed VIA
-definitions from a small tokenizer over the LEF technology. See docs/lefdef.md for the
-decisions (one node grid for all layers, one width and spacing, which layers are routed).
+DEF text; the routing layers (per layer: width, minimum spacing, SPACINGTABLE, pitch,
+direction), the cut layers' spacing, the fixed VIA definitions and the VIARULE GENERATE
+rules from a small tokenizer over the LEF technology. See docs/lefdef.md for the decisions
+(every LEF routing layer with its own rules, one via per layer pair with its real
+rectangles, one node grid for all layers, the wiring modes, the spelling of net names).
 
 The result is an `ImportedDesign`: a `model.Design` (so `route`, `check_gds` and every
 writer take it as is) that also carries the input DEF text and what the routed-DEF writer
@@ -25,15 +27,17 @@ from typing import Iterator, Sequence
 from shapely.geometry import box
 
 from .errors import DesignError
-from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
 
-__all__ = ["ImportedDesign", "DefSource", "LefLayer", "LefVia", "load_def", "parse_lef_tech",
-           "parse_def", "DEFAULT_MAX_NODES", "WIDTH_RATIO", "VIA_RATIO"]
+__all__ = ["ImportedDesign", "DefSource", "LefLayer", "LefVia", "LefViaRule", "load_def", "parse_lef_tech",
+           "parse_def", "unescape", "DEFAULT_MAX_NODES", "WIRING_MODES", "DEFAULT_WIRING"]
 
 DEFAULT_MAX_NODES = 40_000_000  # the grid coarsens (pitch doubles) until it fits
-WIDTH_RATIO = 1.5  # default layer stack: up to the last layer at most this much wider/spaced
-VIA_RATIO = 2.0  # ... and whose via from the layer below is at most this much the lowest via
 DEFAULT_VIA_COST = 3.0
+#: `load_def(wiring=...)`: "octilinear" (all eight moves on every layer) or "manhattan" (each
+#: layer its LEF preferred direction only; a layer without DIRECTION horizontal and vertical).
+WIRING_MODES = ("octilinear", "manhattan")
+DEFAULT_WIRING = "octilinear"
 
 _TOKEN = re.compile(r'"[^"]*"|;|[^\s;]+')
 
@@ -75,7 +79,9 @@ class LefLayer:
     direction: str = ""  # HORIZONTAL / VERTICAL ("" if not given)
     pitch: float = 0.0
     width: float = 0.0
-    spacing: float = 0.0
+    spacing: float = 0.0  # minimum spacing: plain SPACING or the first SPACINGTABLE entry
+    # SPACINGTABLE PARALLELRUNLENGTH: (run lengths, widths, rows of spacings per width)
+    spacing_table: tuple[tuple[float, ...], tuple[float, ...], tuple[tuple[float, ...], ...]] | None = None
 
 
 @dataclass(frozen=True)
@@ -86,10 +92,25 @@ class LefVia:
     generated: bool = False  # a VIARULE-form via (not a fixed one)
 
 
+@dataclass(frozen=True)
+class LefViaRule:
+    """A ``VIARULE ... GENERATE``: per metal layer its enclosure of the cut (``ENCLOSURE a b``,
+    or the LEF 5.5 ``DIRECTION`` / ``OVERHANG`` / ``METALOVERHANG`` form as (along, across,
+    direction)), and the cut layer's rectangle and array spacing."""
+
+    name: str
+    default: bool
+    metals: tuple[tuple[str, tuple[float, float], str], ...]  # (layer, (a, b), direction or "")
+    cut_layer: str
+    cut: tuple[float, float, float, float]
+    cut_pitch: tuple[float, float] = (0.0, 0.0)
+
+
 @dataclass
 class LefTech:
     layers: list[LefLayer] = field(default_factory=list)  # file order (bottom to top)
     vias: list[LefVia] = field(default_factory=list)
+    rules: list[LefViaRule] = field(default_factory=list)  # VIARULE GENERATE
     warnings: list[str] = field(default_factory=list)
 
 
@@ -122,6 +143,12 @@ def parse_lef_tech(texts: Sequence[tuple[str, str]]) -> LefTech:
                 if name not in seen_vias:
                     seen_vias.add(name)
                     tech.vias.append(via)
+                i = j
+            elif t == "VIARULE" and i + 2 < n and toks[i + 2].upper() == "GENERATE":
+                name = toks[i + 1]
+                j, rule = _lef_viarule(toks, i + 2, name, fname)
+                if rule is not None and all(r.name != name for r in tech.rules):
+                    tech.rules.append(rule)
                 i = j
             elif t == "BEGINEXT":
                 while i < n and toks[i].upper() != "ENDEXT":
@@ -169,6 +196,7 @@ def _statements(toks: list[str], i: int, name: str) -> tuple[int, list[list[str]
 def _lef_layer(toks: list[str], i: int, name: str, fname: str) -> tuple[int, LefLayer]:
     j, stmts = _statements(toks, i, name)
     kind, direction, pitch, width, spacing = "", "", 0.0, 0.0, None
+    table = None
     for st in stmts:
         if not st:
             continue
@@ -187,12 +215,73 @@ def _lef_layer(toks: list[str], i: int, name: str, fname: str) -> tuple[int, Lef
             spacing = v if spacing is None else min(spacing, v)
         elif key == "SPACINGTABLE":
             up = [t.upper() for t in st]
-            if "PARALLELRUNLENGTH" in up and "WIDTH" in up:
-                k = up.index("WIDTH")  # the first row: width 0, shortest run length
-                if k + 2 < len(st):
-                    v = _num(st[k + 2], where)
+            if len(up) > 1 and up[1] == "PARALLELRUNLENGTH" and "WIDTH" in up:
+                k = up.index("WIDTH")
+                lengths = tuple(_num(v, where) for v in st[2:k])
+                widths: list[float] = []
+                rows: list[tuple[float, ...]] = []
+                while k < len(st) and up[k] == "WIDTH":
+                    vals = []
+                    m = k + 1
+                    while m < len(st) and up[m] != "WIDTH":
+                        vals.append(_num(st[m], where))
+                        m += 1
+                    if len(vals) != len(lengths) + 1:  # not a table this reader understands
+                        widths, rows = [], []
+                        break
+                    widths.append(vals[0])
+                    rows.append(tuple(vals[1:]))
+                    k = m
+                if lengths and rows:
+                    if table is None:  # the first PARALLELRUNLENGTH table of the layer
+                        table = (lengths, tuple(widths), tuple(rows))
+                    v = rows[0][0]  # the first row: width 0, shortest run length
                     spacing = v if spacing is None else min(spacing, v)
-    return j, LefLayer(name, kind, direction, pitch, width, spacing or 0.0)
+    return j, LefLayer(name, kind, direction, pitch, width, spacing or 0.0, table)
+
+
+def _lef_viarule(toks: list[str], i: int, name: str, fname: str) -> tuple[int, LefViaRule | None]:
+    """A VIARULE GENERATE block (i at GENERATE); None for a rule this importer cannot use."""
+    j, stmts = _statements(toks, i, name)
+    default = False
+    layers: list[dict] = []
+    for st in stmts:
+        while st and st[0].upper() in ("GENERATE", "DEFAULT"):
+            default = default or st[0].upper() == "DEFAULT"
+            st = st[1:]
+        if not st:
+            continue
+        key = st[0].upper()
+        where = f"{fname}: VIARULE {name} {key}"
+        if key == "LAYER" and len(st) > 1:
+            layers.append({"name": st[1]})
+        elif not layers:
+            continue
+        elif key == "ENCLOSURE" and len(st) > 2:
+            layers[-1]["enc"] = (_num(st[1], where), _num(st[2], where))
+        elif key == "DIRECTION" and len(st) > 1:
+            layers[-1]["dir"] = st[1].upper()
+        elif key == "OVERHANG" and len(st) > 1:
+            layers[-1]["over"] = _num(st[1], where)
+        elif key == "METALOVERHANG" and len(st) > 1:
+            layers[-1]["mover"] = _num(st[1], where)
+        elif key == "RECT" and len(st) > 4:
+            x0, y0, x1, y1 = (_num(v, where) for v in st[-4:])
+            layers[-1]["rect"] = (min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
+        elif key == "SPACING" and len(st) > 3:
+            layers[-1]["pitch"] = (_num(st[1], where), _num(st[3], where))
+    cuts = [d for d in layers if "rect" in d]
+    metals = [d for d in layers if "rect" not in d]
+    if len(cuts) != 1 or len(metals) != 2:
+        return j, None
+    out = []
+    for d in metals:
+        if "enc" in d:
+            out.append((d["name"], d["enc"], ""))
+        else:  # LEF 5.5: OVERHANG along the layer's DIRECTION, METALOVERHANG across it
+            out.append((d["name"], (d.get("over", 0.0), d.get("mover", 0.0)), d.get("dir", "")))
+    c = cuts[0]
+    return j, LefViaRule(name, default, tuple(out), c["name"], c["rect"], c.get("pitch", (0.0, 0.0)))
 
 
 def _lef_via(toks: list[str], i: int, name: str) -> tuple[int, LefVia]:
@@ -257,6 +346,7 @@ class DefInfo:
     io_pins: dict[str, tuple[str, str]] = field(default_factory=dict)  # pin -> (net, use)
     nets: list[DefNet] = field(default_factory=list)
     special: list[str] = field(default_factory=list)
+    via_names: set[str] = field(default_factory=set)  # the DEF's own VIAS
     sections: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
@@ -366,6 +456,8 @@ def parse_def(text: str, where: str = "DEF") -> DefInfo:
                     info.nets.append(_def_net(st))
             elif T == "SPECIALNETS":
                 info.special = [st[1] for st in items if len(st) > 1]
+            elif T == "VIAS":
+                info.via_names = {st[1] for st in items if len(st) > 1 and st[0] == "-"}
             note = _IGNORED_SECTIONS.get(T)
             if note and items:
                 info.warnings.append(f"DEF: {note} ({len(items)} item(s))")
@@ -434,9 +526,14 @@ class DefSource:
     lef_paths: tuple[str, ...]
     text: str
     units: int  # DEF database units per um
-    via_names: tuple[str, ...]  # LEF via used for design.vias[i]
+    via_names: tuple[str, ...]  # LEF via (or generated via) used for design.vias[i]
     skipped_nets: tuple[str, ...]  # NETS entries not routed (power, single pin, pre-routed)
     warnings: tuple[str, ...]
+    # vias made from a VIARULE GENERATE (no fixed LEF via for the pair): (name, ((layer,
+    # rect um), ...) bottom, cut, top); the routed DEF defines the ones it uses in VIAS
+    generated_vias: tuple[tuple[str, tuple[tuple[str, tuple[float, float, float, float]], ...]], ...] = ()
+    wiring: str = DEFAULT_WIRING
+    fine: bool = False  # some layer's width + spacing is more than the pitch
 
 
 @dataclass(frozen=True)
@@ -462,24 +559,36 @@ def _read(path: str, what: str) -> str:
         raise DesignError("", f"cannot read {what} file {path!r}: {exc.strerror or exc}") from None
 
 
-def _key(name: str) -> str:
-    """A DEF/LEF name without escape backslashes (KLayout reports names unescaped)."""
+def unescape(name: str) -> str:
+    """A DEF/LEF name without its escape backslashes, as KLayout's reader reports it
+    (``a\\[1\\]`` -> ``a[1]``). The imported design keeps the DEF spelling; this is how a
+    reader of the routed DEF spells it back."""
     return name.replace("\\", "")
+
+
+_key = unescape
 
 
 def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike], *,
              layers: int | Sequence[str] | None = None, pitch: float | None = None,
-             via_cost: float = DEFAULT_VIA_COST, max_nodes: int = DEFAULT_MAX_NODES) -> ImportedDesign:
+             via_cost: float = DEFAULT_VIA_COST, max_nodes: int = DEFAULT_MAX_NODES,
+             wiring: str = DEFAULT_WIRING) -> ImportedDesign:
     """Import a placed DEF with its LEF files (technology first, then cells).
 
-    layers: the routing layers to use: None = from the lowest layer holding a signal pin up
-    to the last one whose WIDTH and SPACING are at most `WIDTH_RATIO` times the lowest's and
-    whose via from the layer below is at most `VIA_RATIO` times the lowest via;
-    an int = that many from the lowest pin layer; or a list of LEF layer names.
-    pitch: node pitch in um (default: the gcd of the TRACKS steps if >= (width + spacing) / 4,
-    else the divisor of the smallest TRACKS step nearest above (width + spacing) / 2; doubled
-    until the grid has at most `max_nodes` nodes). See docs/lefdef.md.
-    Raises `DesignError` for input that cannot be imported; everything imported only
+    Every routing layer gets its own LEF WIDTH, minimum SPACING, SPACINGTABLE and DIRECTION;
+    every adjacent pair its via (a fixed LEF VIA with its real rectangles, else one made from
+    a VIARULE GENERATE). See docs/lefdef.md.
+    layers: the routing layers to use: None = every routing layer of the LEF stack; an int =
+    that many from the lowest pin layer; or a list of adjacent LEF layer names. A terminal
+    whose pin shapes are all on layers not routed is mapped onto the nearest routed layer
+    (with a warning).
+    pitch: node pitch in um (default: the gcd of the TRACKS steps if >= (w + s) / 4 of the
+    lowest routed layer, else the divisor of that layer's TRACKS step nearest above its
+    (w + s) / 2; doubled until the grid has at most `max_nodes` nodes).
+    wiring: "octilinear" (default: all eight moves on every layer) or "manhattan" (each
+    layer its LEF preferred direction only, wrong-way banned).
+    Net names are kept as the DEF spells them (escapes included; `unescape` gives KLayout's
+    reading). Raises `DesignError` for input that cannot be imported; everything imported only
     approximately is listed in `design.warnings`.
     """
     import klayout.db as db
@@ -498,9 +607,6 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
     routing = [ly for ly in tech.layers if ly.type == "ROUTING"]
     if not routing:
         raise DesignError("--lef", "the LEF files define no TYPE ROUTING layer (give the technology LEF)")
-    for ly in routing:
-        if ly.width <= 0:
-            raise DesignError("--lef", f"routing layer {ly.name} has no WIDTH")
 
     # geometry through KLayout -------------------------------------------------------
     opt = db.LoadLayoutOptions()
@@ -631,27 +737,8 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
     # which layers to route on ----------------------------------------------------------
     pin_layers = {lay for (_, terms) in routable for (_, key) in terms for lay, _ in pins.get(key, [])}
     lowest = min((routing_names.index(lay) for lay in pin_layers), default=0)
-    if layers is None:
-        chosen = [routing[lowest]]
-        first_via = None
-        for ly in routing[lowest + 1:]:
-            rest = ", ".join(x.name for x in routing[routing.index(ly):])
-            if ly.width > WIDTH_RATIO * routing[lowest].width + 1e-12 or \
-                    ly.spacing > WIDTH_RATIO * max(routing[lowest].spacing, 1e-12) + 1e-12:
-                warnings.append(f"layers {rest} not routed (width {ly.width:g} / spacing {ly.spacing:g} um: "
-                                f"more than {WIDTH_RATIO:g}x the {routing[lowest].name} rules; the model "
-                                "has one width for all layers; --layers overrides)")
-                break
-            via = _pick_via(tech, chosen[-1].name, ly.name)
-            if via is None:
-                warnings.append(f"layers {rest} not routed: no fixed VIA from {chosen[-1].name} to {ly.name}")
-                break
-            first_via = via[1] if first_via is None else first_via
-            if via[1] > VIA_RATIO * first_via + 1e-12:
-                warnings.append(f"layers {rest} not routed (the via {via[0].name} to {ly.name} is "
-                                f"{via[1]:g} um, more than {VIA_RATIO:g}x the lowest via; --layers overrides)")
-                break
-            chosen.append(ly)
+    if layers is None:  # every routing layer of the LEF stack
+        chosen = list(routing)
     elif isinstance(layers, int):
         if not 1 <= layers <= len(routing) - lowest:
             raise DesignError("--layers", f"expected 1..{len(routing) - lowest} layers from "
@@ -661,39 +748,101 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         bad = [x for x in layers if x not in routing_names]
         if bad:
             raise DesignError("--layers", f"unknown routing layer(s) {bad}; the LEF has {routing_names}")
-        idx = sorted(routing_names.index(x) for x in layers)
+        if not layers:
+            raise DesignError("--layers", "no routing layer given")
+        idx = sorted(set(routing_names.index(x) for x in layers))
         if idx != list(range(idx[0], idx[-1] + 1)):
             raise DesignError("--layers", "the routing layers must be adjacent in the LEF stack")
         chosen = [routing[k] for k in idx]
-    if routing_names.index(chosen[0].name) > lowest:
-        warnings.append(f"signal pins on {routing[lowest].name} are below the routed layers: "
-                        "those terminals cannot be reached")
     chosen_names = [ly.name for ly in chosen]
-    w = max(ly.width for ly in chosen)
+    for ly in chosen:
+        if ly.width <= 0:
+            raise DesignError("--lef", f"routing layer {ly.name} has no WIDTH")
+        if ly.spacing <= 0:
+            raise DesignError("--lef", f"routing layer {ly.name} has no SPACING (or SPACINGTABLE)")
+    if wiring not in WIRING_MODES:
+        raise DesignError("--wiring", f"expected one of {', '.join(WIRING_MODES)}, got {wiring!r}")
+
+    model_layers = []
+    for k, ly in enumerate(chosen):
+        direction = {"HORIZONTAL": "horizontal", "VERTICAL": "vertical"}.get(ly.direction)
+        if wiring == "octilinear":
+            moves = "all"
+        else:  # manhattan: the preferred direction only (wrong-way banned); no DIRECTION: H and V
+            moves = direction or "manhattan"
+        table = None
+        if ly.spacing_table is not None:
+            lengths, widths, rows = ly.spacing_table
+            table = SpacingTable(lengths=lengths, widths=widths, spacings=rows)
+        model_layers.append(Layer(name=ly.name, gds=(10 * (k + 1), 0), directions=moves, width=ly.width,
+                                  spacing=ly.spacing, direction=direction, spacing_table=table))
+    w = max(ly.width for ly in chosen)  # Rules: the defaults, the widest (read through era_route.tech)
     s = max(ly.spacing for ly in chosen)
-    if s <= 0:
-        raise DesignError("--lef", f"no SPACING found for the routing layers {chosen_names}")
 
     # vias ---------------------------------------------------------------------------------
+    cut_between: dict[tuple[str, str], LefLayer] = {}
+    below = None
+    pending: LefLayer | None = None
+    for ly in tech.layers:
+        if ly.type == "ROUTING":
+            if below is not None and pending is not None:
+                cut_between[(below, ly.name)] = pending
+            below, pending = ly.name, None
+        elif ly.type == "CUT" and pending is None:
+            pending = ly
+    by_name = {ly.name: ly for ly in tech.layers}
     vias: list[ViaDef] = []
     via_names: list[str] = []
+    generated: list[tuple[str, tuple[tuple[str, tuple[float, float, float, float]], ...]]] = []
+    taken = {v.name for v in tech.vias} | set(info.via_names)
     for k in range(len(chosen) - 1):
-        lo, up = chosen[k].name, chosen[k + 1].name
-        best = _pick_via(tech, lo, up)
-        if best is None:
-            raise DesignError("--lef", f"no fixed VIA between {lo} and {up} in the LEF files "
-                              "(VIARULE GENERATE vias are not supported)")
-        v, size = best
-        vias.append(ViaDef(name=f"V{k + 1}_{v.name}", gds=(10 * (k + 1) + 5, 0), size=size,
-                           lower=lo, upper=up))
-        via_names.append(v.name)
-    model_layers = tuple(Layer(name=ly.name, gds=(10 * (k + 1), 0)) for k, ly in enumerate(chosen))
+        lo, up = chosen[k], chosen[k + 1]
+        cut_layer = cut_between.get((lo.name, up.name))
+        cut_spacing = cut_layer.spacing if cut_layer is not None else 0.0
+        best = _pick_via(tech, lo, up, cut_layer.name if cut_layer is not None else None)
+        if best is None and cut_layer is not None:  # a via through a cut layer named elsewhere
+            best = _pick_via(tech, lo, up, None)
+        if best is not None:
+            name, bottom, cut, top, cname = best
+        else:
+            rule = _generate_via(tech, lo, up, by_name)
+            if rule is None:
+                raise DesignError("--lef", f"no VIA and no VIARULE GENERATE between {lo.name} and {up.name} "
+                                  "in the LEF files")
+            rname, bottom, cut, top, cname = rule
+            name = rname
+            n = 0
+            while name in taken:
+                n += 1
+                name = f"{rname}_{n}"
+            taken.add(name)
+            generated.append((name, ((lo.name, bottom), (cname, cut), (up.name, top))))
+            warnings.append(f"no fixed VIA between {lo.name} and {up.name}: via {name} generated from "
+                            f"VIARULE {rname} (cut {_rect_text(cut)}, {lo.name} {_rect_text(bottom)}, "
+                            f"{up.name} {_rect_text(top)}); the routed DEF defines it in VIAS")
+            if cut_layer is None or cut_layer.name != cname:
+                cut_spacing = by_name[cname].spacing if cname in by_name else cut_spacing
+        grown = []
+        for metal, ly in ((bottom, lo), (top, up)):
+            if min(metal[2] - metal[0], metal[3] - metal[1]) < ly.width - 1e-9:
+                wide = _widened(metal, ly.width)
+                warnings.append(f"via {name}: its {ly.name} metal {_rect_text(metal)} is narrower than the "
+                                f"{ly.name} wire width {ly.width:g} um: modelled as {_rect_text(wide)} (the "
+                                "wire that lands there covers it); the routed DEF writes the LEF via")
+                metal = wide
+            grown.append(metal)
+        bottom, top = grown
+        size = 2.0 * max(abs(c) for r in (bottom, top) for c in r)
+        vias.append(ViaDef(name=f"V{k + 1}_{name}", gds=(10 * (k + 1) + 5, 0), size=size,
+                           lower=lo.name, upper=up.name, bottom=bottom, cut=cut, top=top,
+                           cut_spacing=cut_spacing))
+        via_names.append(name)
 
     # grid -------------------------------------------------------------------------------
     die = info.die
     assert die is not None
     if pitch is None:
-        pitch_u, ox, oy = _auto_grid(info, chosen, units, w, s, die, len(chosen), max_nodes, warnings)
+        pitch_u, ox, oy = _auto_grid(info, chosen, units, die, len(chosen), max_nodes, warnings)
         p = pitch_u / units
     else:
         if not pitch > 0:
@@ -701,16 +850,23 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         p = pitch
         ox, oy = die[0] + p / 2.0, die[1] + p / 2.0
         ox, oy = _origin_from_tracks(info, chosen, p, die, units, (ox, oy))
+    fine = any(ly.width + ly.spacing > p * (1.0 + 1e-9) for ly in chosen)
 
     # pins, obstacles --------------------------------------------------------------------
+    mapped: dict[tuple[str, str], list[str]] = {}  # (pin layer, routed layer it is mapped to) -> terminals
     nets: list[Net] = []
     for name, terms in routable:
         npins = []
         for label, key in terms:
             shapes = [(lay, r) for lay, r in pins.get(key, []) if lay in chosen_names]
+            if not shapes and pins.get(key):  # only on layers not routed: onto the nearest routed layer
+                shapes = []
+                for lay, r in pins[key]:
+                    onto = _nearest_layer(routing_names.index(lay), chosen, routing_names)
+                    mapped.setdefault((lay, onto), []).append(f"{name}/{label}")
+                    shapes.append((onto, r))
             if not shapes:
-                why = "has no pin shapes" if key not in pins else "has pin shapes only on layers not routed"
-                warnings.append(f"net {name} not routed: terminal {label} {why}")
+                warnings.append(f"net {name} not routed: terminal {label} has no pin shapes")
                 skipped.append(name)
                 npins = []
                 break
@@ -718,6 +874,10 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         if npins:
             used_terms.update(key for _, key in terms)
             nets.append(Net(name=name, pins=tuple(npins), path=f"NETS {name}"))
+    for (lay, onto), labels in sorted(mapped.items()):
+        warnings.append(f"{len(labels)} terminal(s) with pin shapes only on {lay}, which is not routed, are "
+                        f"mapped onto {onto} (a pin-access via stack is assumed, not drawn): "
+                        f"{', '.join(labels[:5])}{' ...' if len(labels) > 5 else ''}")
 
     obstacles: list[Obstacle] = []
     for lay, g, label in blocks:
@@ -730,38 +890,124 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
             if lay in chosen_names:
                 obstacles.append(Obstacle(polygon=box(*r), layer=lay, path=f"{key[0]}/{key[1]} (pin)"))
 
+    grid_kw = {"fine": fine} if "fine" in getattr(GridSpec, "__dataclass_fields__", {}) else {}
     design = ImportedDesign(
         name=_design_name(info.design or Path(dpath).stem),
         units="um",
         die=die,
-        grid=GridSpec(pitch=p, origin=(ox, oy)),
+        grid=GridSpec(pitch=p, origin=(ox, oy), **grid_kw),
         rules=Rules(wire_width=w, spacing=s, via_cost=via_cost),
-        layers=model_layers,
+        layers=tuple(model_layers),
         vias=tuple(vias),
         obstacles=tuple(obstacles),
         nets=tuple(nets),
         source=dpath,
         imported=DefSource(def_path=dpath, lef_paths=tuple(lpaths), text=text, units=units,
                            via_names=tuple(via_names), skipped_nets=tuple(skipped),
-                           warnings=tuple(warnings)),
+                           warnings=tuple(warnings), generated_vias=tuple(generated),
+                           wiring=wiring, fine=fine),
     )
     return design
 
 
-def _pick_via(tech: LefTech, lo: str, up: str) -> tuple[LefVia, float] | None:
-    """The fixed via from `lo` to `up` the router uses, and its square: DEFAULT vias first,
-    then the smallest square (centred on the via origin) holding its metal on both layers."""
+def _rect_text(r) -> str:
+    return "(" + " ".join(f"{v:g}" for v in r) + ")"
+
+
+def _nearest_layer(index: int, chosen, routing_names: list[str]) -> str:
+    """The routed layer nearest (in the LEF stack) to the layer at `index`; below wins a tie."""
+    return min(chosen, key=lambda ly: (abs(routing_names.index(ly.name) - index),
+                                       routing_names.index(ly.name))).name
+
+
+def _widened(r, width: float) -> tuple[float, float, float, float]:
+    """Rectangle r grown about its centre to at least `width` on both sides."""
+    out = list(r)
+    for a, b in ((0, 2), (1, 3)):
+        short = width - (out[b] - out[a])
+        if short > 1e-12:
+            out[a] -= short / 2.0
+            out[b] += short / 2.0
+    return tuple(round(v, 9) for v in out)  # type: ignore[return-value]
+
+
+def _bbox(rects) -> tuple[float, float, float, float]:
+    return (min(r[0] for r in rects), min(r[1] for r in rects), max(r[2] for r in rects), max(r[3] for r in rects))
+
+
+def _along(r, direction: str) -> bool:
+    """Whether rectangle r is elongated along the preferred `direction` (or square)."""
+    w, h = r[2] - r[0], r[3] - r[1]
+    if direction == "HORIZONTAL":
+        return w >= h - 1e-12
+    if direction == "VERTICAL":
+        return h >= w - 1e-12
+    return True
+
+
+def _via_key(default: bool, bottom, top, lo: LefLayer, up: LefLayer, name: str):
+    """Sort key of a via candidate: metal at least the wire widths first, then DEFAULT, then
+    the smallest metal area (both layers), then metal along each layer's preferred
+    direction, then the smallest extent, then the name."""
+    def area(r):
+        return (r[2] - r[0]) * (r[3] - r[1])
+
+    fits = all(min(r[2] - r[0], r[3] - r[1]) >= ly.width - 1e-9 for r, ly in ((bottom, lo), (top, up)))
+    along = _along(bottom, lo.direction) + _along(top, up.direction)
+    extent = max(abs(c) for r in (bottom, top) for c in r)
+    return (not fits, not default, round(area(bottom) + area(top), 9), -along, round(extent, 9), name)
+
+
+def _pick_via(tech: LefTech, lo: LefLayer, up: LefLayer, cut_layer: str | None):
+    """The fixed LEF via joining `lo` and `up` the router uses, as (name, bottom, cut, top,
+    cut layer) with each rectangle the bounding box of the via's shapes on that layer (see
+    `_via_key` for the choice); None if the LEF has none."""
     best = None
     for v in tech.vias:
         lays = {lay for lay, _ in v.rects}
-        if v.generated or not ({lo, up} <= lays) or len(lays - {lo, up}) != 1:
+        if v.generated or not ({lo.name, up.name} <= lays) or len(lays - {lo.name, up.name}) != 1:
             continue
-        metal = [r for lay, r in v.rects if lay in (lo, up)]
-        half = max(max(abs(x0), abs(y0), abs(x1), abs(y1)) for x0, y0, x1, y1 in metal)
-        key = (not v.default, half, v.name)
+        (cname,) = lays - {lo.name, up.name}
+        if cut_layer is not None and cname != cut_layer:
+            continue
+        bottom = _bbox([r for lay, r in v.rects if lay == lo.name])
+        top = _bbox([r for lay, r in v.rects if lay == up.name])
+        cut = _bbox([r for lay, r in v.rects if lay == cname])
+        if not all(r[0] <= 1e-9 and r[1] <= 1e-9 and r[2] >= -1e-9 and r[3] >= -1e-9 for r in (bottom, top)):
+            continue  # metal not over the via origin: the wires could not meet it there
+        key = _via_key(v.default, bottom, top, lo, up, v.name)
         if best is None or key < best[0]:
-            best = (key, v, 2.0 * half)
-    return None if best is None else (best[1], best[2])
+            best = (key, (v.name, bottom, cut, top, cname))
+    return None if best is None else best[1]
+
+
+def _generate_via(tech: LefTech, lo: LefLayer, up: LefLayer, by_name: dict[str, LefLayer]):
+    """A single-cut via from a VIARULE GENERATE joining `lo` and `up`: the rule's cut, each
+    metal the cut grown by the rule's enclosure (its larger overhang along the layer's
+    preferred direction) and at least the layer's wire width wide. (rule name, bottom, cut,
+    top, cut layer) of the best rule by `_via_key`, or None."""
+    best = None
+    for rule in tech.rules:
+        metals = {m[0]: m for m in rule.metals}
+        if set(metals) != {lo.name, up.name}:
+            continue
+        c = rule.cut
+        rects = []
+        for ly in (lo, up):
+            _, (a, b), rdir = metals[ly.name]
+            if rdir:  # LEF 5.5 form: a = OVERHANG along the rule's DIRECTION, b across it
+                ex, ey = (a, b) if rdir == "HORIZONTAL" else (b, a)
+            elif ly.direction == "VERTICAL":
+                ex, ey = min(a, b), max(a, b)
+            elif ly.direction == "HORIZONTAL":
+                ex, ey = max(a, b), min(a, b)
+            else:
+                ex, ey = a, b
+            rects.append(_widened((c[0] - ex, c[1] - ey, c[2] + ex, c[3] + ey), ly.width))
+        key = _via_key(rule.default, rects[0], rects[1], lo, up, rule.name)
+        if best is None or key < best[0]:
+            best = (key, (rule.name, rects[0], c, rects[1], rule.cut_layer))
+    return None if best is None else best[1]
 
 
 def _design_name(name: str) -> str:
@@ -810,15 +1056,17 @@ def _steps(info: DefInfo, chosen, units: int, only: str | None = None):
     return out
 
 
-def _auto_grid(info: DefInfo, chosen, units: int, w: float, s: float, die, n_layers: int,
+def _auto_grid(info: DefInfo, chosen, units: int, die, n_layers: int,
                max_nodes: int, warnings: list[str]) -> tuple[int, float, float]:
     """(pitch in DEF units, origin x, origin y).
 
-    The gcd of the TRACKS steps (a node on every track of every layer) if that is at least
-    (w + s) / 4; else the smallest divisor of the pin layer's track step (its tracks across
-    its preferred direction, which its pins are centred on) that is at least (w + s) / 2,
-    origin on those tracks. Doubled until the grid has at most `max_nodes` nodes."""
+    w, s: the lowest routed layer's (the pin layer's) width and spacing. The gcd of the
+    TRACKS steps (a node on every track of every layer) if that is at least (w + s) / 4;
+    else the smallest divisor of the pin layer's track step (its tracks across its preferred
+    direction, which its pins are centred on) that is at least (w + s) / 2, origin on those
+    tracks. Doubled until the grid has at most `max_nodes` nodes."""
     steps = _steps(info, chosen, units)
+    w, s = chosen[0].width, chosen[0].spacing
     target = (w + s) / 2.0 * units
     every = math.gcd(*[st for _, _, st in steps]) if steps else 0  # a node on every track
     pin_axis = {"HORIZONTAL": "Y", "VERTICAL": "X"}.get(chosen[0].direction)
@@ -842,7 +1090,7 @@ def _auto_grid(info: DefInfo, chosen, units: int, w: float, s: float, die, n_lay
         pitch_u *= 2
     if pitch_u != first:
         warnings.append(f"grid pitch coarsened from {first / units:g} to {pitch_u / units:g} um to "
-                        f"stay within {max_nodes} nodes")
+                        f"stay within {max_nodes} nodes ({n_layers} layers)")
     p = pitch_u / units
     origin = [die[0] + p / 2.0, die[1] + p / 2.0]
     for k, axis in enumerate(("X", "Y")):

@@ -17,7 +17,7 @@ from shapely.geometry import LineString, Point, box
 
 from .grid import DOWN, UP, GridGeometry
 from .model import Design, Pin
-from .raster import near, via_sites
+from .raster import near, rects_near, via_sites
 from .tech import Tech, rect_width
 
 
@@ -30,6 +30,13 @@ class PinSite:
     nodes: np.ndarray  # (n, 3) layer/row/col entry nodes (a rect pin: every node inside)
     stub: tuple[tuple[float, float], ...] | None  # point pin -> its node: 1 or 2 orthogonal pieces
     problem: str | None = None
+    # a pin-access via (lower layer, x, y) on the pin, off the grid: the pin is entered from
+    # the layer above (`layer`), through the stub from the via to the node
+    via: tuple[int, float, float] | None = None
+
+
+def _nm(v: float) -> int:
+    return round(v / 0.001)
 
 
 def stub_routes(x: float, y: float, nx: float, ny: float) -> list[tuple[tuple[float, float], ...]]:
@@ -37,7 +44,7 @@ def stub_routes(x: float, y: float, nx: float, ny: float) -> list[tuple[tuple[fl
     piece when they share a row or column, else an L of a horizontal and a vertical piece
     (either way round). Orthogonal pieces keep the DEF inside the round-ended model (they
     end flat, extension 0), where a 45-degree piece would end in an octagon."""
-    if round(x / 0.001) == round(nx / 0.001) or round(y / 0.001) == round(ny / 0.001):  # nm, as written
+    if _nm(x) == _nm(nx) or _nm(y) == _nm(ny):  # nm, as written
         return [((x, y), (nx, ny))]
     return [((x, y), (nx, y), (nx, ny)), ((x, y), (x, ny), (nx, ny))]
 
@@ -72,10 +79,13 @@ class StubClearance:
                     self._add(li, Point(*pin.at), tech.centre_to_centre(li), i)
         self.trees = [shapely.STRtree(g) for g in self.geoms]
         self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
+        self.half = [tech.layers[li].half for li in range(len(names))]
         self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
-        # stubs chosen so far, hashed by cells of `cell` um so a check looks only nearby
+        # stubs (centrelines) and access-via metal (polygons) chosen so far, hashed by cells
+        # of `cell` um so a check looks only nearby
         self.cell = 4.0 * design.grid.pitch + self.reach
-        self.stubs: dict[tuple[int, int, int], list[tuple[LineString, int]]] = {}
+        self.stubs: dict[tuple[int, int, int], list[tuple[object, int, bool]]] = {}
+        self.cuts: list[tuple[int, object, int]] = []  # (via pair, cut polygon, net) of access vias
 
     def _cells(self, layer: int, geom, margin: float):
         x0, y0, x1, y1 = geom.bounds
@@ -89,27 +99,47 @@ class StubClearance:
         self.clr[layer].append(clearance)
         self.owner[layer].append(owner)
 
-    def clear(self, layer: int, stub, net: int) -> bool:
-        """Whether a stub (centreline) of `net` on `layer` keeps its spacing."""
+    def clear(self, layer: int, stub, net: int, metal: bool = False) -> bool:
+        """Whether a stub (centreline) of `net` on `layer` keeps its spacing; with `metal`,
+        `stub` is a copper polygon (an access via's metal) instead."""
+        h = self.half[layer]
+        less = h if metal else 0.0  # a polygon is its copper: half a width closer than a centreline
         for k in self.trees[layer].query(stub, predicate="dwithin", distance=self.reach):
             if self.owner[layer][k] != net and \
-                    shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - self.TOL:
+                    shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - less - self.TOL:
                 return False
-        return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - self.TOL
+        return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - h * (metal + poly) - self.TOL
                    for key in self._cells(layer, stub, self.reach)
-                   for other, owner in self.stubs.get(key, ()))
+                   for other, owner, poly in self.stubs.get(key, ()))
 
-    def add_stub(self, layer: int, stub, net: int) -> None:
+    def add_stub(self, layer: int, stub, net: int, metal: bool = False) -> None:
         for key in self._cells(layer, stub, 0.0):
-            self.stubs.setdefault(key, []).append((stub, net))
+            self.stubs.setdefault(key, []).append((stub, net, metal))
+
+    def cut_clear(self, pair: int, cut, spacing: float) -> bool:
+        """Whether an access via's cut keeps the cut spacing from the access vias chosen."""
+        return spacing <= 0 or all(p != pair or shapely.distance(cut, other) >= spacing - self.TOL
+                                   for p, other, _ in self.cuts)
+
+
+def _any_clear(nodes: np.ndarray, grid: GridGeometry, foreign: "StubClearance", net: int) -> bool:
+    """Whether a wire end of `net` may sit on one of `nodes` (layer, row, col): clear of
+    other nets' pins and stubs. A pin whose nodes all sit too close to a neighbour (a grid
+    node off the pin's middle) is reached by a stub instead."""
+    for lay, r, c in nodes.tolist():
+        x, y = grid.xy(r, c)
+        if foreign.clear(lay, Point(float(x), float(y)), net):
+            return True
+    return False
 
 
 def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, foreign: "StubClearance",
              net: int, pin: Pin) -> PinSite:
     """Entry nodes of a pin of net `net`: the free nodes (not `hard_blocked`) inside a rect
-    pin; for a point pin (or a rect holding no free node) the nearest free node whose stub
-    (one or two orthogonal pieces) keeps clear of obstacles and of other nets' pins and
-    stubs (`foreign`, which records the stub chosen)."""
+    pin; for a point pin (or a rect holding no free node that a wire end may take, clear of
+    other nets' pins) the nearest free node whose stub (one or two orthogonal pieces) keeps
+    clear of obstacles and of other nets' pins and stubs (`foreign`, which records the stub
+    chosen)."""
     d, g = design, grid
     layer = d.layer_index(pin.layer)
     if pin.shapes:  # several shapes, maybe on several layers: the free nodes inside any
@@ -122,16 +152,16 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
             free = ~hard_blocked[li, rr, cc]
             found.append(np.stack([np.full(free.sum(), li), rr[free], cc[free]], axis=1))
         nodes = np.unique(np.concatenate(found).astype(np.int64), axis=0)
-        if len(nodes):
+        if _any_clear(nodes, grid, foreign, net):
             return PinSite(pin, layer, nodes, None)
     elif pin.rect is not None:
         r0, r1, c0, c1 = g.index_window(*pin.rect)
         rr, cc = np.mgrid[r0:r1, c0:c1]
         rr, cc = rr.ravel(), cc.ravel()
         free = ~hard_blocked[layer, rr, cc]
-        if free.any():
-            nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1)
-            return PinSite(pin, layer, nodes.astype(np.int64), None)
+        nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1).astype(np.int64)
+        if _any_clear(nodes, grid, foreign, net):
+            return PinSite(pin, layer, nodes, None)
     x, y = pin.centre
     r, c = g.nearest(x, y)
     reach = 3
@@ -151,49 +181,117 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
         rr_k, cc_k = int(rr[k]), int(cc[k])
         nx, ny = float(xs[k]), float(ys[k])
         x, y = float(px[k]), float(py[k])
-        if (nx, ny) == (x, y):
+        if _nm(nx) == _nm(x) and _nm(ny) == _nm(y):  # the pin is on the node (as written, in nm)
+            if pin.rect is not None and not foreign.clear(layer, Point(nx, ny), net):
+                continue  # a node of a crowded pin: a wire end there is too close to a neighbour
             return PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), None)
         for pts in stub_routes(x, y, nx, ny):
             stub = LineString(pts)
             if foreign.clear(layer, stub, net):
                 foreign.add_stub(layer, stub, net)
                 return PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), pts)
+    got = _access_via(design, grid, hard_blocked, foreign, net, pin)
+    if got is not None:
+        return got
     cx, cy = pin.centre
     return PinSite(pin, layer, np.zeros((0, 3), dtype=np.int64), None,
                     f"pin {pin.path} at ({cx:g}, {cy:g}) has no free grid node within "
                     f"{reach} pitches that a stub can reach clear of obstacles and "
                     f"other nets' pins")
 
-def pin_copper(site: PinSite):
-    """(geometry, is_centreline) of a pin's copper on its layer."""
+def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, foreign: StubClearance,
+                net: int, pin: Pin, reach: int = 3) -> PinSite | None:
+    """A pin-access via for a pin no grid node of its own layer can reach: a via at the
+    centre of one of the pin's shapes whose bottom metal lies inside the shape (or keeps
+    clear of other nets' copper), whose top metal keeps clear on the layer above, joined
+    there by a stub of one or two orthogonal pieces to the nearest free node (within
+    `reach` pitches). Records the via's metal, cut and stub in `foreign`."""
+    tech = Tech.of(design)
+    shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
+        ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
+    if pin.at is not None and not shapes:
+        shapes = [(design.layer_index(pin.layer), (pin.at[0], pin.at[1], pin.at[0], pin.at[1]))]
+    for lay, r in shapes:
+        v = tech.via(lay)
+        if v is None:
+            continue
+        x, y = (r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0
+        x, y = _nm(x) * 0.001, _nm(y) * 0.001  # on the nanometre grid the layout is written on
+        bottom = box(v.bottom[0] + x, v.bottom[1] + y, v.bottom[2] + x, v.bottom[3] + y)
+        top = box(v.top[0] + x, v.top[1] + y, v.top[2] + x, v.top[3] + y)
+        cut = box(v.cut[0] + x, v.cut[1] + y, v.cut[2] + x, v.cut[3] + y)
+        inside = box(*r).buffer(1e-9).contains(bottom)
+        if not (inside or foreign.clear(lay, bottom, net, metal=True)) or not foreign.clear(lay + 1, top, net, metal=True) \
+                or not foreign.cut_clear(lay, cut, v.cut_spacing):
+            continue
+        up = lay + 1
+        rn, cn = grid.nearest(x, y)
+        rr, cc = np.mgrid[max(rn - reach, 0):min(rn + reach + 1, grid.rows),
+                          max(cn - reach, 0):min(cn + reach + 1, grid.cols)]
+        rr, cc = rr.ravel(), cc.ravel()
+        free = ~hard_blocked[up, rr, cc]
+        rr, cc = rr[free], cc[free]
+        xs, ys = grid.xy(rr, cc)
+        for k in np.lexsort((cc, rr, np.hypot(xs - x, ys - y))):
+            nx, ny = float(xs[k]), float(ys[k])
+            node = np.array([[up, int(rr[k]), int(cc[k])]], dtype=np.int64)
+            routes = [None] if _nm(nx) == _nm(x) and _nm(ny) == _nm(y) else stub_routes(x, y, nx, ny)
+            for pts in routes:
+                if pts is not None and not foreign.clear(up, LineString(pts), net):
+                    continue
+                if not inside:
+                    foreign.add_stub(lay, bottom, net, metal=True)
+                foreign.add_stub(up, top, net, metal=True)
+                if pts is not None:
+                    foreign.add_stub(up, LineString(pts), net)
+                foreign.cuts.append((lay, cut, net))
+                return PinSite(pin, up, node, pts, via=(lay, x, y))
+    return None
+
+
+def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]:
+    """(geometry, is_centreline, layer) of all the copper of a pin as the router joins it:
+    its shapes, the point of a point pin, an access via's metal, and the stub."""
     pin = site.pin
-    if pin.rect is not None and site.stub is None and len(site.nodes):
-        return box(*pin.rect), False
+    tech = Tech.of(design)
+    pin_layer = design.layer_index(pin.layer)
+    out: list[tuple[object, bool, int]] = []
+    if pin.shapes:
+        out += [(box(*r), False, design.layer_index(ln)) for ln, r in pin.shapes]
+    elif pin.rect is not None:
+        out.append((box(*pin.rect), False, pin_layer))
+    elif site.stub is None or site.via is not None:  # a point pin (a stub from it covers it)
+        out.append((Point(*pin.at), True, pin_layer))
+    if site.via is not None:
+        lay, x, y = site.via
+        v = tech.via(lay)
+        for rect, on in ((v.bottom, lay), (v.top, lay + 1)):
+            out.append((box(rect[0] + x, rect[1] + y, rect[2] + x, rect[3] + y), False, on))
     if site.stub is not None:
-        return LineString(site.stub), True
-    return Point(*pin.centre), True
+        out.append((LineString(site.stub), True, site.layer))
+    return out
 
 
 def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite]):
     """(flat node indices, flat move-start indices, move bits k) of everything too close to
     the copper of one net's pins (`sites`) for another net's wires or vias: nodes and
-    planar moves by the wire rules of the pin's layer, via sites by the via metal on it."""
+    planar moves by the wire rules of the pin's layer, via sites by the via metal on it
+    (and, around an access via, by the cut spacing)."""
     tech = Tech.of(design)
     metal_sites = via_sites(tech)
     _, R, C = grid.shape
     RC = R * C
     nodes, mflat, mbits = [], [], []
     for site in sites:
-        geom, centreline = pin_copper(site)
-        if site.pin.shapes:  # every shape of the pin is its copper, and the stub if any
-            geoms = [(box(*r), False, design.layer_index(ln)) for ln, r in site.pin.shapes]
-            if site.stub is not None:
-                geoms.append((geom, True, site.layer))
-        elif site.pin.rect is not None and site.stub is not None:
-            # a rect pin without a node inside: its box is copper too, joined by the stub
-            geoms = [(box(*site.pin.rect), False, site.layer), (geom, True, site.layer)]
-        else:
-            geoms = [(geom, centreline, site.layer)]
+        geoms = site_copper(design, site)
+        if site.via is not None and tech.via(site.via[0]).cut_spacing > 0:
+            lay, x, y = site.via
+            v = tech.via(lay)
+            vr, vc = rects_near(box(v.cut[0] + x, v.cut[1] + y, v.cut[2] + x, v.cut[3] + y), grid, v.cut,
+                                v.cut_spacing)
+            f = vr * C + vc
+            mflat += [lay * RC + f, (lay + 1) * RC + f]
+            mbits += [np.full(len(f), UP), np.full(len(f), DOWN)]
         for gm, cl, lay in geoms:
             vias = metal_sites[lay]  # vias with metal on this layer
             if cl:  # a centreline (stub, point pin): keeps a wire's clearances
@@ -215,3 +313,4 @@ def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite]):
     if not mflat:
         return node_idx, np.zeros(0, np.int64), np.zeros(0, np.int64)
     return node_idx, np.concatenate(mflat).astype(np.int64), np.concatenate(mbits).astype(np.int64)
+

@@ -1,6 +1,7 @@
 """RoutingResult: what the router produced, in micrometres, for the writers and the user.
 
-The writers (GDS, DEF/LEF, report, picture) read only these classes and the `Design`.
+The writers (GDS, DEF/LEF, report, picture) read only these classes and the `Design`
+(its rules resolved per layer and per via by `era_route.tech.Tech.of(design)`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from .model import Design
 
 @dataclass(frozen=True)
 class Wire:
-    """A polyline of width `Design.rules.wire_width` through node centres on one layer.
+    """A polyline through node centres on one layer, of that layer's wire width
+    (`Tech.of(design).width(l)`: the layer's own `width`, else `Design.rules.wire_width`).
 
     Consecutive points differ by a horizontal, vertical or 45-degree step of whole pitches,
     except in a pin stub (`stub=True`), which runs from an off-grid point pin to its node in
@@ -35,7 +37,9 @@ class Wire:
 
 @dataclass(frozen=True)
 class Via:
-    """A via of `Design.vias[index]` centred at (x, y), joining layers index and index + 1."""
+    """A via centred at (x, y) joining layers `index` and `index + 1`: the via
+    `Tech.of(design).via(index)`, whose bottom metal, cut and top metal rectangles are
+    relative to (x, y) (for a loaded design, the same via as `Design.vias[index]`)."""
 
     index: int
     x: float

@@ -37,13 +37,14 @@ import time
 from typing import Callable
 
 import numpy as np
+from shapely.geometry import box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
 from .pins import PinSite, StubClearance, pin_reservation, pin_site
-from .raster import Stencils, rasterise
+from .raster import Stencils, rasterise, rects_near
 from .tech import Tech
 from . import diagnose
 from . import ripup as ripup_mod
@@ -56,6 +57,11 @@ ORDERS = ("hpwl", "-hpwl", "name", "file", "pins", "constrained", "random")
 WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins"
 TILE = 32  # nodes per side of the tiles that index routed nets (rip-up, blockers)
 CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "constrained" counts
+# bounded searches: the window around the tree and the next pin grows by these margins
+# (nodes: at least the first number, at least the second times the window's span), then
+# the search takes the whole grid
+WINDOW_MARGINS = ((8, 0.5), (32, 2.0), (128, 8.0))
+_UP_BIT, _DOWN_BIT = np.uint16(1 << UP), np.uint16(1 << DOWN)
 SQRT2 = math.sqrt(2.0)
 
 
@@ -140,11 +146,42 @@ def _mst_length(points: list[np.ndarray]) -> float:
     return total
 
 
+def _restore(searcher: Searcher, saved: list) -> None:
+    """Put back the searcher's forbidden bits saved by `Router._own_cuts`, last first."""
+    while saved:
+        ix, old = saved.pop()
+        searcher.forbidden[ix] = old
+
+
+class _Fence:
+    """Blocks the ring of nodes just outside rows [r0, r1) x cols [c0, c1) of a (layers,
+    rows, cols) array for the duration of a `with`, then puts the ring back as it was."""
+
+    def __init__(self, blocked: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> None:
+        _, R, C = blocked.shape
+        ca, cb = max(c0 - 1, 0), min(c1 + 1, C)
+        self.blocked = blocked
+        self.strips = [(slice(None), r, slice(ca, cb)) for r in (r0 - 1, r1) if 0 <= r < R]
+        self.strips += [(slice(None), slice(r0, r1), c) for c in (c0 - 1, c1) if 0 <= c < C]
+        self.saved: list[np.ndarray] = []
+
+    def __enter__(self) -> "_Fence":
+        self.saved = [self.blocked[s].copy() for s in self.strips]
+        for s in self.strips:
+            self.blocked[s] = True
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in zip(reversed(self.strips), reversed(self.saved)):
+            self.blocked[s] = old
+
+
 class Router:
     """Routes one design; `route()` is the public entry point."""
 
     def __init__(self, design: Design, *, algorithm: str = "era", order: str = "hpwl",
-                 corner_cutting: bool = False, seed: int | None = None, cleanup: bool = True) -> None:
+                 corner_cutting: bool = False, seed: int | None = None, cleanup: bool = True,
+                 bounded: bool = True) -> None:
         if algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
         if order not in ORDERS:
@@ -155,6 +192,8 @@ class Router:
         self.seed = seed
         self.corner_cutting = corner_cutting
         self.cleanup = cleanup
+        self.bounded = bounded
+        self.window_searches = [0] * (len(WINDOW_MARGINS) + 1)  # searches that ended in each window
         self.timings: dict[str, float] = {}
 
         t0 = time.perf_counter()
@@ -411,6 +450,14 @@ class Router:
             if len(free) == 0:
                 return [], 0, (f"pin {site.pin.path} is too close to another net's pin"
                                f"{' or wire' if wires else ''}: none of its grid nodes can take a wire")
+        saved: list = []  # the searcher's via bits this net's own cut spacing changed
+        try:
+            self._own_cuts(searcher, sites, None, saved)
+            return self._grow(net, sites, searcher, entries, wires, retry, saved)
+        finally:
+            _restore(searcher, saved)
+
+    def _grow(self, net, sites, searcher, entries, wires, retry, saved):
         tree = entries[0]
         done = [False] * len(sites)
         done[0] = True
@@ -428,11 +475,12 @@ class Router:
                     best = (key, j, a)
             _, j, a = best
             goal = entries[j][a]
-            path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
-            expanded += path.expanded
+            path, exp = self._find(searcher, tree, goal)
+            expanded += exp
             if not path.found and retry:
                 kept = [self._escaping(e, searcher) for e in entries]
                 if any(len(k) != len(e) for k, e in zip(kept, entries)):
+                    _restore(searcher, saved)
                     again = self._grow_tree(net, sites, None if wires else searcher, kept)
                     return again[0], expanded + again[1], again[2]
             if not path.found:
@@ -442,8 +490,68 @@ class Router:
             cells = path.cells
             done[j] = True
             paths.append(cells)
+            self._own_cuts(searcher, None, cells, saved)
             tree = np.concatenate([tree, cells, entries[j]])
         return paths, expanded, None
+
+    def _own_cuts(self, searcher: Searcher, sites: list[PinSite] | None, cells: np.ndarray | None,
+                  saved: list) -> None:
+        """Cut spacing within one net: forbid, for the rest of its tree, the vias of a pair
+        whose cut would come closer than the cut spacing to a via of the net so far (the
+        access vias of its `sites`, or the vias along a path's `cells`). Saves the bits it
+        changes into `saved` (`_restore` puts them back)."""
+        tech, st = self.tech, self.stencils
+        _, R, C = self.shape
+        found = []  # (pair, rows, cols) of the via sites to forbid
+        for site in sites or ():
+            if site.via is not None and tech.via(site.via[0]).cut_spacing > 0:
+                j, x, y = site.via
+                cut = tech.via(j).cut
+                rr, cc = rects_near(box(cut[0] + x, cut[1] + y, cut[2] + x, cut[3] + y), self.grid, cut,
+                                    tech.via(j).cut_spacing)
+                found.append((j, rr, cc))
+        if cells is not None and len(cells) > 1:
+            for k in np.nonzero(cells[1:, 0] != cells[:-1, 0])[0].tolist():
+                j = int(min(cells[k, 0], cells[k + 1, 0]))
+                off = st.cuts[j]
+                off = off[(off[:, 0] != 0) | (off[:, 1] != 0)]  # the via itself stays allowed
+                if len(off):
+                    rr, cc = cells[k, 1] + off[:, 0], cells[k, 2] + off[:, 1]
+                    ok = (rr >= 0) & (rr < R) & (cc >= 0) & (cc < C)
+                    found.append((j, rr[ok], cc[ok]))
+        for j, rr, cc in found:
+            for lay, bit in ((j, _UP_BIT), (j + 1, _DOWN_BIT)):
+                ix = (np.full(len(rr), lay), rr, cc)
+                saved.append((ix, searcher.forbidden[ix].copy()))
+                searcher.forbidden[ix] |= bit
+
+    def _find(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray):
+        """(path, nodes expanded) from the tree to the goal, searched first in a window
+        around both (the bounding box grown by WINDOW_MARGINS), widened while the goal is
+        not found in it, and at last on the whole grid. A window is fenced by blocking the
+        ring of nodes just outside it (restored after), so the search inside costs work
+        proportional to the window, not to the grid."""
+        _, R, C = self.shape
+        expanded = 0
+        if self.bounded:
+            lo = np.minimum(tree[:, 1:].min(axis=0), goal[1:])
+            hi = np.maximum(tree[:, 1:].max(axis=0), goal[1:]) + 1
+            span = int((hi - lo).max())
+            for w, (least, times) in enumerate(WINDOW_MARGINS):
+                m = max(least, int(math.ceil(times * span)))
+                r0, c0 = (int(v) for v in np.maximum(lo - m, 0))
+                r1, c1 = int(min(hi[0] + m, R)), int(min(hi[1] + m, C))
+                if r0 == 0 and c0 == 0 and r1 == R and c1 == C:
+                    break
+                with _Fence(searcher.blocked, r0, r1, c0, c1):
+                    path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+                expanded += path.expanded
+                if path.found:
+                    self.window_searches[w] += 1
+                    return path, expanded
+        path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+        self.window_searches[-1] += 1
+        return path, expanded + path.expanded
 
     # diagnosis and rip-up: era_route.diagnose, era_route.ripup -------------------------------
     def wire_free_routes(self, nets: list[int]) -> None:
@@ -480,7 +588,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
           progress: Callable[[int, int, NetResult], None] | None = None,
           max_nodes: int | None = None, seed: int | None = None, ripup: bool = True,
           ripup_passes: int = 3, ripup_time_s: float | None = None,
-          cleanup: bool = True) -> RoutingResult:
+          cleanup: bool = True, bounded: bool = True) -> RoutingResult:
     """Route every net of `design`; failed nets are reported (with the reason: no path at
     all, or the routed nets in the way), not raised.
 
@@ -488,7 +596,9 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     reroute the nets in a failed net's way, for at most `ripup_passes` passes and
     `ripup_time_s` seconds (None = no limit; a limit that is reached makes the result depend
     on the machine's speed). cleanup: shorten each found path with `era_route.cleanup` before
-    it is committed (same end nodes, legal on the same grid, never costlier).
+    it is committed (same end nodes, legal on the same grid, never costlier). bounded: search
+    each connection in a window around it first, widening only when the goal is not found
+    there (`Router._find`); False searches the whole grid every time.
     progress(done, total, net_result) is called after each net of the first pass (the CLI's
     progress bar).
     A grid of more than `max_nodes` nodes (default: what fits in the available memory) is
@@ -506,7 +616,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     warmup()  # load the compiled kernels now, so the first net's time is its own
     halo_warmup()
     router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting, seed=seed,
-                    cleanup=cleanup)
+                    cleanup=cleanup, bounded=bounded)
     t0 = time.perf_counter()
     total = len(router.order_idx)
     for n, i in enumerate(router.order_idx):

@@ -8,6 +8,7 @@ from pathlib import Path
 import klayout.db as db
 
 from era_route.result import RoutingResult
+from era_route.tech import Tech
 
 
 def dbu(v: float) -> int:
@@ -26,13 +27,17 @@ def load_def(def_path: Path, lef_path: Path) -> db.Layout:
     return layout
 
 
-def per_net_regions(layout: db.Layout, li: int, recursive: bool = False) -> dict[str, db.Region]:
+def per_net_regions(layout: db.Layout, li: int, recursive: bool = False,
+                    boxes: bool = True) -> dict[str, db.Region]:
+    """Per net (property 1) the merged top-cell shapes on layer `li` (texts left out;
+    `boxes=False` also leaves out boxes: the GDS via metal beside the wire paths);
+    `recursive`: everything on the layer, cells included, as {"*": region}."""
     out: dict[str, db.Region] = {}
     top = layout.top_cell()
     if recursive:
         return {"*": db.Region(top.begin_shapes_rec(li))}
     for s in top.shapes(li).each():
-        if s.is_text():
+        if s.is_text() or (s.is_box() and not boxes):
             continue
         out.setdefault(s.property(1), db.Region()).insert(s.polygon)
     return {k: r.merged() for k, r in out.items()}
@@ -45,7 +50,7 @@ def model_wire(result: RoutingResult, layer: str, net: str, caps: bool = True) -
     width (a union of round-ended two-point paths, i.e. round ends *and* round joins);
     with `caps=False` the same pieces end flat at their points (what the DEF describes).
     """
-    w = dbu(result.design.rules.wire_width)
+    w = dbu(Tech.of(result.design).width(result.design.layer_index(layer)))
     ideal, near, vertices = db.Region(), db.Region(), 0
     for nr in result.nets:
         if nr.name != net:
@@ -73,18 +78,34 @@ def compare_def_gds(result: RoutingResult, def_layout: db.Layout, gds_layout: db
     DEF) and the joins (KLayout draws round paths with mitred joins; the DEF reader splits
     at direction changes) differ; the excess area is bounded per vertex. So a wrong
     coordinate, a wrong layer or a missing / extra segment in either file shows up.
-    Vias: the DEF cut shapes equal the GDS via boxes.
+    Wires have their layer's own width. Vias: the DEF cut shapes equal the GDS cut boxes,
+    and on each metal layer the metal of the DEF's via instances equals the GDS via metal
+    boxes (the GDS draws a via's bottom / top metal as boxes on the metal layers).
     """
     d = result.design
-    w = dbu(d.rules.wire_width)
+    tech = Tech.of(d)
     problems = []
-    for layer in d.layers:
+    for k, layer in enumerate(d.layers):
+        w = dbu(tech.width(k))
         li_def = def_layout.find_layer(db.LayerInfo(layer.name))
         li_gds = gds_layout.find_layer(*layer.gds)
         files = {
             "DEF": per_net_regions(def_layout, li_def) if li_def is not None else {},
-            "GDS": per_net_regions(gds_layout, li_gds) if li_gds is not None else {},
+            "GDS": per_net_regions(gds_layout, li_gds, boxes=False) if li_gds is not None else {},
         }
+        # via metal: the DEF's via cells placed in the top cell vs the GDS boxes
+        def_metal = db.Region()
+        if li_def is not None:
+            for inst in def_layout.top_cell().each_inst():
+                def_metal.insert(db.Region(inst.cell.shapes(li_def)).transformed(inst.cplx_trans))
+        gds_metal = db.Region()
+        if li_gds is not None:
+            for s in gds_layout.top_cell().shapes(li_gds).each():
+                if s.is_box():
+                    gds_metal.insert(s.box)
+        if not (def_metal ^ gds_metal).is_empty():
+            problems.append(f"{layer.name}: DEF via metal {def_metal.merged()} != GDS via metal "
+                            f"{gds_metal.merged()}")
         want = sorted({nr.name for nr in result.nets for wr in nr.wires if wr.layer == layer.name})
         for kind, regions in files.items():
             if sorted(regions) != want:

@@ -11,7 +11,9 @@ What is generated (all in um, pitch 1, default grid origin, so nodes at k + 0.5)
 
 * a die of `size` x `size` (each side drawn separately) at the origin;
 * 1-2 layers (`layers`), rules w = s = 0.4 or w = 0.3, s = 0.5; with two layers the vias
-  are either omitted (defaults) or given explicitly;
+  are either omitted (defaults) or given explicitly; with `per_layer`, each layer may also
+  have its own width and spacing (`LAYER_RULES`) and an explicit via may be given by
+  rectangular, off-centre bottom / cut / top metal;
 * 0..`max_obstacles` axis-aligned rect obstacles (some on one layer only, some possibly
   sticking out of the die);
 * 2..`max_nets` nets of 2..4 pins: point pins (on a node, or off the grid on a 0.05 um
@@ -37,6 +39,9 @@ __all__ = ["designs", "random_design", "generate", "RULES"]
 RULES = ((0.4, 0.4), (0.3, 0.5))
 
 LAYERS = ({"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]})
+
+#: per-layer (width, spacing) drawn from with `per_layer` (width + spacing <= the pitch 1)
+LAYER_RULES = ((0.2, 0.3), (0.3, 0.4), (0.4, 0.4), (0.45, 0.55), (0.3, 0.7))
 
 
 class Source(Protocol):
@@ -92,6 +97,7 @@ def generate(
     net_separation: float = 3.0,
     margin: float = 1.0,
     name: str = "rand",
+    per_layer: bool = False,
 ) -> dict[str, Any]:
     """One random design dict (see the module docstring)."""
     W = src.integer(*size)
@@ -108,8 +114,21 @@ def generate(
         "rules": {"wire_width": w, "spacing": s, "via_cost": float(src.integer(1, 4))},
         "layers": layer_defs,
     }
-    if n_layers == 2 and src.boolean(0.5):
-        design["vias"] = [{"name": "V1", "gds": [15, 0], "size": [w, 0.4, 0.5][src.integer(0, 2)]}]
+    widths = [w] * n_layers
+    if per_layer:
+        for layer in layer_defs:
+            if src.boolean(0.7):
+                layer["width"], layer["spacing"] = LAYER_RULES[src.integer(0, len(LAYER_RULES) - 1)]
+        widths = [layer.get("width", w) for layer in layer_defs]
+    if n_layers == 2 and per_layer and src.boolean(0.5):
+        lo, hi = widths[0] / 2.0, widths[1] / 2.0  # half widths: the metal is at least as wide
+        dx, dy = src.integer(0, 2) / 10.0, src.integer(0, 2) / 10.0  # off-centre by up to 0.2
+        c = min(lo, hi, 0.1)
+        design["vias"] = [{"name": "V1", "gds": [15, 0],
+                           "bottom": [-lo, -lo - dy, lo + dx, lo], "cut": [-c, -c, c, c],
+                           "top": [-hi - dx, -hi, hi, hi + dy]}]
+    elif n_layers == 2 and src.boolean(0.5):
+        design["vias"] = [{"name": "V1", "gds": [15, 0], "size": max([w, 0.4, 0.5][src.integer(0, 2)], *widths)}]
 
     # obstacles: rects on a 0.1 um raster, a few on one layer only, some past the die edge
     obstacles = []  # (box, layer or None)

@@ -58,12 +58,13 @@ def write_gds(path, design: Design, wires=(), vias=(), extra=None, prop=True):
         if prop:
             s.set_property(1, net)
         top.shapes(li((L, D))).insert(db.DText(net, db.DTrans(db.DVector(*pts[0]))))
-    for net, vi, x, y in vias:
+    for net, vi, x, y in vias:  # a via: its metal square on both layers and its cut
         vd = design.vias[vi]
         h = vd.size / 2
-        s = top.shapes(li(vd.gds)).insert(db.DBox(x - h, y - h, x + h, y + h))
-        if prop:
-            s.set_property(1, net)
+        for gds in (lay[vd.lower].gds, vd.gds, lay[vd.upper].gds):
+            s = top.shapes(li(gds)).insert(db.DBox(x - h, y - h, x + h, y + h))
+            if prop:
+                s.set_property(1, net)
     for net in design.nets:
         for pin in net.pins:
             L, D = lay[pin.layer].gds

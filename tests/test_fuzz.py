@@ -41,7 +41,7 @@ def _files(result: er.RoutingResult, out: Path) -> dict[str, bytes]:
 
 
 @SLOW
-@given(random_designs(max_obstacles=5, max_polygons=4, max_nets=7, size=(15, 45)))
+@given(random_designs(max_obstacles=5, max_polygons=4, max_nets=7, size=(15, 45), per_layer=True))
 def test_random_designs_route_clean_and_reproducibly(tmp_path_factory, d):
     design = er.load_design(d)
     result = er.route(design)

@@ -1,9 +1,11 @@
 """LEF/DEF import (era_route.lefdef) and the routed DEF (outputs.def_routed).
 
-The fixture in tests/data/lefdef/ is the project's own (three metals plus a wide fourth,
-two cells with OBS, a two-PORT pin and a pin on two layers, IO pins, a power net, a
-single-terminal net, a REGIONS section); it runs in every test run. The Watchdog design
-of ../shared/designs-real runs when that directory is present.
+The fixture in tests/data/lefdef/ is the project's own (three narrow metals and a wide
+fourth with per-layer rules and spacing tables, a rectangular off-centre via, a VIARULE
+GENERATE for the pair with no fixed via, two cells with OBS, a two-PORT pin and a pin on
+two layers, IO pins (one on the top metal), a power net, a single-terminal net, a REGIONS
+section); it runs in every test run. The designs of ../shared/designs-real run when that
+directory is present (Watchdog routed; gcd and ispd18_test1 imported only).
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ import pytest
 
 import era_route as er
 from era_route.errors import DesignError
-from era_route.lefdef import ImportedDesign, load_def, parse_def, parse_lef_tech
+from era_route.lefdef import ImportedDesign, load_def, parse_def, parse_lef_tech, unescape
+from era_route.model import SpacingTable
 from era_route.outputs.def_routed import routed_def_text
+from era_route.result import NetResult, RoutingResult, Via, Wire
+from era_route.tech import Tech
 
 DATA = Path(__file__).parent / "data" / "lefdef"
 DEF = DATA / "fixture.def"
@@ -47,21 +52,88 @@ def test_lef_tech_layers_spacing_and_vias():
     routing = {ly.name: ly for ly in tech.layers if ly.type == "ROUTING"}
     assert list(routing) == ["M1", "M2", "M3", "M4"]
     assert routing["M2"].spacing == pytest.approx(0.16)  # SPACINGTABLE first entry
+    assert routing["M2"].spacing_table == ((0.0, 1.0), (0.0, 0.5), ((0.16, 0.2), (0.2, 0.3)))
     assert routing["M3"].spacing == pytest.approx(0.16)  # the ENDOFLINE rule is not the minimum
-    assert routing["M4"].width == pytest.approx(0.8)
-    assert [v.name for v in tech.vias] == ["V12", "V23", "V34"]  # macros are not vias
+    assert routing["M3"].spacing_table is None
+    assert routing["M4"].width == pytest.approx(0.8) and routing["M4"].spacing == pytest.approx(0.8)
+    assert routing["M4"].spacing_table == ((0.0, 1.0, 2.0), (0.0, 1.5), ((0.8, 0.8, 0.9), (0.8, 1.0, 1.2)))
+    assert [v.name for v in tech.vias] == ["V12", "V12_THIN", "V12_BIG", "V23"]  # macros are not vias
+    v12 = tech.vias[0]
+    assert [lay for lay, _ in v12.rects] == ["M1", "V1", "M2", "M2"]  # two M2 rectangles
+    (rule,) = tech.rules
+    assert (rule.name, rule.default, rule.cut_layer, rule.cut) == ("V34GEN", True, "V3", (-0.2, -0.2, 0.2, 0.2))
+    assert rule.metals == (("M3", (0.0, 0.2), ""), ("M4", (0.1, 0.1), ""))
+    cuts = {ly.name: ly for ly in tech.layers if ly.type == "CUT"}
+    assert cuts["V1"].spacing == pytest.approx(0.2) and cuts["V3"].spacing == pytest.approx(0.4)
 
 
 def test_import_layers_grid_rules(fixture_design):
+    """Every LEF routing layer, each with its own WIDTH, SPACING, SPACINGTABLE and DIRECTION
+    (this replaces the old single-width test: one max width, three layers, square vias)."""
     d = fixture_design
-    assert [ly.name for ly in d.layers] == ["M1", "M2", "M3"]  # M4 is 5x wider: not routed
+    assert [ly.name for ly in d.layers] == ["M1", "M2", "M3", "M4"]  # the wide M4 too
     assert d.die == (0.0, 0.0, 20.0, 12.0)
     assert d.grid.pitch == pytest.approx(0.4) and d.grid.origin == pytest.approx((0.2, 0.2))  # on the tracks
-    assert d.rules.wire_width == pytest.approx(0.16) and d.rules.spacing == pytest.approx(0.16)
-    # the via square covers the LEF via's metal on both layers (+-0.1)
-    assert [(v.lower, v.upper, v.size) for v in d.vias] == [("M1", "M2", pytest.approx(0.2)),
-                                                            ("M2", "M3", pytest.approx(0.2))]
-    assert d.imported.via_names == ("V12", "V23")
+    assert d.imported.fine  # M4: 0.8 + 0.8 > 0.4
+    assert [(ly.width, ly.spacing, ly.direction) for ly in d.layers] == [
+        (0.16, 0.16, "horizontal"), (0.16, 0.16, "vertical"), (0.16, 0.16, "horizontal"), (0.8, 0.8, "vertical")]
+    assert [ly.directions for ly in d.layers] == ["all"] * 4  # octilinear by default
+    assert d.layers[0].spacing_table is None
+    assert d.layers[1].spacing_table == SpacingTable(lengths=(0.0, 1.0), widths=(0.0, 0.5),
+                                                     spacings=((0.16, 0.2), (0.2, 0.3)))
+    t4 = d.layers[3].spacing_table
+    assert t4.spacing(0.8) == pytest.approx(0.9) and t4.spacing(1.6, 1.5) == pytest.approx(1.0)
+    # Rules stay as the defaults (the widest layer): every layer has its own values
+    assert d.rules.wire_width == pytest.approx(0.8) and d.rules.spacing == pytest.approx(0.8)
+    tech = Tech.of(d)
+    assert [tech.width(i) for i in range(4)] == [0.16, 0.16, 0.16, 0.8]
+
+
+def test_import_vias_real_rectangles(fixture_design):
+    d = fixture_design
+    assert d.imported.via_names == ("V12", "V23", "V34GEN")
+    v12, v23, v34 = d.vias
+    # V12: DEFAULT, metal at least the wire width (V12_THIN is smaller but too narrow; V12_BIG
+    # is not DEFAULT); off-centre rectangles, M2 the bounding box of its two rectangles
+    assert (v12.lower, v12.upper) == ("M1", "M2")
+    assert v12.bottom == (-0.1, -0.08, 0.14, 0.08)
+    assert v12.cut == (-0.08, -0.08, 0.08, 0.08)
+    assert v12.top == (-0.08, -0.1, 0.08, 0.14)
+    assert v12.cut_spacing == pytest.approx(0.2)  # V1 SPACING
+    assert v12.size == pytest.approx(0.28)  # the largest extent, both ways
+    assert (v23.bottom, v23.top) == ((-0.08, -0.1, 0.08, 0.1), (-0.1, -0.08, 0.1, 0.08))
+    # V34GEN (VIARULE GENERATE): the cut grown by the enclosure, the larger overhang along the
+    # layer's preferred direction (M3 horizontal), and at least the wire width (M4: 0.8)
+    assert v34.cut == (-0.2, -0.2, 0.2, 0.2)
+    assert v34.bottom == pytest.approx((-0.4, -0.2, 0.4, 0.2))
+    assert v34.top == pytest.approx((-0.4, -0.4, 0.4, 0.4))
+    assert v34.cut_spacing == pytest.approx(0.4)
+    assert [name for name, _ in d.imported.generated_vias] == ["V34GEN"]
+    assert any("no fixed VIA between M3 and M4" in w for w in d.warnings)
+    tech = Tech.of(d)
+    assert tech.via(0).bottom == v12.bottom and tech.via(0).top == v12.top
+
+
+def test_wiring_modes():
+    octo = load_def(DEF, LEFS)
+    man = load_def(DEF, LEFS, wiring="manhattan")
+    assert [ly.directions for ly in octo.layers] == ["all"] * 4
+    assert [ly.directions for ly in man.layers] == ["horizontal", "vertical", "horizontal", "vertical"]
+    assert man.imported.wiring == "manhattan" and octo.imported.wiring == "octilinear"
+    with pytest.raises(DesignError, match="--wiring"):
+        load_def(DEF, LEFS, wiring="diagonal")
+
+
+def test_wiring_manhattan_without_direction(tmp_path):
+    """A layer with no LEF DIRECTION gets horizontal and vertical moves in Manhattan mode."""
+    lef = tmp_path / "tech.lef"
+    lef.write_text(LEFS[0].read_text().replace("  DIRECTION HORIZONTAL ;\n  PITCH 0.4 ;\n  WIDTH 0.16 ;\n  SPACING 0.16 ;\n"
+                                               "  SPACING 0.2 ENDOFLINE",
+                                               "  PITCH 0.4 ;\n  WIDTH 0.16 ;\n  SPACING 0.16 ;\n"
+                                               "  SPACING 0.2 ENDOFLINE"))
+    d = load_def(DEF, [lef, LEFS[1]], wiring="manhattan")
+    assert [ly.directions for ly in d.layers] == ["horizontal", "vertical", "manhattan", "vertical"]
+    assert d.layers[2].direction is None
 
 
 def test_import_nets_and_transformed_pins(fixture_design):
@@ -70,6 +142,8 @@ def test_import_nets_and_transformed_pins(fixture_design):
     assert [len(n.pins) for n in d.nets] == [2, 3, 2, 2]
     pins = _pins(d, "in")
     assert pins["PIN in"].shapes == (("M2", (0.9, 0.0, 1.1, 0.4)),)  # IO pin, PLACED + shape
+    # the IO pin on the top metal M4 is imported as such
+    assert _pins(d, "out")["PIN out"].shapes == (("M4", (18.8, 6.0, 19.6, 6.8)),)
     assert pins["u1/A"].shapes == (("M1", (2.2, 1.6, 2.6, 2.4)),)  # N at (2, 0)
     # u2 is FS at (8, 4): y -> 4 + (4 - y)
     assert _pins(d, "n1")["u2/A"].shapes == (("M1", (8.2, 5.6, 8.6, 6.4)),)
@@ -99,16 +173,22 @@ def test_import_obstacles_and_warnings(fixture_design):
     text = "\n".join(d.warnings)
     assert "REGIONS" in text
     assert "1 net(s) with fewer than 2 terminals" in text
-    assert "layers M4 not routed" in text
+    assert "not routed" not in text.replace("1 net(s) with fewer than 2 terminals not routed", "")
 
 
 def test_import_layer_choice_and_errors(tmp_path):
     d = load_def(DEF, LEFS, layers=["M1", "M2"])
     assert [ly.name for ly in d.layers] == ["M1", "M2"]
-    assert "out" not in [n.name for n in d.nets]  # its IO pin is on M3
-    assert any("net out not routed" in w for w in d.warnings)
-    d4 = load_def(DEF, LEFS, layers=4)
-    assert d4.rules.wire_width == pytest.approx(0.8)  # the widest routed layer sets the width
+    # the IO pin of 'out' is on M4, not routed: mapped onto the nearest routed layer, M2
+    assert _pins(d, "out")["PIN out"].shapes == (("M2", (18.8, 6.0, 19.6, 6.8)),)
+    assert any("only on M4, which is not routed, are mapped onto M2" in w and "out/PIN out" in w
+               for w in d.warnings)
+    assert [v.name for v in d.vias] == ["V1_V12"]
+    d3 = load_def(DEF, LEFS, layers=3)  # a count from the lowest pin layer up
+    assert [ly.name for ly in d3.layers] == ["M1", "M2", "M3"]
+    assert _pins(d3, "out")["PIN out"].layer == "M3"
+    assert not d3.imported.fine  # 0.16 + 0.16 <= 0.4 on every routed layer
+    assert d3.rules.wire_width == pytest.approx(0.16)
     with pytest.raises(DesignError, match="LEF file not found"):
         load_def(DEF, [tmp_path / "missing.lef"])
     with pytest.raises(DesignError, match="no TYPE ROUTING layer"):
@@ -196,6 +276,9 @@ def test_routed_def_keeps_input_and_reads_back(fixture_routed):
     text = written["def"].read_text()
     src = result.design.imported.text
     assert "+ ROUTED" in text
+    # the generated M3-M4 via, if the routing uses it, is defined in a VIAS section of its own
+    assert ("VIAS 1 ;\n- V34GEN " in text) == (" V34GEN\n" in text)
+    text = re.sub(r"^VIAS 1 ;\n- V34GEN [^\n]*\nEND VIAS\n\n", "", text, flags=re.M)
     # before NETS nothing changes; removing what the writer added to NETS gives the input back
     cut = src.index("\nNETS ")
     assert text[:cut] == src[:cut]
@@ -225,6 +308,173 @@ def test_watchdog_end_to_end(tmp_path):
     _check_routed_def(result, written["def"], lefs, 100)
 
 
+def _synthetic(design, net_wiring):
+    """A RoutingResult with the given {net: (wires, vias)} routed (no router involved)."""
+    nets = []
+    for n in design.nets:
+        wires, vias = net_wiring.get(n.name, ([], []))
+        nets.append(NetResult(name=n.name, status="routed" if n.name in net_wiring else "failed",
+                              pins=len(n.pins), wires=list(wires), vias=list(vias)))
+    return RoutingResult(design=design, nets=nets, algorithm="era", order="hpwl")
+
+
+def test_routed_def_defines_generated_vias(fixture_design, tmp_path):
+    """A via from a VIARULE GENERATE is defined in the routed DEF's VIAS section (a new one
+    here: the fixture has none) by its rectangles, and KLayout draws it on M3, V3 and M4;
+    LEF vias are written by their LEF name."""
+    d = fixture_design
+    result = _synthetic(d, {"out": ([Wire("M3", ((17.0, 6.2), (19.0, 6.2)))],
+                                    [Via(2, 19.0, 6.2), Via(0, 17.0, 6.2)])})
+    text = routed_def_text(result)
+    assert "VIAS 1 ;\n- V34GEN + RECT M3 ( -400 -200 ) ( 400 200 ) + RECT V3 ( -200 -200 ) ( 200 200 ) " \
+           "+ RECT M4 ( -400 -400 ) ( 400 400 ) ;\nEND VIAS\n\nCOMPONENTS" in text
+    assert "NEW M3 ( 19000 6200 ) V34GEN" in text and "NEW M1 ( 17000 6200 ) V12" in text
+    path = tmp_path / "out.def"
+    path.write_text(text)
+    layout = _read_def(path, LEFS, 0.001)
+    cells = {inst.cell.name: inst for inst in layout.top_cell().each_inst() if inst.cell.name.startswith("VIA_")}
+    assert set(cells) == {"VIA_V34GEN", "VIA_V12"}
+    got = {}
+    for li in layout.layer_indexes():
+        r = db.Region(cells["VIA_V34GEN"].cell.begin_shapes_rec(li))
+        if not r.is_empty():
+            got[layout.get_info(li).name] = r.bbox()
+    assert got == {"M3": db.Box(-400, -200, 400, 200), "V3": db.Box(-200, -200, 200, 200),
+                   "M4": db.Box(-400, -400, 400, 400)}
+    # V12's real (off-centre) metal, from the LEF
+    m1 = next(li for li in layout.layer_indexes() if layout.get_info(li).name == "M1")
+    assert db.Region(cells["VIA_V12"].cell.begin_shapes_rec(m1)).bbox() == db.Box(-100, -80, 140, 80)
+
+
+def test_routed_def_adds_to_an_existing_vias_section(fixture_design):
+    import dataclasses
+
+    d = fixture_design
+    src = d.imported.text.replace("COMPONENTS 4 ;", "VIAS 1 ;\n- own + RECT M1 ( 0 0 ) ( 10 10 ) ;\nEND VIAS\n\n"
+                                  "COMPONENTS 4 ;")
+    d2 = dataclasses.replace(d, imported=dataclasses.replace(d.imported, text=src))
+    text = routed_def_text(_synthetic(d2, {"out": ([], [Via(2, 19.0, 6.2)])}))
+    assert "VIAS 2 ;\n- own + RECT M1 ( 0 0 ) ( 10 10 ) ;\n- V34GEN + RECT M3" in text
+    # without a generated via in use, the VIAS section is left alone
+    text = routed_def_text(_synthetic(d2, {"out": ([], [Via(0, 19.0, 6.2)])}))
+    assert "VIAS 1 ;" in text and "V34GEN" not in text
+
+
+def _escaped_def(tmp_path) -> Path:
+    text = DEF.read_text()
+    text = text.replace("- n1 ( u1 Y )", r"- dpath.a_lt_b$in0\[10\] ( u1 Y )")
+    text = text.replace("- n2 ( u2 Y )", r"- ctrl.state.out\[1\] ( u2 Y )")
+    path = tmp_path / "escaped.def"
+    path.write_text(text)
+    return path
+
+
+def test_escaped_net_names_round_trip(tmp_path):
+    """The design holds net names as the DEF spells them (escapes included); the routed DEF
+    writes them unchanged, and KLayout reads them back as `unescape` says."""
+    path = _escaped_def(tmp_path)
+    d = load_def(path, LEFS)
+    names = [n.name for n in d.nets]
+    assert r"dpath.a_lt_b$in0\[10\]" in names and r"ctrl.state.out\[1\]" in names
+    assert unescape(r"dpath.a_lt_b$in0\[10\]") == "dpath.a_lt_b$in0[10]"
+    net = r"dpath.a_lt_b$in0\[10\]"
+    assert len(next(n for n in d.nets if n.name == net).pins) == 3  # its terminals were found
+    text = routed_def_text(_synthetic(d, {net: ([Wire("M1", ((3.0, 2.2), (5.0, 2.2)))], [])}))
+    entry = text[text.index(r"- dpath.a_lt_b$in0\[10\] ( u1 Y ) ( u2 A ) ( u3 A ) + USE SIGNAL"):]
+    assert entry.split(";", 1)[0].split("+ ROUTED ")[1].strip() == "M1 ( 3000 2200 0 ) ( 5000 * 0 )"
+    out = tmp_path / "routed.def"
+    out.write_text(text)
+    layout = _read_def(out, LEFS, 0.001)
+    props = {str(s.property(1)) for li in layout.layer_indexes() for s in layout.top_cell().shapes(li).each()
+             if s.property(1) is not None}
+    assert "dpath.a_lt_b$in0[10]" in props
+    # routed for real, the DEF check matches the names KLayout reads to the design's
+    result = er.route(d)
+    assert not result.failed
+    written = er.write_all(result, tmp_path / "routed", ["gds", "def"])
+    assert r"- dpath.a_lt_b$in0\[10\] ( u1 Y )" in written["def"].read_text()
+    rep = er.check_def(d, written["def"], LEFS)
+    assert rep.ok, rep.summary()
+
+
+@pytest.mark.skipif(not (REAL / "gcd_sky130").is_dir(), reason="../shared/designs-real is absent")
+def test_gcd_imports_every_net_and_layer(tmp_path):
+    g = REAL / "gcd_sky130"
+    d = load_def(g / "gcd_sky130.def", [g / "sky130hs.tlef", g / "sky130_fd_sc_hs_merged.lef"])
+    assert [ly.name for ly in d.layers] == ["li1", "met1", "met2", "met3", "met4", "met5"]
+    assert len(d.nets) == 411  # the 20 nets with IO pins on met3 too
+    assert [(ly.width, ly.spacing) for ly in d.layers] == [(0.17, 0.17), (0.14, 0.14), (0.14, 0.14),
+                                                           (0.3, 0.3), (0.3, 0.3), (1.6, 1.6)]
+    assert d.imported.via_names == ("L1M1_PR", "M1M2_PR", "M2M3_PR", "M3M4_PR", "M4M5_PR")
+    assert d.vias[0].top == (-0.145, -0.115, 0.145, 0.115)  # met1 (horizontal) metal along x
+    assert d.grid.pitch == pytest.approx(0.24) and d.imported.fine
+    io = [p for n in d.nets for p in n.pins if p.path.split("/", 1)[1].startswith("PIN ")]
+    assert {p.layer for p in io} >= {"met2", "met3"}
+    assert any(n.name == r"dpath.a_lt_b$in0\[10\]" for n in d.nets)  # the DEF spelling
+    # the routed DEF writes the DEF spelling and the LEF via names; KLayout reads the net
+    # unescaped and draws the real L1M1_PR via (li1 0.17 square, met1 0.29 x 0.23)
+    net = next(n for n in d.nets if n.name == r"dpath.a_lt_b$in0\[10\]")
+    x, y = d.grid.origin[0] + 100 * d.grid.pitch, d.grid.origin[1] + 100 * d.grid.pitch
+    result = _synthetic(d, {net.name: ([Wire("met1", ((x, y), (x + 2 * d.grid.pitch, y)))], [Via(0, x, y)])})
+    text = routed_def_text(result)
+    assert f"NEW li1 ( {round(x * 1000)} {round(y * 1000)} ) L1M1_PR" in text
+    out = tmp_path / "gcd.def"
+    out.write_text(text)
+    layout = _read_def(out, [g / "sky130hs.tlef", g / "sky130_fd_sc_hs_merged.lef"], 0.001)
+    top = layout.top_cell()
+    names = {layout.get_info(li).name: li for li in layout.layer_indexes()}
+    props = {str(sh.property(1)) for sh in top.shapes(names["met1"]).each() if sh.property(1) is not None}
+    assert unescape(net.name) in props
+    via = next(inst for inst in top.each_inst() if inst.cell.name == "VIA_L1M1_PR")
+    assert db.Region(via.cell.begin_shapes_rec(names["li1"])).bbox() == db.Box(-85, -85, 85, 85)
+    assert db.Region(via.cell.begin_shapes_rec(names["met1"])).bbox() == db.Box(-145, -115, 145, 115)
+
+
+@pytest.mark.skipif(not (REAL / "ispd18_test1").is_dir(), reason="../shared/designs-real is absent")
+def test_ispd18_imports_all_nine_layers():
+    g = REAL / "ispd18_test1"
+    d = load_def(g / "ispd18_test1.input.def", [g / "ispd18_test1.input.lef"], wiring="manhattan")
+    assert [ly.name for ly in d.layers] == [f"Metal{k}" for k in range(1, 10)]
+    assert [ly.directions for ly in d.layers] == ["horizontal", "vertical"] * 4 + ["horizontal"]
+    assert len(d.nets) == 3152
+    assert d.layers[0].width == 0.06 and d.layers[1].width == 0.07
+    assert d.layers[0].spacing_table.spacing(0.1) == pytest.approx(0.1)
+    assert d.imported.via_names[0] == "VIA12_1C" and d.imported.via_names[5] == "VIA6_0_HV"
+    assert d.vias[5].bottom == (-0.26, -0.2, 0.26, 0.2)
+    nodes = len(d.layers) * ((d.die[2] - d.die[0]) / d.grid.pitch) * ((d.die[3] - d.die[1]) / d.grid.pitch)
+    assert d.grid.pitch == pytest.approx(0.095) and nodes <= 40_000_000
+
+
+def test_node_cap_coarsens_the_grid():
+    d = load_def(DEF, LEFS, max_nodes=5_000)
+    assert d.grid.pitch == pytest.approx(0.8)  # 0.4: 4 layers x 51 x 31 = 6324 nodes; 0.8: 1664
+    assert any("grid pitch coarsened from 0.4 to 0.8 um" in w for w in d.warnings)
+
+
+def test_fixture_routes_manhattan_clean_on_gds_and_def(tmp_path):
+    """Manhattan wiring: every wire on its layer's preferred direction; the generated M3-M4
+    via is used (the IO pin is on M4) and both checks pass, the DEF check reading the via
+    from the routed DEF's VIAS section."""
+    d = load_def(DEF, LEFS, wiring="manhattan")
+    result = er.route(d)
+    assert not result.failed, [(n.name, n.reason) for n in result.failed]
+    horizontal = {ly.name: ly.direction == "horizontal" for ly in d.layers}
+    for nr in result.nets:
+        for wire in nr.wires:
+            for (x0, y0), (x1, y1) in zip(wire.points, wire.points[1:]):
+                if horizontal[wire.layer]:
+                    assert abs(y1 - y0) < 1e-9, (nr.name, wire)
+                else:
+                    assert abs(x1 - x0) < 1e-9, (nr.name, wire)
+    assert any(v.index == 2 for nr in result.nets for v in nr.vias)
+    written = er.write_all(result, tmp_path, ["gds", "def"])
+    assert "- V34GEN + RECT M3" in written["def"].read_text()
+    gds = er.check_gds(d, written["gds"])
+    assert gds.ok, gds.summary()
+    rep = er.check_def(d, written["def"], LEFS)
+    assert rep.ok, rep.summary()
+
+
 def _invoke(*args):
     from typer.testing import CliRunner
 
@@ -250,6 +500,8 @@ def test_cli_def_input_errors(tmp_path):
     assert r.exit_code == 2 and "LEF file not found" in r.output
     r = _invoke(DEF, "--lef", LEFS[0], "--lef", LEFS[1], "--layers", "M1,M7", "-o", tmp_path / "c", "-q")
     assert r.exit_code == 2 and "--layers" in r.output
+    r = _invoke(DEF, "--lef", LEFS[0], "--lef", LEFS[1], "--wiring", "diagonal", "-o", tmp_path / "d", "-q")
+    assert r.exit_code == 2 and "--wiring" in r.output and "octilinear, manhattan" in r.output
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 

@@ -16,12 +16,11 @@ from pathlib import Path
 
 import klayout.db as db
 import numpy as np
-from shapely.geometry import box
 import pytest
 from hypothesis import HealthCheck, given, settings
 
 import era_route as er
-from era_route.pins import pin_copper
+from era_route.pins import site_copper
 from era_route.tech import Tech
 from era_route.check import check_gds
 from era_route.grid import DIRS, UP, GridGeometry
@@ -97,7 +96,9 @@ def grid_problems(design, result) -> list[str]:
     vertical or 45-degree step; no node on a wire is blocked by an obstacle or the die
     edge, no unit move along a wire is forbidden, no via sits where a via is forbidden;
     wires of different nets never share a node on a layer; stubs run from a point pin of
-    the net (a point pin, or the centre of a pad without a free node) to a node centre.
+    the net (a point pin, or the centre of a pad without a free node), or from a pin-access
+    via of the net, to a node centre. A via off the grid is a pin-access via: it sits on a
+    shape of one of its net's pins on its lower layer.
     """
     g = GridGeometry.of(design)
     raster = rasterise(design, g)
@@ -122,6 +123,12 @@ def grid_problems(design, result) -> list[str]:
             problems.append(f"nets {prev} and {net} share node {key}")
 
     move_of = {(int(dr), int(dc)): k for k, (dr, dc) in enumerate(DIRS)}
+
+    def pin_shapes(net):
+        for pin in nets[net].pins:
+            for ln, r in pin.shapes or ((pin.layer, pin.rect if pin.rect else (*pin.at, *pin.at)),):
+                yield layer_ix[ln], r
+
     for nr in result.nets:
         if nr.status != "routed":
             assert not nr.wires and not nr.vias, f"failed net {nr.name} has geometry"
@@ -145,7 +152,9 @@ def grid_problems(design, result) -> list[str]:
                     x0, y0, x1, y1 = pin.rect
                     return x0 - 1e-9 <= start[0] <= x1 + 1e-9 and y0 - 1e-9 <= start[1] <= y1 + 1e-9
 
-                if not any(on_pin(pin) for pin in nets[nr.name].pins):
+                from_via = any(node(v.x, v.y) is None and v.index + 1 == lay and math.isclose(v.x, start[0])
+                               and math.isclose(v.y, start[1]) for v in nr.vias)
+                if not from_via and not any(on_pin(pin) for pin in nets[nr.name].pins):
                     problems.append(f"{nr.name}: stub {wire.points} does not start at a pin of the net")
                 if node(*end) is None:
                     problems.append(f"{nr.name}: stub {wire.points} does not end on a node")
@@ -174,7 +183,9 @@ def grid_problems(design, result) -> list[str]:
         for via in nr.vias:
             rc = node(via.x, via.y)
             if rc is None:
-                problems.append(f"{nr.name}: via at ({via.x}, {via.y}) is off the grid")
+                if not any(lay == via.index and r[0] - 1e-9 <= via.x <= r[2] + 1e-9 and r[1] - 1e-9 <= via.y <= r[3] + 1e-9
+                           for lay, r in pin_shapes(nr.name)):
+                    problems.append(f"{nr.name}: via at ({via.x}, {via.y}) is off the grid and not on a pin")
                 continue
             r, c = rc
             if raster.forbidden[via.index, r, c] & (1 << UP):
@@ -542,17 +553,13 @@ def test_pin_reservations_release_exactly_the_own_net(which):
         blocked = np.zeros(router.shape, dtype=bool)
         forb = np.zeros(router.shape, dtype=np.uint16)
         for site in router.sites[net_index]:
-            geom, centreline = pin_copper(site)
-            pieces = [(geom, centreline)]
-            if site.pin.rect is not None and site.stub is not None:
-                pieces.append((box(*site.pin.rect), False))
-            for gm, cl in pieces:
+            for gm, cl, lay in site_copper(design, site):
                 clr = w + s if cl else s + w / 2
                 rr, cc = nodes_near(gm, router.grid, clr)
-                blocked[site.layer, rr, cc] = True
+                blocked[lay, rr, cc] = True
                 mr, mc, mk = moves_near(gm, router.grid, clr)
-                np.bitwise_or.at(forb[site.layer], (mr, mc), (1 << mk).astype(np.uint16))
-                for j in (site.layer - 1, site.layer):
+                np.bitwise_or.at(forb[lay], (mr, mc), (1 << mk).astype(np.uint16))
+                for j in (lay - 1, lay):
                     if 0 <= j < L - 1:
                         vr, vc = squares_near(gm, router.grid, design.vias[j].size / 2, s + w / 2 if cl else s)
                         forb[j, vr, vc] |= 1 << UP

@@ -10,11 +10,16 @@ section, to the entry of every routed net (before its closing ``;``):
 Coordinates are in the input's DEF units (nodes lie on the DEF grid, so they are exact);
 the points of a wire are its corners, consecutive points differ by a horizontal, vertical
 or 45-degree step (a pin stub from the edge of a pin too small for a node may be at
-another angle; KLayout reads it as written). The vias are the LEF VIA definitions the
-importer chose (their metal lies inside the via square the router used). Wires take the
-layer's LEF default WIDTH (which may be narrower than the one model width, never wider:
-the model uses the maximum over the routed layers). Nothing else of the input changes:
-failed nets, special nets and nets that already had wiring keep their entries as written.
+another angle; KLayout reads it as written). Each via is written by the name of the LEF
+VIA definition the importer chose for its layer pair (`DefSource.via_names`), so a reader
+of the DEF with the input LEFs draws the real via: its bottom metal, cut and top metal.
+A pair with no fixed LEF via has a via the importer made from a VIARULE GENERATE
+(`DefSource.generated_vias`); the ones the routing uses are defined in the DEF's ``VIAS``
+section (added to it, or a new section before ``COMPONENTS``) as ``+ RECT`` shapes. Wires
+take their layer's LEF default WIDTH, which is the model's width of that layer. Nothing
+else of the input changes: failed nets, special nets and nets that already had wiring keep
+their entries as written, and net names keep the input's spelling (DEF escapes included:
+the design holds the names as the DEF writes them).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import re
 from pathlib import Path
 
 from ..result import RoutingResult
+from ..tech import Tech
 from .atomic import atomic_write
 from .def_lef import points_text
 
@@ -32,6 +38,9 @@ __all__ = ["routed_def_text", "write_routed_def"]
 _SECTION = re.compile(r"^[ \t]*NETS[ \t]+\d+[ \t]*;", re.MULTILINE)
 _END = re.compile(r"^[ \t]*END[ \t]+NETS\b", re.MULTILINE)
 _TOKEN = re.compile(r'"[^"]*"|;|[^\s;]+')
+_VIAS = re.compile(r"^([ \t]*VIAS[ \t]+)(\d+)([ \t]*;)", re.MULTILINE)
+_END_VIAS = re.compile(r"^[ \t]*END[ \t]+VIAS\b", re.MULTILINE)
+_COMPONENTS = re.compile(r"^[ \t]*COMPONENTS[ \t]+\d+[ \t]*;", re.MULTILINE)
 
 
 def _net_ends(text: str, start: int, end: int) -> dict[str, int]:
@@ -58,20 +67,34 @@ def _net_ends(text: str, start: int, end: int) -> dict[str, int]:
     return out
 
 
-def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...]) -> list[str]:
+def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...], used: set[int]) -> list[str]:
     def u(v: float) -> int:
         return int(round(v * units))
 
-    design = result.design
+    tech = Tech.of(result.design)
     pieces: list[str] = []
     for wire in nr.wires:
         text, n = points_text(wire.points, u)  # flat ends (extension 0), as in every DEF we write
         if n >= 2:
             pieces.append(f"{wire.layer} {text}")
     for via in nr.vias:
-        vd = design.vias[via.index]
-        pieces.append(f"{vd.lower} ( {u(via.x)} {u(via.y)} ) {via_names[via.index]}")
+        used.add(via.index)
+        pieces.append(f"{tech.layers[via.index].name} ( {u(via.x)} {u(via.y)} ) {via_names[via.index]}")
     return pieces
+
+
+def _vias_piece(src, used: set[int]) -> list[tuple[str, str]]:
+    """(name, DEF VIAS entry) of each generated via the routing uses."""
+    gen = dict(src.generated_vias)
+    out = []
+    for idx in sorted(used):
+        name = src.via_names[idx]
+        if name not in gen:
+            continue
+        rects = " ".join(f"+ RECT {lay} ( {round(r[0] * src.units)} {round(r[1] * src.units)} ) "
+                         f"( {round(r[2] * src.units)} {round(r[3] * src.units)} )" for lay, r in gen[name])
+        out.append((name, f"- {name} {rects} ;"))
+    return out
 
 
 def routed_def_text(result: RoutingResult) -> str:
@@ -88,24 +111,36 @@ def routed_def_text(result: RoutingResult) -> str:
     if e is None:
         raise ValueError("the input DEF's NETS section has no END NETS")
     ends = _net_ends(text, m.end(), e.start())
-    inserts: list[tuple[int, str]] = []
+    edits: list[tuple[int, int, str]] = []  # (offset, length replaced, new text)
+    used: set[int] = set()
     for nr in result.nets:
         if nr.status != "routed":
             continue
         at = ends.get(nr.name)
         if at is None:
             raise ValueError(f"net {nr.name!r} has no entry in the input DEF's NETS section")
-        pieces = _wiring(result, nr, src.units, src.via_names)
+        pieces = _wiring(result, nr, src.units, src.via_names, used)
         if not pieces:
             continue
         lines = [f"  + ROUTED {pieces[0]}"] + [f"    NEW {p}" for p in pieces[1:]]
-        inserts.append((at, "\n" + "\n".join(lines) + "\n  "))
+        edits.append((at, 0, "\n" + "\n".join(lines) + "\n  "))
+    defs = _vias_piece(src, used) if getattr(src, "generated_vias", ()) else []
+    if defs:
+        body = "".join(f"{entry}\n" for _, entry in defs)
+        v = _VIAS.search(text, 0, m.start())
+        end = _END_VIAS.search(text, v.end(), m.start()) if v is not None else None
+        if v is not None and end is not None:  # bump the count, add the entries before END VIAS
+            edits.append((v.start(2), len(v.group(2)), str(int(v.group(2)) + len(defs))))
+            edits.append((end.start(), 0, body))
+        else:  # a VIAS section of its own, before COMPONENTS (or NETS)
+            c = _COMPONENTS.search(text, 0, m.start())
+            edits.append((c.start() if c is not None else m.start(), 0, f"VIAS {len(defs)} ;\n{body}END VIAS\n\n"))
     out = []
     last = 0
-    for at, piece in sorted(inserts):
+    for at, length, piece in sorted(edits):
         out.append(text[last:at])
         out.append(piece)
-        last = at
+        last = at + length
     out.append(text[last:])
     return "".join(out)
 

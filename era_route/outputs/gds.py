@@ -10,19 +10,30 @@ Layer / datatype conventions, for a routing layer with `layer.gds = (L, D)` and 
 =================  ==========  ======================================================
 shape              (layer,dt)  what
 =================  ==========  ======================================================
-wires, pin stubs   (L, D)      paths, width `rules.wire_width`, round ends (pathtype 1)
+wires, pin stubs   (L, D)      paths of the layer's own width (`Tech.layers[l].width`),
+                               round ends (pathtype 1), one per straight piece (a
+                               piece whose ends round to one nanometre point is left
+                               out, as in the DEF)
+via metal          (L, D)      boxes: a via of pair j at (x, y) draws its bottom-metal
+                               rect (`Tech.via(j).bottom` shifted by (x, y)) on layer j
+                               and its top-metal rect on layer j + 1
 net labels         (L, D)      text = net name, at the net's first pin centre, on that
                                pin's layer
 pins               (L, D+1)    a rect pin as its box; a point pin as a square of side
-                               `rules.wire_width` centred on the point
+                               the pin layer's wire width centred on the point
 obstacles          (L, D+2)    polygons; an obstacle without a layer is drawn on every
                                routing layer
-vias               (VL, VD)    squares of side `via.size` centred on the via
+via cuts           (VL, VD)    boxes: the via's cut rect (`Tech.via(j).cut`) at (x, y)
 die outline        (0, 0)      one box
 =================  ==========  ======================================================
 
-Every wire path, via box and pin box carries the GDS user property (PROPATTR) 1 whose
-value (PROPVALUE) is the net name, so reading the file back in KLayout gives
+A via rect is rounded corner by corner: ``to_dbu(x) + to_dbu(rect[k])``, the placement
+of a LEF via of RECT ``rect`` at the DEF point ``(to_dbu(x), to_dbu(y))``, so the GDS and
+the written DEF + LEF agree exactly (`via_box`). For a via given by its `size` alone the
+three rects are the centred square of that side.
+
+Every wire path, via box (metal and cut) and pin box carries the GDS user property
+(PROPATTR) 1 whose value (PROPVALUE) is the net name, so reading the file back in KLayout gives
 `shape.property(1) == net_name`; in other tools it shows as attribute 1.
 
 Output is byte-for-byte reproducible: the GDS header timestamps are not written
@@ -47,10 +58,13 @@ from pathlib import Path
 import klayout.db as db
 from shapely.geometry import Polygon
 
+from ..model import Rect
 from ..result import RoutingResult
+from ..tech import Tech
 from .atomic import atomic_path
 
-__all__ = ["DBU", "to_dbu", "build_layout", "write_gds", "PIN_DATATYPE_OFFSET", "OBSTACLE_DATATYPE_OFFSET", "DIE_LAYER"]
+__all__ = ["DBU", "to_dbu", "build_layout", "write_gds", "via_box", "PIN_DATATYPE_OFFSET",
+           "OBSTACLE_DATATYPE_OFFSET", "DIE_LAYER"]
 
 DBU = 0.001  # um per database unit
 PIN_DATATYPE_OFFSET = 1
@@ -73,6 +87,13 @@ def _square(cx: float, cy: float, size: float) -> db.Box:
     s = to_dbu(size)
     x, y = to_dbu(cx), to_dbu(cy)
     return db.Box(x - s // 2, y - s // 2, x + s - s // 2, y + s - s // 2)
+
+
+def via_box(rect: Rect, x: float, y: float) -> db.Box:
+    """The via rect `rect` (relative to the via centre, um) of a via at (x, y), in dbu:
+    each side rounded on its own, as a LEF via RECT placed at a DEF point lands."""
+    cx, cy = to_dbu(x), to_dbu(y)
+    return db.Box(cx + to_dbu(rect[0]), cy + to_dbu(rect[1]), cx + to_dbu(rect[2]), cy + to_dbu(rect[3]))
 
 
 def wire_path(points, width: float) -> db.Path:
@@ -100,6 +121,7 @@ def _polygon(poly: Polygon) -> db.Polygon:
 def build_layout(result: RoutingResult) -> db.Layout:
     """The KLayout layout `write_gds` saves (useful for tests and further processing)."""
     design = result.design
+    tech = Tech.of(design)
     layout = db.Layout()
     layout.dbu = DBU
     top = layout.create_cell(design.name)
@@ -118,6 +140,7 @@ def build_layout(result: RoutingResult) -> db.Layout:
         return top.shapes(index[pair])
 
     layer_by_name = {layer.name: layer for layer in design.layers}
+    width_of = {ly.name: ly.width for ly in tech.layers}
 
     def wire_pair(name: str) -> tuple[int, int]:
         L, D = layer_by_name[name].gds
@@ -139,7 +162,6 @@ def build_layout(result: RoutingResult) -> db.Layout:
             shapes(offset(name, OBSTACLE_DATATYPE_OFFSET)).insert(poly)
 
     # pins and labels, in design net order
-    ww = design.rules.wire_width
     for net in design.nets:
         pid = layout.properties_id([[NET_PROPERTY, net.name]])
         for pin in net.pins:
@@ -147,7 +169,7 @@ def build_layout(result: RoutingResult) -> db.Layout:
                 rx0, ry0, rx1, ry1 = pin.rect
                 box = db.Box(to_dbu(rx0), to_dbu(ry0), to_dbu(rx1), to_dbu(ry1))
             else:
-                box = _square(pin.at[0], pin.at[1], ww)  # type: ignore[index]
+                box = _square(pin.at[0], pin.at[1], width_of[pin.layer])  # type: ignore[index]
             shapes(offset(pin.layer, PIN_DATATYPE_OFFSET)).insert(box, pid)
         if net.pins:
             first = net.pins[0]
@@ -164,11 +186,21 @@ def build_layout(result: RoutingResult) -> db.Layout:
                 continue
             # one round-ended path per straight piece: their union is the wire swept by a
             # disc (round joins), the router's geometry; a multi-point path would mitre bends
+            w = width_of[wire.layer]
             for a, b in zip(wire.points, wire.points[1:]):
-                shapes(wire_pair(wire.layer)).insert(wire_path((a, b), ww), pid)
+                if _point(a) == _point(b):
+                    continue  # shorter than the rounding (e.g. a stub of float noise): no piece,
+                    #           as the DEF writer drops it too
+                shapes(wire_pair(wire.layer)).insert(wire_path((a, b), w), pid)
         for via in nr.vias:
-            vd = design.vias[via.index]
-            shapes(tuple(vd.gds)).insert(_square(via.x, via.y, vd.size), pid)
+            vt = tech.via(via.index)
+            if vt is None:
+                raise ValueError(f"net {nr.name}: a via at ({via.x}, {via.y}) on layer pair {via.index}, "
+                                 "which has no via")
+            # what the via is: bottom metal on the lower layer, the cut, top metal on the upper
+            shapes(tech.layers[vt.lower].gds).insert(via_box(vt.bottom, via.x, via.y), pid)
+            shapes(vt.gds).insert(via_box(vt.cut, via.x, via.y), pid)
+            shapes(tech.layers[vt.upper].gds).insert(via_box(vt.top, via.x, via.y), pid)
     return layout
 
 

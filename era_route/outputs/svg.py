@@ -6,12 +6,15 @@ the die [y0, y1] onto itself upside down; a header band above the die holds a on
 title and a small layer legend (unflipped, so the text reads normally).
 
 Drawing order: die outline, obstacles (grey), then per layer bottom to top: wires
-(`stroke-width` = wire width, round caps and joins; the first layer solid, the next
-dashed and lighter, alternating), then pins (net-coloured, translucent; a point pin as
-a square of twice the wire width so it shows around the wire end), then vias (small
-squares of the via size, dark outline). Each net's colour comes from a deterministic
-palette indexed by the net's position in the result (golden-ratio hue steps, not
-Python's `hash()`), so the bytes are identical for identical input. There is no per-net
+(`stroke-width` = the layer's own wire width, `era_route.tech`; round caps and joins;
+the first layer solid, the next dashed and lighter, alternating) and the via metal on
+that layer (`<g id="via-metal-<layer>">`: each via's bottom- or top-metal rectangle,
+net-coloured, translucent), then pins (net-coloured, translucent; a point pin as a
+square of twice its layer's wire width so it shows around the wire end), then the via
+cuts (`<g id="vias">`: each via's cut rectangle, dark, one per via). Each net's colour
+comes from a deterministic palette indexed by the net's position in the result
+(golden-ratio hue steps, not Python's `hash()`), so the bytes are identical for
+identical input. There is no per-net
 legend, so pictures stay readable for designs with a thousand nets.
 """
 
@@ -23,6 +26,7 @@ from html import escape
 from pathlib import Path
 
 from ..result import RoutingResult
+from ..tech import Tech
 from .atomic import atomic_write
 
 __all__ = ["write_svg", "svg_text", "net_colour"]
@@ -48,6 +52,12 @@ def _pts(points) -> str:
     return " ".join(f"{_n(x)},{_n(y)}" for x, y in points)
 
 
+def _rect(r, x: float, y: float, extra: str = "") -> str:
+    """An SVG rect of the via rectangle `r` (relative to the via centre) at (x, y)."""
+    return (f'<rect x="{_n(x + r[0])}" y="{_n(y + r[1])}" width="{_n(r[2] - r[0])}" '
+            f'height="{_n(r[3] - r[1])}"{extra}/>')
+
+
 _LAYER_STYLES = (
     ('stroke-opacity="0.9"', "solid"),
     ('stroke-opacity="0.55" stroke-dasharray="{d1} {d2}"', "dashed, lighter"),
@@ -62,7 +72,9 @@ def svg_text(result: RoutingResult) -> str:
     margin = 0.02 * size
     header = 0.06 * size
     font = header * 0.38
-    ww = d.rules.wire_width
+    tech = Tech.of(d)
+    width_of = {ly.name: ly.width for ly in tech.layers}
+    thin = min(width_of.values())  # strokes of pins and cuts: a fraction of the narrowest wire
     vx, vy, vw, vh = x0 - margin, y0 - margin - header, w + 2 * margin, h + 2 * margin + header
     px_w = 1200.0
     px_h = px_w * vh / vw
@@ -119,6 +131,7 @@ def svg_text(result: RoutingResult) -> str:
     out.append("</g>")
 
     for i, layer in enumerate(d.layers):
+        ww = width_of[layer.name]
         style, _ = _LAYER_STYLES[i % 2]
         style = style.format(d1=_n(ww * 3), d2=_n(ww * 2))
         out.append(
@@ -132,8 +145,19 @@ def svg_text(result: RoutingResult) -> str:
                 pts = wire.points if len(wire.points) > 1 else wire.points * 2
                 out.append(f'<polyline points="{_pts(pts)}" stroke="{colours[nr.name]}"/>')
         out.append("</g>")
+        metal = []
+        for nr in result.nets:
+            for via in nr.vias:
+                vt = tech.via(via.index)
+                if vt is None or i not in (vt.lower, vt.upper):
+                    continue
+                metal.append(_rect(vt.metal(i), via.x, via.y, f' fill="{colours[nr.name]}"'))
+        if metal:
+            out.append(f'<g id="via-metal-{escape(layer.name)}" fill-opacity="0.45" stroke="none">')
+            out += metal
+            out.append("</g>")
 
-    pin_stroke = ww * 0.4
+    pin_stroke = thin * 0.4
     out.append(f'<g id="pins" fill-opacity="0.3" stroke-width="{_n(pin_stroke)}">')
     for net in d.nets:
         for pin in net.pins:
@@ -141,6 +165,7 @@ def svg_text(result: RoutingResult) -> str:
                 rx0, ry0, rx1, ry1 = pin.rect
             else:
                 cx, cy = pin.at  # type: ignore[misc]
+                ww = width_of[pin.layer]
                 rx0, ry0, rx1, ry1 = cx - ww, cy - ww, cx + ww, cy + ww
             out.append(
                 f'<rect x="{_n(rx0)}" y="{_n(ry0)}" width="{_n(rx1 - rx0)}" height="{_n(ry1 - ry0)}" '
@@ -148,11 +173,12 @@ def svg_text(result: RoutingResult) -> str:
             )
     out.append("</g>")
 
-    out.append(f'<g id="vias" fill="#202020" fill-opacity="0.8" stroke="#ffffff" stroke-width="{_n(ww * 0.15)}">')
+    out.append(f'<g id="vias" fill="#202020" fill-opacity="0.8" stroke="#ffffff" stroke-width="{_n(thin * 0.15)}">')
     for nr in result.nets:
         for via in nr.vias:
-            s = d.vias[via.index].size
-            out.append(f'<rect x="{_n(via.x - s / 2)}" y="{_n(via.y - s / 2)}" width="{_n(s)}" height="{_n(s)}"/>')
+            vt = tech.via(via.index)
+            if vt is not None:
+                out.append(_rect(vt.cut, via.x, via.y))
     out.append("</g>")
     out.append("</g>")
     out.append("</svg>")
