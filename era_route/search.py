@@ -18,6 +18,7 @@ heuristic is the octile distance, which ignores the layer.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -288,11 +289,48 @@ def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequ
               algorithm: str = "era", corner_cutting: bool = False, via_cost: float = 1.0,
               forbidden_moves: np.ndarray | None = None, max_expansions: int = 0,
               cleanup: bool = False) -> Path:
-    """One query on a fresh grid; for many queries on one grid use a `Searcher`."""
+    """One query; for many queries on one grid use a `Searcher`.
+
+    Without `forbidden_moves`, each thread keeps the `Searcher` of its last call: a later
+    call on a grid of the same shape and options copies the grid into it (so changing the
+    array in place between calls is safe) instead of allocating a new workspace."""
     if algorithm not in ALGORITHMS:
         raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
-    s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost, forbidden_moves=forbidden_moves)
+    s = _cached_searcher(blocked, corner_cutting, via_cost) if forbidden_moves is None else None
+    if s is None:
+        s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost, forbidden_moves=forbidden_moves)
     return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions, cleanup=cleanup)
+
+
+_local = threading.local()  # find_path's Searcher of the last call, one per thread
+
+
+def _cached_searcher(blocked, corner_cutting, via_cost) -> Searcher | None:
+    """The calling thread's cached Searcher, synced to `blocked`, or a new one cached in its
+    place; None when the arguments are not plain valid ones (then `Searcher` reports)."""
+    if type(blocked) is not np.ndarray or blocked.dtype != np.bool_ or blocked.ndim not in (2, 3) \
+            or 0 in blocked.shape:
+        return None
+    if isinstance(via_cost, bool) or not isinstance(via_cost, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(via_cost) and 0 <= via_cost <= MAX_VIA_COST):
+        return None
+    key = (blocked.shape, bool(corner_cutting), float(via_cost))
+    s = getattr(_local, "searcher", None)
+    if s is not None and s._find_path_key == key:
+        # copy the caller's grid in: a plain row-by-row copy (~10 us for 512x512, 30 us for
+        # 1024x1024) is cheaper than comparing it with the last one, and always right
+        s._blocked[:, 1:-1, 1:-1] = blocked if blocked.ndim == 3 else blocked[None]
+        return s
+    _local.searcher = None  # release the old workspace before allocating the new one
+    s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost)
+    s._find_path_key = key
+    _local.searcher = s
+    return s
+
+
+def clear_find_path_cache() -> None:
+    """Drop the calling thread's cached `find_path` workspace (about 21 bytes per node)."""
+    _local.searcher = None
 
 
 def warmup() -> None:
