@@ -134,6 +134,14 @@ def _key(p, q, v, via_cost):
 
 
 @njit(**INLINE)
+def _ix(i):
+    """An index known to be >= 0, as unsigned: numba then skips the wraparound of negative
+    indices (a sign test, a load of the length and an add on every access: measured 20-30 %
+    of ERA*'s time)."""
+    return np.uint64(i)
+
+
+@njit(**INLINE)
 def _bucket(key, scale):
     return np.int64(np.floor(key * scale))
 
@@ -290,6 +298,9 @@ def _make_search(alg: int):
         astar = alg == ALG_ASTAR
         era = alg == ALG_ERA
         mark0 = np.int32(gen << MARK_SHIFT)
+        recf = rec.reshape(-1)  # flat views: an index is one shift and add, not a multiply
+        incp = inc_p.reshape(-1)
+        incq = inc_q.reshape(-1)
 
         delta = np.empty(10, dtype=np.int64)
         for k in range(8):
@@ -358,25 +369,25 @@ def _make_search(alg: int):
         while True:
             # feed the starts that are due, then find the lowest non-empty bucket
             while True:
-                while qsize > 0 and head[cur & mask] == -1:
+                while qsize > 0 and head[_ix(cur & mask)] == -1:
                     # the next non-empty bucket: the lowest set bit of the group's bitmap at
                     # or above cur, skipping empty groups whole (a bit may be set for an empty
                     # bucket that A*'s _unlink emptied: clear it and go on)
                     s = cur & mask
-                    occ = gmask[s >> GROUP_SHIFT] >> np.uint64(s & GROUP_MASK)
+                    occ = gmask[_ix(s >> GROUP_SHIFT)] >> np.uint64(s & GROUP_MASK)
                     if occ & U1:  # a bit left set by _unlink (A*): clear it
-                        gmask[s >> GROUP_SHIFT] &= ~(U1 << np.uint64(s & GROUP_MASK))
+                        gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
                         cur += 1
                         continue
                     while occ == 0:
                         cur = (cur | GROUP_MASK) + 1
-                        occ = gmask[(cur & mask) >> GROUP_SHIFT]
+                        occ = gmask[_ix((cur & mask) >> GROUP_SHIFT)]
                     cur += _ctz(occ, low_bit)
                 if next_start >= n_starts:
                     break
                 sk = start_key[next_start]
                 if qsize > 0:
-                    m = _key_of(head[cur & mask], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    m = _key_of(head[_ix(cur & mask)], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
                         break
                 _push(ustart[next_start], sk, rec, head, tail, tkey, gmask, prv, astar, mask,
@@ -391,18 +402,18 @@ def _make_search(alg: int):
 
             # pop the head of bucket cur
             s = cur & mask
-            node = head[s]
-            b = rec[node, F_NEXT]
-            head[s] = b
+            node = head[_ix(s)]
+            b = recf[_ix(node * REC_FIELDS + F_NEXT)]
+            head[_ix(s)] = b
             if b == -1:
-                tail[s] = -1
-                gmask[s >> GROUP_SHIFT] &= ~(U1 << np.uint64(s & GROUP_MASK))
+                tail[_ix(s)] = -1
+                gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
             elif astar:
-                prv[b] = -1
+                prv[_ix(b)] = -1
             qsize -= 1
 
             if astar:
-                mark[node] |= CLOSED_BIT
+                mark[_ix(node)] |= CLOSED_BIT
                 if node == goal:
                     return FOUND, expanded, pushed
             expanded += 1
@@ -416,42 +427,42 @@ def _make_search(alg: int):
                 t = node - layer * SL
             r = _div(t, inv_sr)
             c = t - r * SR
-            np_ = rec[node, F_P]
-            nq = rec[node, F_Q]
-            nv = rec[node, F_V]
+            np_ = recf[_ix(node * REC_FIELDS + F_P)]
+            nq = recf[_ix(node * REC_FIELDS + F_Q)]
+            nv = recf[_ix(node * REC_FIELDS + F_V)]
             code = _era_code(gc - c, gr - r) if era else 0
 
             # the moves that lead to free cells, as bits 0..9
             moves = 0
             for k in range(8):
-                moves |= (1 - np.int64(blocked[node + delta[k]])) << k
+                moves |= (1 - np.int64(blocked[_ix(node + delta[k])])) << k
             if not corner_cutting:
                 moves = _no_corner_cutting(moves)
             if has_v:
-                if layer < L - 1 and not blocked[node + SL]:
+                if layer < L - 1 and not blocked[_ix(node + SL)]:
                     moves |= 1 << 8
-                if layer > 0 and not blocked[node - SL]:
+                if layer > 0 and not blocked[_ix(node - SL)]:
                     moves |= 1 << 9
             if has_forb:
-                moves &= ~np.int64(forbidden[node])
+                moves &= ~np.int64(forbidden[_ix(node)])
             if not astar:
                 # drop the neighbours already discovered: all 8 stamps are tested without a
                 # branch (the marks of the blocked ones are in the same cache lines)
                 seen_bits = 0
                 for k in range(8):
-                    seen_bits |= np.int64((mark[node + delta[k]] >> MARK_SHIFT) == gen) << k
-                if moves & 0x100 and (mark[node + SL] >> MARK_SHIFT) == gen:
+                    seen_bits |= np.int64((mark[_ix(node + delta[k])] >> MARK_SHIFT) == gen) << k
+                if moves & 0x100 and (mark[_ix(node + SL)] >> MARK_SHIFT) == gen:
                     seen_bits |= 0x100
-                if moves & 0x200 and (mark[node - SL] >> MARK_SHIFT) == gen:
+                if moves & 0x200 and (mark[_ix(node - SL)] >> MARK_SHIFT) == gen:
                     seen_bits |= 0x200
                 moves &= ~seen_bits
 
             while moves != 0:
-                k = np.int64(low_bit[moves])  # the moves in increasing order
+                k = np.int64(low_bit[_ix(moves)])  # the moves in increasing order
                 moves &= moves - 1
-                n = node + delta[k]
+                n = node + delta[_ix(k)]
                 if astar:
-                    mk = mark[n]
+                    mk = mark[_ix(n)]
                     seen = (mk >> MARK_SHIFT) == gen
                     if seen and (mk & CLOSED_BIT):
                         continue
@@ -459,8 +470,8 @@ def _make_search(alg: int):
                 v2 = nv
                 if era:
                     if k < 8:
-                        p2 = np_ + inc_p[code, k]
-                        q2 = nq + inc_q[code, k]
+                        p2 = np_ + incp[_ix(code * 8 + k)]
+                        q2 = nq + incq[_ix(code * 8 + k)]
                     else:
                         p2 = np_
                         q2 = nq
@@ -476,14 +487,14 @@ def _make_search(alg: int):
                     else:
                         p2 += 1
                     if astar and seen:
-                        if _key(p2, q2, v2, via_cost) >= _key(rec[n, F_P], rec[n, F_Q], rec[n, F_V], via_cost):
+                        if _key(p2, q2, v2, via_cost) >= _key(recf[_ix(n * REC_FIELDS + F_P)], recf[_ix(n * REC_FIELDS + F_Q)], recf[_ix(n * REC_FIELDS + F_V)], via_cost):
                             continue
                         okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                         _unlink(n, okey, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                         qsize -= 1
                     if k < 8:
-                        rr = r + DR[k]
-                        cc = c + DC[k]
+                        rr = r + DR[_ix(k)]
+                        cc = c + DC[_ix(k)]
                     else:
                         rr = r
                         cc = c
@@ -491,10 +502,10 @@ def _make_search(alg: int):
                     bb = abs(gr - rr)
                     lo = min(a, bb)
                     key = _key(p2 + (max(a, bb) - lo), q2 + lo, v2, via_cost)
-                mark[n] = mark0 | (k + 1)
-                rec[n, F_P] = p2
-                rec[n, F_Q] = q2
-                rec[n, F_V] = v2
+                mark[_ix(n)] = mark0 | (k + 1)
+                recf[_ix(n * REC_FIELDS + F_P)] = p2
+                recf[_ix(n * REC_FIELDS + F_Q)] = q2
+                recf[_ix(n * REC_FIELDS + F_V)] = v2
                 if n == goal and not astar:
                     return FOUND, expanded, pushed + 1
                 qsize += 1
@@ -502,21 +513,21 @@ def _make_search(alg: int):
                 # push n: append when its bucket is empty or the bucket's tail key is <= key
                 # (written out here: the common case); otherwise _push inserts it in order
                 s = _bucket(key, BUCKET_SCALE) & mask
-                t = tail[s]
-                if t != -1 and tkey[s] > key:
+                t = tail[_ix(s)]
+                if t != -1 and tkey[_ix(s)] > key:
                     _push(n, key, rec, head, tail, tkey, gmask, prv, astar, mask,
                           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     continue
                 if t == -1:
-                    head[s] = n
-                    gmask[s >> GROUP_SHIFT] |= U1 << np.uint64(s & GROUP_MASK)
+                    head[_ix(s)] = n
+                    gmask[_ix(s >> GROUP_SHIFT)] |= U1 << np.uint64(s & GROUP_MASK)
                 else:
-                    rec[t, F_NEXT] = n
-                rec[n, F_NEXT] = -1
+                    recf[_ix(t * REC_FIELDS + F_NEXT)] = n
+                recf[_ix(n * REC_FIELDS + F_NEXT)] = -1
                 if astar:
-                    prv[n] = t
-                tail[s] = n
-                tkey[s] = key
+                    prv[_ix(n)] = t
+                tail[_ix(s)] = n
+                tkey[_ix(s)] = key
 
     return search
 
