@@ -9,10 +9,12 @@ and the MovingAI maps in <repo>/../shared/benchmarks/movingai grouped as mazes, 
 games, random512 (MovingAI's own random map, kept apart: its generator differs from the
 paper's rectangles) and streets. See benchmarks/README.md and docs/benchmark.md.
 
-Cost model everywhere: 8 moves, 1 orthogonal / sqrt(2) diagonal, no corner cutting (a
-diagonal needs both orthogonal neighbours free). Peers that cannot express that are run
-with their own model, and their paths are re-measured with octile costs and checked for
-corner cuts.
+Cost model: 8 moves, 1 orthogonal / sqrt(2) diagonal. Our kernels run with no corner cutting
+(a diagonal needs both orthogonal neighbours free), and ERA* and A* also with corner cutting
+on ("ERA* cc", "A* cc": a diagonal needs only its target free). Each peer is compared with
+ERA* under the peer's own rule: tcod AStar, pyastar2d and scikit-image MCP cut corners, so
+they are timed against ERA* cc; tcod CustomGraph does not, so against ERA*. Peers' paths are
+re-measured with octile costs and checked for corner cuts.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ from era_route import Searcher  # noqa: E402
 SQRT2 = math.sqrt(2.0)
 OPT_TOL = 1e-6
 KERNELS = ("era", "ra", "astar")
-KNAME = {"era": "ERA*", "ra": "RA*", "astar": "A*"}
+KNAME = {"era": "ERA*", "ra": "RA*", "astar": "A*", "era_cc": "ERA* cc", "astar_cc": "A* cc"}
+CC_KERNELS = ("era_cc", "astar_cc")  # corner cutting on: the rule of the corner-cutting peers
 MOVINGAI = REPO.parent / "shared" / "benchmarks" / "movingai"
 
 # ---------------------------------------------------------------------------------------
@@ -173,6 +176,7 @@ class BFSCeiling:
 class Peer:
     name = "?"
     model = ""
+    cuts_corners = True  # compared with ERA* cc (corner cutting on) if True, else with ERA*
 
     def prepare(self, blocked):
         raise NotImplementedError
@@ -208,6 +212,7 @@ class TcodAStar(Peer):
 
 class TcodCustomGraph(Peer):
     name = "tcod CustomGraph"
+    cuts_corners = False
     ORTH, DIAG = 5741, 8119  # integer edge costs; 8119/5741 = sqrt(2) * (1 - 7.6e-9)
     model = ("tcod.path.Pathfinder over a CustomGraph: 8 add_edge rules, each diagonal with a "
              "condition array = both orthogonal neighbours free (no corner cutting), integer "
@@ -377,6 +382,7 @@ def build_maps(args, rng_master):
 def run_map(m, peers, bfs, peer_pairs, repeat):
     blocked = m["blocked"]
     searcher = Searcher(blocked, corner_cutting=False)
+    searcher_cc = Searcher(blocked, corner_cutting=True)
     bfs.prepare(blocked)
     for p in peers:
         p.prepare(blocked)
@@ -387,15 +393,17 @@ def run_map(m, peers, bfs, peer_pairs, repeat):
         for i, (s, g, ref) in enumerate(m["pairs"]):
             rec = dict(category=m["category"], map=m["name"], pair=i, start=list(s), goal=list(g), ref=ref)
             # rotate the kernel order per pair, so no kernel always runs first (cold cache)
-            for alg in KERNELS[i % 3:] + KERNELS[:i % 3]:
+            names = KERNELS + CC_KERNELS
+            for name in names[i % 5:] + names[:i % 5]:
+                srch, alg = (searcher_cc, name[:-3]) if name in CC_KERNELS else (searcher, name)
                 best = math.inf
                 for _ in range(repeat):
                     t0 = time.perf_counter()
-                    path = searcher.find(s, g, algorithm=alg)
+                    path = srch.find(s, g, algorithm=alg)
                     dt = time.perf_counter() - t0
                     best = min(best, dt)
-                rec[alg] = dict(t=best, len=path.length if path.found else float("nan"),
-                                exp=path.expanded, found=path.found)
+                rec[name] = dict(t=best, len=path.length if path.found else float("nan"),
+                                 exp=path.expanded, found=path.found)
             t0 = time.perf_counter()
             visited = bfs.run(s, g)
             rec["bfs"] = dict(t=time.perf_counter() - t0, visited=visited)
@@ -405,7 +413,8 @@ def run_map(m, peers, bfs, peer_pairs, repeat):
                     out = p.query(s, g)
                     dt = time.perf_counter() - t0
                     chk = check_path(p.cells(s, out), blocked, s, g)
-                    rec[p.name] = dict(t=dt, len=chk["length"], cuts=chk["cuts"], ok=chk["ok"], why=chk["why"])
+                    rec[p.name] = dict(t=dt, len=chk["length"], cuts=chk["cuts"], ok=chk["ok"], why=chk["why"],
+                                       ref="era_cc" if p.cuts_corners else "era")
             recs.append(rec)
     finally:
         gc.enable()
@@ -433,12 +442,12 @@ def summarize(recs, peer_names):
         errs = [abs(x - y) for x, y, _ in refs]
         out["astar_vs_scen_maxdiff"] = max(errs)
         out["astar_vs_scen_bad"] = sum(abs(x - y) > mai.scen_tolerance(mp) for x, y, mp in refs)
-    for alg in KERNELS:
+    for alg in KERNELS + CC_KERNELS:
         ts = [r[alg]["t"] for r in recs]
         ex = [r[alg]["exp"] for r in recs]
         d = dict(t_med=_med(ts), t_mean=_mean(ts), t_sum=sum(ts), exp_sum=sum(ex),
                  exp_per_s=sum(ex) / sum(ts) if ts else float("nan"), exp_med=_med(ex))
-        if alg != "astar":
+        if alg in ("era", "ra"):
             extra = [(r[alg]["len"] - r["astar"]["len"]) / r["astar"]["len"] * 100 for r in recs
                      if abs(r[alg]["len"] - r["astar"]["len"]) >= OPT_TOL]
             d["opt_pct"] = 100.0 * (len(recs) - len(extra)) / len(recs) if recs else float("nan")
@@ -461,17 +470,20 @@ def summarize(recs, peer_names):
         if not sub:
             continue
         pt = [r[pn]["t"] for r in sub]
-        et = [r["era"]["t"] for r in sub]
+        ref = sub[0][pn]["ref"]  # ERA* under the peer's rule: "era_cc" (corners cut) or "era"
+        et = [r[ref]["t"] for r in sub]
+        aref = "astar_cc" if ref == "era_cc" else "astar"
         ratios = [x / y for x, y in zip(pt, et)]
-        lens = [(r[pn]["len"] - r["astar"]["len"]) / r["astar"]["len"] * 100 for r in sub if r[pn]["ok"]]
+        lens = [(r[pn]["len"] - r[aref]["len"]) / r[aref]["len"] * 100 for r in sub if r[pn]["ok"]]
         out["peers"][pn] = dict(
-            queries=len(sub), t_med=_med(pt), t_mean=_mean(pt),
+            queries=len(sub), t_med=_med(pt), t_mean=_mean(pt), rule="cc on" if ref == "era_cc" else "cc off",
+            ge10x_pct=100.0 * sum(x >= 10 for x in ratios) / len(ratios),
             over_era_med=_med(pt) / _med(et), over_era_sum=sum(pt) / sum(et),
             over_era_per_query_med=_med(ratios),
             ge5x_pct=100.0 * sum(x >= 5 for x in ratios) / len(ratios),
             len_vs_astar_mean=_mean(lens), len_vs_astar_min=min(lens) if lens else float("nan"),
             len_vs_astar_max=max(lens) if lens else float("nan"),
-            eq_astar_pct=100.0 * sum(abs(r[pn]["len"] - r["astar"]["len"]) < OPT_TOL for r in sub) / len(sub),
+            eq_astar_pct=100.0 * sum(abs(r[pn]["len"] - r[aref]["len"]) < OPT_TOL for r in sub) / len(sub),
             cut_paths_pct=100.0 * sum(r[pn]["cuts"] > 0 for r in sub) / len(sub),
             cuts_total=sum(r[pn]["cuts"] for r in sub),
             invalid=sum(not r[pn]["ok"] for r in sub),
@@ -540,23 +552,26 @@ def make_tables(summ, peer_names):
                      fmt(s["astar_over_era_med"], ".2f"), fmt(s["astar_over_era_sum"], ".2f"), fmt(P(c, "astar_over_era"), ".2f"),
                      fmt(s["ra_era_faster_pct"], ".0f"),
                      fmt(s["era"]["exp_per_s"] / 1e6, ".1f"), fmt(s["ra"]["exp_per_s"] / 1e6, ".1f"),
-                     fmt(s["astar"]["exp_per_s"] / 1e6, ".1f"), fmt(s["bfs"]["visited_per_s"] / 1e6, ".1f")])
-    T.append(("Speed-ups (med = ratio of median times, sum = ratio of summed times = ratio of means) and throughput (M expansions/s = sum expanded / sum time)",
+                     fmt(s["astar"]["exp_per_s"] / 1e6, ".1f"), fmt(s["era_cc"]["exp_per_s"] / 1e6, ".1f"),
+                     fmt(s["astar_cc"]["exp_per_s"] / 1e6, ".1f"), fmt(s["bfs"]["visited_per_s"] / 1e6, ".1f")])
+    T.append(("Speed-ups (med = ratio of median times, sum = ratio of summed times = ratio of means) and throughput (M expansions/s = sum expanded / sum time; cc = corner cutting on, the others off)",
               ["category", "RA*/ERA* med", "sum", "paper", "A*/ERA* med", "sum", "paper", "ERA* faster than RA* %",
-               "ERA* Mexp/s", "RA* Mexp/s", "A* Mexp/s", "BFS Mcells/s"], rows))
+               "ERA* Mexp/s", "RA* Mexp/s", "A* Mexp/s", "ERA* cc Mexp/s", "A* cc Mexp/s", "BFS Mcells/s"], rows))
     rows = []
     for c, s in summ.items():
         for pn in peer_names:
             p = s["peers"].get(pn)
             if not p:
                 continue
-            rows.append([c, pn, p["queries"], fmt(p["t_med"] * 1e3, ".3f"), fmt(p["over_era_med"], ".2f"),
+            rows.append([c, pn, p["rule"], p["queries"], fmt(p["t_med"] * 1e3, ".3f"), fmt(p["over_era_med"], ".2f"),
                          fmt(p["over_era_sum"], ".2f"), fmt(p["over_era_per_query_med"], ".2f"), fmt(p["ge5x_pct"], ".0f"),
+                         fmt(p["ge10x_pct"], ".0f"),
                          f'{fmt(p["len_vs_astar_mean"], "+.2f")} [{fmt(p["len_vs_astar_min"], "+.2f")}, {fmt(p["len_vs_astar_max"], "+.2f")}]',
                          fmt(p["eq_astar_pct"], ".0f"), fmt(p["cut_paths_pct"], ".0f"), p["cuts_total"], p["invalid"]])
-    T.append(("Peers on the same pairs (x ERA* = peer time / ERA* time; length re-measured with octile costs, vs our no-corner-cutting A*)",
-              ["category", "peer", "queries", "med ms", "x ERA* med", "x ERA* sum", "x ERA* per-query med",
-               "queries >=5x %", "len vs A* % mean [min, max]", "=A* %", "paths cutting corners %", "corner cuts", "invalid"], rows))
+    T.append(("Peers on the same pairs, each against ERA* under its own rule (rule cc on: vs ERA* and A* with corner cutting; "
+              "cc off: vs ERA* and A* without). x ERA* = peer time / ERA* time; length re-measured with octile costs, vs our A* under the same rule",
+              ["category", "peer", "rule", "queries", "med ms", "x ERA* med", "x ERA* sum", "x ERA* per-query med",
+               "queries >=5x %", "queries >=10x %", "len vs A* % mean [min, max]", "=A* %", "paths cutting corners %", "corner cuts", "invalid"], rows))
     return T
 
 
@@ -567,17 +582,196 @@ def targets_block(summ):
         return "MovingAI set absent: no target check."
     e = mv["era"]["exp_per_s"] / 1e6
     b = mv["bfs"]["visited_per_s"] / 1e6
-    lines.append(f"MovingAI, all {mv['queries']} queries: ERA* {e:.1f} M expansions/s (target >= 20: "
-                 f"{'met' if e >= 20 else 'NOT met'}); numba BFS ceiling {b:.1f} M cells/s; ERA*/BFS = {e / b:.2f}")
-    for c in MOVINGAI_CATS + ["MovingAI all"]:
+    lines.append(f"MovingAI, all {mv['queries']} queries: ERA* {e:.1f} M expansions/s (target >= 40: "
+                 f"{'met' if e >= 40 else 'NOT met'}); numba BFS ceiling {b:.1f} M cells/s; ERA*/BFS = {e / b:.2f}")
+    for c in CATEGORY_ORDER + ["MovingAI all"]:
         s = summ.get(c)
-        if not s or "tcod AStar" not in s["peers"]:
+        if not s:
             continue
-        p = s["peers"]["tcod AStar"]
-        lines.append(f"  {c:13s} tcod AStar / ERA*: median-time ratio {p['over_era_med']:.2f}x, per-query median "
-                     f"{p['over_era_per_query_med']:.2f}x, {p['ge5x_pct']:.0f}% of queries >= 5x (target >= 5x: "
-                     f"{'met' if p['over_era_per_query_med'] >= 5 else 'NOT met'})")
+        for pn, rule, want in (("tcod AStar", "cc on", 5), ("tcod CustomGraph", "cc off", 10)):
+            p = s["peers"].get(pn)
+            if not p:
+                continue
+            lines.append(f"  {c:13s} {pn} / ERA* ({rule} both sides): median-time ratio {p['over_era_med']:.2f}x, "
+                         f"per-query median {p['over_era_per_query_med']:.2f}x (target >= {want}x: "
+                         f"{'met' if p['over_era_med'] >= want else 'NOT met'})")
     return "\n".join(lines)
+
+
+
+# ---------------------------------------------------------------------------------------
+# --breakdown: where ERA*'s time per expansion goes, by a ladder of kernels that add one part
+# at a time (each timed per node it takes off its queue): plain BFS; BFS with ERA*'s neighbour
+# tests and `mark`; + ERA*'s node records and cost counters; the ERA* kernel (+ its bucket
+# queue); + the path walk-back; `Searcher.find` (+ the Python entry). Steps 1-3 visit in
+# BFS order, so they expand other nodes than ERA*: compare ns per node, not totals.
+
+def _make_ladder():
+    from numba import njit
+    from era_route import kernels as K
+
+    ix = K._ix
+    MS = K.MARK_SHIFT
+
+    @njit(cache=True, nogil=True)
+    def bfs_tests(blocked, SR, start, goal, gen, mark, queue):
+        """BFS with ERA*'s neighbour tests (all 8 bits at once, then the remaining moves)."""
+        delta = np.empty(8, dtype=np.int64)
+        for k in range(8):
+            delta[k] = K.DR[k] * SR + K.DC[k]
+        mark0 = np.int32(gen << MS)
+        head = 0
+        tail = 1
+        queue[0] = start
+        mark[ix(start)] = mark0
+        while head < tail:
+            node = queue[ix(head)]
+            head += 1
+            if node == goal:
+                return head
+            moves = 0
+            for k in range(8):
+                moves |= (1 - np.int64(blocked[ix(node + delta[k])])) << k
+            moves = K._no_corner_cutting(moves)
+            seen = 0
+            for k in range(8):
+                seen |= np.int64((mark[ix(node + delta[k])] >> MS) == gen) << k
+            moves &= ~seen
+            while moves != 0:
+                k = np.int64(K.LOW_BIT[ix(moves)])
+                moves &= moves - 1
+                n = node + delta[ix(k)]
+                mark[ix(n)] = mark0 | (k + 1)
+                queue[ix(tail)] = n
+                tail += 1
+        return head
+
+    @njit(cache=True, nogil=True)
+    def bfs_records(blocked, SR, start, goal, gen, mark, rec, queue, inc_p, inc_q):
+        """+ ERA*'s node records: the feature code, the increments, the key and its bucket."""
+        recf = rec.reshape(-1)
+        incp = inc_p.reshape(-1)
+        incq = inc_q.reshape(-1)
+        inv_sr = 1.0 / SR
+        gr = K._div(goal, inv_sr)
+        gc = goal - gr * SR
+        delta = np.empty(8, dtype=np.int64)
+        for k in range(8):
+            delta[k] = K.DR[k] * SR + K.DC[k]
+        mark0 = np.int32(gen << MS)
+        head = 0
+        tail = 1
+        queue[0] = start
+        mark[ix(start)] = mark0
+        recf[ix(start * 4 + 1)] = 0
+        recf[ix(start * 4 + 2)] = 0
+        recf[ix(start * 4 + 3)] = 0
+        acc = 0
+        while head < tail:
+            node = queue[ix(head)]
+            head += 1
+            if node == goal:
+                return head + (acc & 0)
+            r = K._div(node, inv_sr)
+            c = node - r * SR
+            np_ = recf[ix(node * 4 + 1)]
+            nq = recf[ix(node * 4 + 2)]
+            nv = recf[ix(node * 4 + 3)]
+            code = K._era_code(gc - c, gr - r)
+            moves = 0
+            for k in range(8):
+                moves |= (1 - np.int64(blocked[ix(node + delta[k])])) << k
+            moves = K._no_corner_cutting(moves)
+            seen = 0
+            for k in range(8):
+                seen |= np.int64((mark[ix(node + delta[k])] >> MS) == gen) << k
+            moves &= ~seen
+            while moves != 0:
+                k = np.int64(K.LOW_BIT[ix(moves)])
+                moves &= moves - 1
+                n = node + delta[ix(k)]
+                p2 = np_ + incp[ix(code * 8 + k)]
+                q2 = nq + incq[ix(code * 8 + k)]
+                acc += K._bucket(K._key(p2, q2, nv, 1.0), K.BUCKET_SCALE)
+                mark[ix(n)] = mark0 | (k + 1)
+                recf[ix(n * 4 + 1)] = p2
+                recf[ix(n * 4 + 2)] = q2
+                recf[ix(n * 4 + 3)] = nv
+                recf[ix(n * 4)] = -1
+                queue[ix(tail)] = n
+                tail += 1
+        return head + (acc & 0)
+
+    return bfs_tests, bfs_records
+
+
+def breakdown(maps, repeat=3):
+    """ns per node of each step of the ladder over the MovingAI queries (min of `repeat`
+    CPU-time runs per query, the steps interleaved per query)."""
+    from era_route import kernels as K
+    bfs_tests, bfs_records = _make_ladder()
+    bfs = BFSCeiling()
+    steps = ["plain BFS", "+ ERA*'s neighbour tests, mark", "+ node records, cost counters",
+             "ERA* kernel (+ bucket queue)", "+ path walk-back", "Searcher.find (+ Python entry)"]
+    T = dict.fromkeys(steps, 0.0)
+    N = dict.fromkeys(steps, 0)
+    clock = time.thread_time
+    for m in maps:
+        if m["category"] not in MOVINGAI_CATS:
+            continue
+        blocked = m["blocked"]
+        srch = Searcher(blocked)
+        bfs.prepare(blocked)
+        queue = np.empty(srch._mark.size, dtype=np.int64)
+        head, tail, tkey, gmask, prv, kern = srch._query_state(K.ALG_ERA)
+        SR = int(srch.padded_shape[2])
+        warm = True
+        gc.disable()
+        try:
+            for s, g, _ref in m["pairs"]:
+                fs, fg = srch._fast_flat(s), srch._fast_flat(g)
+                starts = np.array([fs], dtype=np.int64)
+                best = dict.fromkeys(steps, math.inf)
+                cnt = {}
+                for _ in range(repeat + warm):
+                    t0 = clock()
+                    cnt[steps[0]] = bfs.run(s, g)
+                    t1 = clock()
+                    srch._gen += 1
+                    cnt[steps[1]] = bfs_tests(srch._flat_blocked, SR, fs, fg, srch._gen, srch._mark, queue)
+                    t2 = clock()
+                    srch._gen += 1
+                    cnt[steps[2]] = bfs_records(srch._flat_blocked, SR, fs, fg, srch._gen, srch._mark, srch._rec, queue,
+                                                K.INC_P_CODE, K.INC_Q_CODE)
+                    t3 = clock()
+                    srch._gen += 1
+                    cnt[steps[3]] = kern(srch._flat_blocked, srch._no_forbidden, srch.padded_shape, False, 1.0, starts, fg, 0,
+                                         srch._gen, srch._mark, srch._rec, prv, head, tail, tkey, gmask,
+                                         K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)[1]
+                    t4 = clock()
+                    K.path_cells(srch._mark, fg, srch.padded_shape, 2)
+                    t5 = clock()
+                    cnt[steps[4]] = cnt[steps[5]] = srch.find(s, g).expanded
+                    t6 = clock()
+                    if warm:
+                        warm = False
+                        continue
+                    for st, dt in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t3, t6 - t5)):
+                        best[st] = min(best[st], dt)
+                for st in steps:
+                    T[st] += best[st]
+                    N[st] += cnt[st]
+        finally:
+            gc.enable()
+    rows = []
+    prev = None
+    for st in steps:
+        ns = T[st] / N[st] * 1e9
+        rows.append([st, N[st], fmt(T[st], ".3f"), fmt(N[st] / T[st] / 1e6, ".1f"), fmt(ns, ".1f"),
+                     "" if prev is None else fmt(ns - prev, "+.1f")])
+        prev = ns
+    return ("Where ERA*'s time goes: MovingAI queries, CPU time (min of %d per query), ns per node taken off the queue" % repeat,
+            ["step", "nodes", "s", "M nodes/s", "ns/node", "added"], rows)
 
 
 # ---------------------------------------------------------------------------------------
@@ -695,9 +889,12 @@ def main(argv=None):
     ap.add_argument("--no-movingai", action="store_true")
     ap.add_argument("--repeat", type=int, default=1, help="time each kernel query N times and keep the minimum")
     ap.add_argument("--seed", type=int, default=20240601)
+    ap.add_argument("--breakdown", action="store_true", help="only the ERA* time breakdown on the MovingAI queries")
     args = ap.parse_args(argv)
     if args.pairs is None:
         args.pairs = 10 if args.quick else 30
+    if args.breakdown:
+        args.sizes = []
     if args.peer_pairs is None:
         args.peer_pairs = args.pairs
     out = Path(args.out)
@@ -720,6 +917,17 @@ def main(argv=None):
     print(f"{len(maps)} maps, {sum(len(m['pairs']) for m in maps)} queries; peers: {', '.join(peer_names) or 'none'}")
     for n in notes:
         print("note:", n)
+    if args.breakdown:
+        title, h, rows = breakdown(maps)
+        print(title)
+        print(render(h, rows))
+        cmd = "PYTHONPATH=. python benchmarks/bench_search.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        (out / "breakdown.md").write_text(
+            f"<!-- generated by benchmarks/bench_search.py on {started}; do not edit by hand -->\n"
+            f"Command: `{cmd}`; load avg at start {tuple(round(x, 2) for x in info.get('loadavg_start', ()))}\n\n"
+            f"**{title}**\n\n{render(h, rows, md=True)}\n")
+        print(f"wrote {out}/breakdown.md")
+        return 0
 
     recs = []
     for m in maps:
@@ -782,7 +990,7 @@ def main(argv=None):
     with open(out / "results.json", "w") as f:
         json.dump(clean(result), f, indent=1, allow_nan=False)
     cols = ["category", "map", "pair", "start", "goal", "ref"]
-    fields = cols + [f"{a}_{k}" for a in KERNELS for k in ("t", "len", "exp")] + ["bfs_t", "bfs_visited"] + \
+    fields = cols + [f"{a}_{k}" for a in KERNELS + CC_KERNELS for k in ("t", "len", "exp")] + ["bfs_t", "bfs_visited"] + \
         [f"{pn}_{k}" for pn in peer_names for k in ("t", "len", "cuts", "ok")]
     with open(out / "results.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -790,7 +998,7 @@ def main(argv=None):
         for r in recs:
             row = [r["category"], r["map"], r["pair"], f"{r['start'][0]} {r['start'][1]}", f"{r['goal'][0]} {r['goal'][1]}",
                    "" if r["ref"] is None else r["ref"]]
-            row += [r[a][k] for a in KERNELS for k in ("t", "len", "exp")]
+            row += [r[a][k] for a in KERNELS + CC_KERNELS for k in ("t", "len", "exp")]
             row += [r["bfs"]["t"], r["bfs"]["visited"]]
             for pn in peer_names:
                 p = r.get(pn)
