@@ -375,7 +375,7 @@ def _make_search(alg: int):
                     # bucket that A*'s _unlink emptied: clear it and go on)
                     s = cur & mask
                     occ = gmask[_ix(s >> GROUP_SHIFT)] >> np.uint64(s & GROUP_MASK)
-                    if occ & U1:  # a bit left set by _unlink (A*): clear it
+                    if astar and (occ & U1):  # a bit left set by _unlink (A* only): clear it
                         gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
                         cur += 1
                         continue
