@@ -284,7 +284,30 @@ class SkimageMCP(Peer):
         return self.m.traceback(g)
 
 
-PEER_CLASSES = [TcodAStar, TcodCustomGraph, PyAStar2D, SkimageMCP]
+class NanoAStar(Peer):
+    name = "nano-astar"
+    cuts_corners = False
+    model = ("nano_astar.astar(grid uint8 0/1, s, g, heuristic='octile', diagonal=True): C++ A* "
+             "(nanobind), 8 moves, diagonal sqrt(2), no corner cutting: our problem (not in "
+             "the project's [bench] extra: pip install nano-astar)")
+
+    def __init__(self):
+        import nano_astar
+        self.na = nano_astar
+
+    def prepare(self, blocked):
+        self.grid = np.ascontiguousarray(blocked, dtype=np.uint8)
+
+    def query(self, s, g):
+        out = self.na.astar(self.grid, s, g, heuristic="octile", diagonal=True)
+        return None if out is None else out[0]
+
+    @staticmethod
+    def cells(s, out):
+        return None if out is None else np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
+PEER_CLASSES = [TcodAStar, TcodCustomGraph, NanoAStar, PyAStar2D, SkimageMCP]
 
 
 def load_peers(names: set[str] | None):
@@ -774,6 +797,56 @@ def breakdown(maps, repeat=3):
             ["step", "nodes", "s", "M nodes/s", "ns/node", "added"], rows)
 
 
+
+# ---------------------------------------------------------------------------------------
+# one-shot find_path: the first call on a grid (allocates the workspace) and later calls on
+# the same array (the cached workspace, the grid copied in), against Searcher.find
+
+FIND_PATH_MAPS = ("maze512-4-0", "32room_000", "random512-10-0", "Berlin_0_512")
+
+
+def find_path_timing(maps, repeat=3):
+    from era_route.search import clear_find_path_cache, find_path
+    rows = []
+    for m in maps:
+        if m["name"] not in FIND_PATH_MAPS:
+            continue
+        blocked = m["blocked"]
+        srch = Searcher(blocked)
+        first, later, direct = [], [], []
+        gc.disable()
+        try:
+            for s, g, _ref in m["pairs"]:
+                clear_find_path_cache()
+                t0 = time.perf_counter()
+                a = find_path(blocked, s, g)
+                first.append(time.perf_counter() - t0)
+                bl = bd = math.inf
+                for _ in range(repeat):  # interleaved
+                    t0 = time.perf_counter()
+                    b = find_path(blocked, s, g)
+                    bl = min(bl, time.perf_counter() - t0)
+                    t0 = time.perf_counter()
+                    c = srch.find(s, g)
+                    bd = min(bd, time.perf_counter() - t0)
+                if not (a.expanded == b.expanded == c.expanded and np.array_equal(a.cells, c.cells)):
+                    raise AssertionError(f"find_path differs from Searcher.find on {m['name']} {s} {g}")
+                later.append(bl)
+                direct.append(bd)
+        finally:
+            gc.enable()
+        ratios = [x / y for x, y in zip(later, direct)]
+        rows.append([m["name"], "x".join(map(str, blocked.shape)), len(first), fmt(_med(first) * 1e3, ".3f"),
+                     fmt(_med(later) * 1e3, ".3f"), fmt(_med(direct) * 1e3, ".3f"),
+                     fmt(_med(ratios), ".3f"), fmt(sum(later) / sum(direct), ".3f"),
+                     fmt(_med([x / y for x, y in zip(first, direct)]), ".2f")])
+    clear_find_path_cache()
+    return ("One-shot find_path (ERA*) on the same array: first call (builds the workspace) and later calls "
+            "(best of %d, interleaved with Searcher.find on the same query), median ms" % repeat,
+            ["map", "shape", "queries", "first call", "later calls", "Searcher.find", "later / find, median per query",
+             "later / find, sums", "first / find, median"], rows)
+
+
 # ---------------------------------------------------------------------------------------
 # plots
 
@@ -944,6 +1017,9 @@ def main(argv=None):
         notes.append(f"{len(lost)} kernel queries found no path: {lost[:5]}")
     summ = {c: summarize(rs, peer_names) for c, rs in groups(recs).items()}
     tables = make_tables(summ, peer_names)
+    fp = find_path_timing(maps)
+    if fp[2]:
+        tables.append(fp)
     tgt = targets_block(summ)
     elapsed = time.perf_counter() - t_start
 
