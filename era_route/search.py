@@ -51,6 +51,15 @@ class Path:
         return len(self.cells)
 
 
+def _new_path(found, cells, length, vias, cost, expanded, algorithm, status) -> Path:
+    """Path(...) without the frozen dataclass's __init__ (eight object.__setattr__ calls,
+    ~1 us of a ~6 us trivial query): the same instance, its fields set in its __dict__."""
+    p = object.__new__(Path)
+    p.__dict__.update(found=found, cells=cells, length=length, vias=vias, cost=cost, expanded=expanded,
+                      algorithm=algorithm, status=status)
+    return p
+
+
 def path_metrics(cells: np.ndarray) -> tuple[float, int]:
     """(planar length, via count) of a cell sequence, from the cells alone."""
     cells = np.asarray(cells)
@@ -115,6 +124,7 @@ class Searcher:
         self._prv: np.ndarray | None = None  # A*'s back links, allocated by the first A* query
         self._no_prv = np.zeros(1, dtype=np.int32)
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._by_alg: list[tuple | None] = [None] * len(ALGORITHMS)  # _query_state by algorithm
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
         self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
 
@@ -176,6 +186,14 @@ class Searcher:
         if it is inside the grid and free; else -1 (then the general path validates it and
         raises the error)."""
         tv = type(value)
+        if tv is tuple and self.ndim == 2 and len(value) == 2:  # (row, col) of plain ints: most calls
+            r, c = value
+            if type(r) is int and type(c) is int:
+                R, C = self.shape[1], self.shape[2]
+                if not (0 <= r < R and 0 <= c < C):
+                    return -1
+                f = (r + 1) * (C + 2) + c + 1
+                return -1 if self._flat_blocked[f] else f
         if tv is np.ndarray:
             if value.ndim != 1 or value.dtype.kind not in "iu":
                 return -1
@@ -234,6 +252,7 @@ class Searcher:
             else:
                 prv = self._no_prv
             st = self._state[key] = self._heads[nb] + (prv, K.SEARCH[alg])
+        self._by_alg[alg] = st
         return st
 
     def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0,
@@ -259,30 +278,31 @@ class Searcher:
             if len(goal_cell) != 1:
                 raise SearchError("goal must be a single cell")
             goal_flat = int(self.flat_index(goal_cell)[0])
-        if isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer)) \
-                or max_expansions < 0:
+        if (type(max_expansions) is not int or max_expansions < 0) and (
+                isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer))
+                or max_expansions < 0):
             raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
 
         self._gen += 1
         if self._gen >= K.GEN_LIMIT:
             self._mark[:] = 0
             self._gen = 1
-        head, tail, tkey, gmask, prv, kernel = self._query_state(alg)
+        head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
         status, expanded, _pushed = kernel(
-            self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self.via_cost,
+            self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
             starts, goal_flat, int(max_expansions),
             self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
             K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         if status != K.FOUND:
-            return Path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
-                        algorithm, "limit" if status == K.LIMIT else "unreachable")
+            return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
+                             algorithm, "limit" if status == K.LIMIT else "unreachable")
         if cleanup:
             _code, cells, orth, diag, vias = CL.run_cleanup(self, None, goal_flat)
         else:
             cells, orth, diag, vias = K.path_cells(self._mark, goal_flat, self.padded_shape, self.ndim)
         length = orth + diag * SQRT2  # as path_metrics computes it from the cells
-        return Path(True, cells, length, vias, length + vias * self.via_cost, expanded, algorithm, "found")
+        return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
 
 
 def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequence[int] | np.ndarray, *,
