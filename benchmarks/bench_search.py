@@ -50,6 +50,7 @@ KERNELS = ("era", "ra", "astar")
 KNAME = {"era": "ERA*", "ra": "RA*", "astar": "A*", "era_cc": "ERA* cc", "astar_cc": "A* cc"}
 CC_KERNELS = ("era_cc", "astar_cc")  # corner cutting on: the rule of the corner-cutting peers
 MOVINGAI = REPO.parent / "shared" / "benchmarks" / "movingai"
+CLOCK = time.thread_time  # per-query timer (--clock): this thread's CPU time, or time.perf_counter
 
 # ---------------------------------------------------------------------------------------
 # the paper's numbers (Tables 1, 2 and 4 of era-star-paper.tex; MATLAB R2012a, i7 2.4 GHz)
@@ -421,20 +422,20 @@ def run_map(m, peers, bfs, peer_pairs, repeat):
                 srch, alg = (searcher_cc, name[:-3]) if name in CC_KERNELS else (searcher, name)
                 best = math.inf
                 for _ in range(repeat):
-                    t0 = time.perf_counter()
+                    t0 = CLOCK()
                     path = srch.find(s, g, algorithm=alg)
-                    dt = time.perf_counter() - t0
+                    dt = CLOCK() - t0
                     best = min(best, dt)
                 rec[name] = dict(t=best, len=path.length if path.found else float("nan"),
                                  exp=path.expanded, found=path.found)
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             visited = bfs.run(s, g)
-            rec["bfs"] = dict(t=time.perf_counter() - t0, visited=visited)
+            rec["bfs"] = dict(t=CLOCK() - t0, visited=visited)
             if i < peer_pairs:
                 for p in peers:
-                    t0 = time.perf_counter()
+                    t0 = CLOCK()
                     out = p.query(s, g)
-                    dt = time.perf_counter() - t0
+                    dt = CLOCK() - t0
                     chk = check_path(p.cells(s, out), blocked, s, g)
                     rec[p.name] = dict(t=dt, len=chk["length"], cuts=chk["cuts"], ok=chk["ok"], why=chk["why"],
                                        ref="era_cc" if p.cuts_corners else "era")
@@ -818,17 +819,17 @@ def find_path_timing(maps, repeat=3):
         try:
             for s, g, _ref in m["pairs"]:
                 clear_find_path_cache()
-                t0 = time.perf_counter()
+                t0 = CLOCK()
                 a = find_path(blocked, s, g)
-                first.append(time.perf_counter() - t0)
+                first.append(CLOCK() - t0)
                 bl = bd = math.inf
                 for _ in range(repeat):  # interleaved
-                    t0 = time.perf_counter()
+                    t0 = CLOCK()
                     b = find_path(blocked, s, g)
-                    bl = min(bl, time.perf_counter() - t0)
-                    t0 = time.perf_counter()
+                    bl = min(bl, CLOCK() - t0)
+                    t0 = CLOCK()
                     c = srch.find(s, g)
-                    bd = min(bd, time.perf_counter() - t0)
+                    bd = min(bd, CLOCK() - t0)
                 if not (a.expanded == b.expanded == c.expanded and np.array_equal(a.cells, c.cells)):
                     raise AssertionError(f"find_path differs from Searcher.find on {m['name']} {s} {g}")
                 later.append(bl)
@@ -962,12 +963,17 @@ def main(argv=None):
     ap.add_argument("--no-movingai", action="store_true")
     ap.add_argument("--repeat", type=int, default=1, help="time each kernel query N times and keep the minimum")
     ap.add_argument("--seed", type=int, default=20240601)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="per-query timer: this thread's CPU time (default; other jobs on the machine "
+                         "do not count) or wall time (time.perf_counter)")
     ap.add_argument("--breakdown", action="store_true", help="only the ERA* time breakdown on the MovingAI queries")
     args = ap.parse_args(argv)
     if args.pairs is None:
         args.pairs = 10 if args.quick else 30
     if args.breakdown:
         args.sizes = []
+    global CLOCK
+    CLOCK = time.thread_time if args.clock == "cpu" else time.perf_counter
     if args.peer_pairs is None:
         args.peer_pairs = args.pairs
     out = Path(args.out)
@@ -1036,7 +1042,8 @@ def main(argv=None):
           f"{info['cpus']} cores, load avg at start {tuple(round(x, 2) for x in info.get('loadavg_start', ()))}; "
           f"numpy {info['numpy']}, numba {info['numba']}, tcod {info['tcod']}, pyastar2d {info['pyastar2d']}, "
           f"scikit-image {info['skimage']}.  ",
-          f"{len(maps)} maps, {len(recs)} queries, {args.pairs} pairs per map, peers on {min(args.peer_pairs, args.pairs)} pairs per map."]
+          f"{len(maps)} maps, {len(recs)} queries, {args.pairs} pairs per map, peers on {min(args.peer_pairs, args.pairs)} pairs per map; "
+          f"per-query timer: {'CPU time of the thread (time.thread_time)' if args.clock == 'cpu' else 'wall time (time.perf_counter)'}."]
     for title, h, rows in tables:
         md += ["", f"**{title}**", "", render(h, rows, md=True)]
     md += ["", "**Targets**", "", "```", tgt, "```"]
