@@ -31,6 +31,7 @@ the result's geometry. Every rule comes from the per-layer technology (`era_rout
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 import time
@@ -62,6 +63,7 @@ CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "const
 # the search takes the whole grid
 WINDOW_MARGINS = ((8, 0.5), (32, 2.0), (128, 8.0))
 _UP_BIT, _DOWN_BIT = np.uint16(1 << UP), np.uint16(1 << DOWN)
+MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 SQRT2 = math.sqrt(2.0)
 
 
@@ -477,6 +479,31 @@ class Router:
             goal = entries[j][a]
             path, exp = self._find(searcher, tree, goal)
             expanded += exp
+            for _attempt in range(MAX_CUT_RETRIES):
+                bad = self._cut_conflict(path.cells) if path.found else None
+                if bad is None:
+                    break
+                # two vias of this one path too close for their cut spacing: forbid the later
+                # one's site for the rest of the net and search again; if that leaves no way,
+                # forbid the earlier one's instead
+                jj, later, earlier = bad
+                for site in (later, earlier):
+                    mark = len(saved)
+                    for lay, bit in ((jj, _UP_BIT), (jj + 1, _DOWN_BIT)):
+                        saved.append(((lay, *site), searcher.forbidden[(lay, *site)].copy()))
+                        searcher.forbidden[(lay, *site)] |= bit
+                    path, exp = self._find(searcher, tree, goal)
+                    expanded += exp
+                    if path.found:
+                        break
+                    while len(saved) > mark:  # no way without that via: undo, try the other
+                        ix, old = saved.pop()
+                        searcher.forbidden[ix] = old
+                if not path.found:
+                    break
+            else:
+                if path.found and self._cut_conflict(path.cells) is not None:
+                    path = dataclasses.replace(path, found=False)
             if not path.found and retry:
                 kept = [self._escaping(e, searcher) for e in entries]
                 if any(len(k) != len(e) for k, e in zip(kept, entries)):
@@ -493,6 +520,26 @@ class Router:
             self._own_cuts(searcher, None, cells, saved)
             tree = np.concatenate([tree, cells, entries[j]])
         return paths, expanded, None
+
+    def _cut_conflict(self, cells: np.ndarray):
+        """(pair, (row, col) of the later, (row, col) of the earlier) of two vias along one
+        path whose cuts come closer than their via layer's cut spacing, or None."""
+        if len(cells) < 2:
+            return None
+        ks = np.nonzero(cells[1:, 0] != cells[:-1, 0])[0]
+        if len(ks) < 2:
+            return None
+        seen: list[tuple[int, int, int]] = []
+        for k in ks.tolist():
+            j = int(min(cells[k, 0], cells[k + 1, 0]))
+            r, c = int(cells[k, 1]), int(cells[k, 2])
+            off = self.stencils.cuts[j]
+            for j2, r2, c2 in seen:
+                if j2 == j and (r2, c2) != (r, c) and len(off) and \
+                        ((off[:, 0] == r2 - r) & (off[:, 1] == c2 - c)).any():
+                    return j, (r, c), (r2, c2)
+            seen.append((j, r, c))
+        return None
 
     def _own_cuts(self, searcher: Searcher, sites: list[PinSite] | None, cells: np.ndarray | None,
                   saved: list) -> None:

@@ -329,3 +329,24 @@ def test_bad_per_layer_rules(edit, path, fragment):
         load_design(d)
     assert ei.value.path == path, ei.value
     assert fragment in ei.value.message, ei.value
+
+
+def test_cut_spacing_within_one_path():
+    """Two vias of one via layer along one path, closer than its cut spacing, are found
+    (the router then searches again without the later, or the earlier, via site)."""
+    from era_route.router import Router
+
+    d = load_design({
+        "name": "cuts", "die": [0, 0, 12, 12], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.3, "spacing": 0.3},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.3, "cut_spacing": 1.5}],
+        "nets": [{"name": "a", "pins": [{"at": [2.5, 2.5]}, {"at": [8.5, 2.5]}]}],
+    })
+    r = Router(d)
+    up_down = np.array([(0, 2, 2), (1, 2, 2), (1, 2, 3), (1, 2, 4), (0, 2, 4)])
+    assert r._cut_conflict(up_down) is None  # 2 pitches apart: cuts 1.7 apart >= 1.5
+    close = np.array([(0, 2, 2), (1, 2, 2), (1, 2, 3), (0, 2, 3)])
+    assert r._cut_conflict(close) == (0, (2, 3), (2, 2))  # 0.7 apart: the later one is named
+    diag = np.array([(0, 2, 2), (1, 2, 2), (1, 3, 3), (0, 3, 3)])
+    assert r._cut_conflict(diag) == (0, (3, 3), (2, 2))  # 1.41 - 0.3 = 1.11 < 1.5
