@@ -289,8 +289,8 @@ class NanoAStar(Peer):
     name = "nano-astar"
     cuts_corners = False
     model = ("nano_astar.astar(grid uint8 0/1, s, g, heuristic='octile', diagonal=True): C++ A* "
-             "(nanobind), 8 moves, diagonal sqrt(2), no corner cutting: our problem (not in "
-             "the project's [bench] extra: pip install nano-astar)")
+             "(nanobind), 8 moves, diagonal sqrt(2), no corner cutting: our problem (in the "
+             "project's [bench] extra)")
 
     def __init__(self):
         import nano_astar

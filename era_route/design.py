@@ -594,6 +594,13 @@ def _vias(
         rects = {}
         for key in ("bottom", "cut", "top"):
             rects[key] = _rect(d[key], f"{path}.{key}", f"the via's {key} rectangle") if key in d else (-a, -a, a, a)
+        given = any(k in d for k in ("bottom", "cut", "top"))
+        if not given:  # the `size` shorthand: its metal is at least as wide as the layer's wire
+            for key, layer in (("bottom", lo), ("top", up)):
+                h = max(size, raw_rules[layer.name][0]) / 2.0
+                if h > a:
+                    rects[key] = (-h, -h, h, h)
+                    given = True
         for key, layer in (("bottom", lo), ("top", up)):
             x0, y0, x1, y1 = rects[key]
             if not (x0 <= 0.0 <= x1 and y0 <= 0.0 <= y1):
@@ -609,7 +616,6 @@ def _vias(
                                   f"{_die_text(rects[key])}")
         cut_spacing = _non_negative(d["cut_spacing"], f"{path}.cut_spacing", "the cut spacing") \
             if "cut_spacing" in d else 0.0
-        given = any(k in d for k in ("bottom", "cut", "top"))
         out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name,
                           bottom=tuple(s(v) for v in rects["bottom"]) if given else None,  # type: ignore[arg-type]
                           cut=tuple(s(v) for v in rects["cut"]) if given else None,  # type: ignore[arg-type]

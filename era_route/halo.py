@@ -173,7 +173,7 @@ def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbid
     planar = step[:, 0] == 0
     if (step.max(initial=0) > 1) or np.any(~planar & (step[:, 1:].sum(axis=1) != 0)):
         raise ValueError("a path step is not a move (planar 8-neighbour or a via in place)")
-    if blocked.shape[0] > stencils.n_layers:
+    if blocked.shape[0] != stencils.n_layers:
         raise ValueError(f"the stencils have {stencils.n_layers} layer(s), the grid {blocked.shape[0]}")
     for j in np.unique(np.minimum(path[:-1, 0], path[1:, 0])[~planar]).tolist():
         if j >= len(stencils.vias) or stencils.vias[j] is None:

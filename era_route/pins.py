@@ -207,6 +207,7 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
     there by a stub of one or two orthogonal pieces to the nearest free node (within
     `reach` pitches). Records the via's metal, cut and stub in `foreign`."""
     tech = Tech.of(design)
+    die = box(*design.die).buffer(1e-6)
     shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
         ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
     if pin.at is not None and not shapes:
@@ -220,6 +221,8 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
         bottom = box(v.bottom[0] + x, v.bottom[1] + y, v.bottom[2] + x, v.bottom[3] + y)
         top = box(v.top[0] + x, v.top[1] + y, v.top[2] + x, v.top[3] + y)
         cut = box(v.cut[0] + x, v.cut[1] + y, v.cut[2] + x, v.cut[3] + y)
+        if not all(die.contains(m) for m in (bottom, top)):
+            continue  # its metal would leave the die
         inside = box(*r).buffer(1e-9).contains(bottom)
         if not (inside or foreign.clear(lay, bottom, net, metal=True)) or not foreign.clear(lay + 1, top, net, metal=True) \
                 or not foreign.cut_clear(lay, cut, v.cut_spacing):

@@ -867,7 +867,7 @@ def path_halo(path, stencils: Stencils, shape) -> Halo:
     layer count. Includes the path's own nodes/moves."""
     L, R, C = shape
     RC = R * C
-    if L > stencils.n_layers:
+    if L != stencils.n_layers:
         raise ValueError(f"the stencils have {stencils.n_layers} layer(s), the grid {L}")
     p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
     nodes: list[np.ndarray] = []

@@ -479,6 +479,7 @@ class Router:
             goal = entries[j][a]
             path, exp = self._find(searcher, tree, goal)
             expanded += exp
+            cut_failed = False  # found only ways whose own vias break their cut spacing
             for _attempt in range(MAX_CUT_RETRIES):
                 bad = self._cut_conflict(path.cells) if path.found else None
                 if bad is None:
@@ -500,16 +501,22 @@ class Router:
                         ix, old = saved.pop()
                         searcher.forbidden[ix] = old
                 if not path.found:
+                    cut_failed = True
                     break
             else:
                 if path.found and self._cut_conflict(path.cells) is not None:
                     path = dataclasses.replace(path, found=False)
+                    cut_failed = True
             if not path.found and retry:
                 kept = [self._escaping(e, searcher) for e in entries]
                 if any(len(k) != len(e) for k, e in zip(kept, entries)):
                     _restore(searcher, saved)
                     again = self._grow_tree(net, sites, None if wires else searcher, kept)
                     return again[0], expanded + again[1], again[2]
+            if not path.found and cut_failed:
+                return paths, expanded, (f"no path from the routed part of the net to pin "
+                                         f"{sites[j].pin.path} whose own vias keep their via layer's "
+                                         f"cut spacing")
             if not path.found:
                 return paths, expanded, (f"no path from the routed part of the net to pin "
                                          f"{sites[j].pin.path} (every way is blocked by obstacles"

@@ -144,20 +144,6 @@ class Tech:
         ly = self.layers[layer]
         return centre_to_centre(ly.width, ly.spacing)
 
-    @property
-    def max_reach(self) -> float:
-        """The largest clearance plus via extent: how far any rule reaches from a node."""
-        out = 0.0
-        for ly in self.layers:
-            out = max(out, ly.width + ly.spacing)
-        for v in self.vias:
-            if v is not None:
-                for r in (v.bottom, v.top):
-                    ext = max(abs(c) for c in r)
-                    out = max(out, ext + max(self.layers[v.lower].spacing, self.layers[v.upper].spacing)
-                              + max(self.layers[v.lower].half, self.layers[v.upper].half))
-        return out
-
 
 def _pair_vias(design: Design) -> list[ViaDef | None]:
     """The ViaDef joining layers i and i+1 for each i: matched by layer names, falling back

@@ -350,3 +350,26 @@ def test_cut_spacing_within_one_path():
     assert r._cut_conflict(close) == (0, (2, 3), (2, 2))  # 0.7 apart: the later one is named
     diag = np.array([(0, 2, 2), (1, 2, 2), (1, 3, 3), (0, 3, 3)])
     assert r._cut_conflict(diag) == (0, (3, 3), (2, 2))  # 1.41 - 0.3 = 1.11 < 1.5
+
+
+def test_size_shorthand_smaller_than_the_wire_keeps_loading():
+    """A design file that gives only a via `size` below the wire width (accepted before
+    per-layer rules) still loads: the via's metal is grown to the wire width, the cut is
+    the size square, and it routes clean on both checks."""
+    import era_route as er
+
+    d = _dict()
+    d["vias"] = [{"name": "V1", "gds": [15, 0], "size": 0.1}]
+    design = load_design(d)
+    v = Tech.of(design).via(0)
+    assert v.cut == pytest.approx((-0.05, -0.05, 0.05, 0.05))
+    assert v.bottom == pytest.approx((-0.1, -0.1, 0.1, 0.1))  # M1's width 0.2
+    assert v.top == pytest.approx((-0.2, -0.2, 0.2, 0.2))  # M2's width 0.4
+    result = er.route(design)
+    assert not result.failed
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        files = er.write_all(result, tmp, ["gds", "def"])
+        assert er.check_gds(design, files["gds"]).ok
+        assert er.check_def(design, files["def"], [files["lef"]]).ok
