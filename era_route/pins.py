@@ -18,7 +18,7 @@ from shapely.geometry import LineString, Point, box
 from .grid import DOWN, UP, GridGeometry
 from .model import Design, Pin
 from .raster import near, rects_near, via_sites
-from .tech import Tech, rect_width
+from .tech import Tech, rect_width, shifted
 
 
 @dataclass
@@ -163,14 +163,8 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
         if _any_clear(nodes, grid, foreign, net):
             return PinSite(pin, layer, nodes, None)
     x, y = pin.centre
-    r, c = g.nearest(x, y)
     reach = 3
-    rr, cc = np.mgrid[max(r - reach, 0):min(r + reach + 1, g.rows),
-                      max(c - reach, 0):min(c + reach + 1, g.cols)]
-    rr, cc = rr.ravel(), cc.ravel()
-    free = ~hard_blocked[layer, rr, cc]
-    rr, cc = rr[free], cc[free]
-    xs, ys = g.xy(rr, cc)
+    rr, cc, xs, ys = _free_nodes_near(g, hard_blocked, layer, x, y, reach)
     if pin.rect is not None:  # a rect too small for a node: the stub leaves its edge
         px = np.clip(xs, pin.rect[0], pin.rect[2])
         py = np.clip(ys, pin.rect[1], pin.rect[3])
@@ -218,9 +212,7 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
             continue
         x, y = (r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0
         x, y = _nm(x) * 0.001, _nm(y) * 0.001  # on the nanometre grid the layout is written on
-        bottom = box(v.bottom[0] + x, v.bottom[1] + y, v.bottom[2] + x, v.bottom[3] + y)
-        top = box(v.top[0] + x, v.top[1] + y, v.top[2] + x, v.top[3] + y)
-        cut = box(v.cut[0] + x, v.cut[1] + y, v.cut[2] + x, v.cut[3] + y)
+        bottom, top, cut = (box(*shifted(m, x, y)) for m in (v.bottom, v.top, v.cut))
         if not all(die.contains(m) for m in (bottom, top)):
             continue  # its metal would leave the die
         inside = box(*r).buffer(1e-9).contains(bottom)
@@ -228,13 +220,7 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
                 or not foreign.cut_clear(lay, cut, v.cut_spacing):
             continue
         up = lay + 1
-        rn, cn = grid.nearest(x, y)
-        rr, cc = np.mgrid[max(rn - reach, 0):min(rn + reach + 1, grid.rows),
-                          max(cn - reach, 0):min(cn + reach + 1, grid.cols)]
-        rr, cc = rr.ravel(), cc.ravel()
-        free = ~hard_blocked[up, rr, cc]
-        rr, cc = rr[free], cc[free]
-        xs, ys = grid.xy(rr, cc)
+        rr, cc, xs, ys = _free_nodes_near(grid, hard_blocked, up, x, y, reach)
         for k in np.lexsort((cc, rr, np.hypot(xs - x, ys - y))):
             nx, ny = float(xs[k]), float(ys[k])
             node = np.array([[up, int(rr[k]), int(cc[k])]], dtype=np.int64)
@@ -250,6 +236,33 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
                 foreign.cuts.append((lay, cut, net))
                 return PinSite(pin, up, node, pts, via=(lay, x, y))
     return None
+
+
+def _free_nodes_near(grid: GridGeometry, hard_blocked: np.ndarray, layer: int, x: float, y: float,
+                     reach: int):
+    """(rows, cols, xs, ys) of the nodes of `layer` within `reach` pitches of the node
+    nearest (x, y) that obstacles leave free."""
+    r, c = grid.nearest(x, y)
+    rr, cc = np.mgrid[max(r - reach, 0):min(r + reach + 1, grid.rows),
+                      max(c - reach, 0):min(c + reach + 1, grid.cols)]
+    rr, cc = rr.ravel(), cc.ravel()
+    free = ~hard_blocked[layer, rr, cc]
+    rr, cc = rr[free], cc[free]
+    xs, ys = grid.xy(rr, cc)
+    return rr, cc, xs, ys
+
+
+def access_cut_sites(tech: Tech, grid: GridGeometry, site: PinSite):
+    """(pair, rows, cols) of the via sites whose cut would come closer than the cut spacing
+    to the cut of the site's pin-access via; None without one (or without a cut spacing)."""
+    if site.via is None:
+        return None
+    lay, x, y = site.via
+    v = tech.via(lay)
+    if v.cut_spacing <= 0:
+        return None
+    rr, cc = rects_near(box(*shifted(v.cut, x, y)), grid, v.cut, v.cut_spacing)
+    return lay, rr, cc
 
 
 def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]:
@@ -269,7 +282,7 @@ def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]
         lay, x, y = site.via
         v = tech.via(lay)
         for rect, on in ((v.bottom, lay), (v.top, lay + 1)):
-            out.append((box(rect[0] + x, rect[1] + y, rect[2] + x, rect[3] + y), False, on))
+            out.append((box(*shifted(rect, x, y)), False, on))
     if site.stub is not None:
         out.append((LineString(site.stub), True, site.layer))
     return out
@@ -287,11 +300,9 @@ def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite]):
     nodes, mflat, mbits = [], [], []
     for site in sites:
         geoms = site_copper(design, site)
-        if site.via is not None and tech.via(site.via[0]).cut_spacing > 0:
-            lay, x, y = site.via
-            v = tech.via(lay)
-            vr, vc = rects_near(box(v.cut[0] + x, v.cut[1] + y, v.cut[2] + x, v.cut[3] + y), grid, v.cut,
-                                v.cut_spacing)
+        near_cut = access_cut_sites(tech, grid, site)
+        if near_cut is not None:
+            lay, vr, vc = near_cut
             f = vr * C + vc
             mflat += [lay * RC + f, (lay + 1) * RC + f]
             mbits += [np.full(len(f), UP), np.full(len(f), DOWN)]

@@ -406,7 +406,7 @@ def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple] = 
          cache: dict | None = None, octagon: float = 0.0) -> Near:
     """`nodes_near`, `moves_near` (with `octagon`) and, for each (site, clearance) in
     `squares`, `rects_near` of one geometry, clipped to the grid. A site is a rectangle
-    relative to the node (a via's metal), or a number: the half side of a centred square.
+    relative to the node (a via's metal).
 
     The rules only see the geometry relative to the grid, so the result is computed once per
     shape and offset to the grid (on an unbounded grid) and translated: the many pins of one
@@ -424,7 +424,7 @@ def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple] = 
     local = shapely.get_coordinates(geom) - shift
     rings = ((len(geom.exterior.coords),) + tuple(len(r.coords) for r in geom.interiors)
              if geom.geom_type == "Polygon" else ())
-    squares = tuple((square(a) if isinstance(a, (int, float)) else tuple(a), c) for a, c in squares)
+    squares = tuple((tuple(a), c) for a, c in squares)
     key = (geom.geom_type, rings, p, clearance, octagon, squares, np.round(local, 9).tobytes())
     pat = patterns.get(key)
     if pat is None:

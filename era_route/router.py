@@ -38,14 +38,13 @@ import time
 from typing import Callable
 
 import numpy as np
-from shapely.geometry import box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .pins import PinSite, StubClearance, pin_reservation, pin_site
-from .raster import Stencils, rasterise, rects_near
+from .pins import PinSite, StubClearance, access_cut_sites, pin_reservation, pin_site
+from .raster import Stencils, rasterise
 from .tech import Tech
 from . import diagnose
 from . import ripup as ripup_mod
@@ -558,12 +557,9 @@ class Router:
         _, R, C = self.shape
         found = []  # (pair, rows, cols) of the via sites to forbid
         for site in sites or ():
-            if site.via is not None and tech.via(site.via[0]).cut_spacing > 0:
-                j, x, y = site.via
-                cut = tech.via(j).cut
-                rr, cc = rects_near(box(cut[0] + x, cut[1] + y, cut[2] + x, cut[3] + y), self.grid, cut,
-                                    tech.via(j).cut_spacing)
-                found.append((j, rr, cc))
+            near_cut = access_cut_sites(tech, self.grid, site)
+            if near_cut is not None:
+                found.append(near_cut)
         if cells is not None and len(cells) > 1:
             for k in np.nonzero(cells[1:, 0] != cells[:-1, 0])[0].tolist():
                 j = int(min(cells[k, 0], cells[k + 1, 0]))

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
 from shapely.geometry import LineString, Point, Polygon, box
 
 from era_route.design import load_design
@@ -18,6 +18,7 @@ from era_route.halo import stamp_path
 from era_route.model import Design, GridSpec, Layer, Obstacle, Rules, SpacingTable, ViaDef
 from era_route.raster import TOL, Stencils, path_halo, rasterise
 from era_route.tech import Tech
+from test_raster import paths  # random contiguous 3-layer paths on 7x7
 
 SQ2 = math.sqrt(2.0)
 
@@ -84,20 +85,6 @@ def test_spacing_table():
 # ------------------------------------------------------------------------------------
 # path_halo / stamp_path against brute force over the path's real copper
 # ------------------------------------------------------------------------------------
-
-
-@st.composite
-def paths(draw):
-    L, R, C = 3, 7, 7
-    node = (draw(st.integers(0, L - 1)), draw(st.integers(0, R - 1)), draw(st.integers(0, C - 1)))
-    out = [node]
-    for _ in range(draw(st.integers(0, 6))):
-        l, r, c = out[-1]
-        k = draw(st.integers(0, 9))
-        n = (l, r + DIRS[k][0], c + DIRS[k][1]) if k < 8 else (l + (1 if k == UP else -1), r, c)
-        if 0 <= n[0] < L and 0 <= n[1] < R and 0 <= n[2] < C and n not in out:
-            out.append(n)
-    return out
 
 
 def brute_halo(path, d: Design, shape):
