@@ -187,6 +187,13 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
         er.check_grid_size(model, max_nodes)
     except er.ResourceLimitError as exc:
         _fail(f"{design}: {exc}")
+    import importlib
+
+    # load the routing and writing modules (Numba kernels, KLayout) before the output folder
+    # exists: a Ctrl-C inside Python's import machinery can be swallowed ("Exception
+    # ignored") or misreported by CPython, and from here on the CLI must see every one
+    er.route, er.write_all, er.check_gds  # noqa: B018 (lazy attributes: importing is the point)
+    importlib.import_module("rich.progress")  # the progress bar's dataclasses, likewise
     created = _writable_dir(out_dir)
     try:
         _route_and_write(model, design, out_dir, t_load, algorithm, order, wanted, check, max_nodes, quiet,
