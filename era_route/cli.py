@@ -135,6 +135,9 @@ def route_command(
     seed: int = typer.Option(0, "--seed", help="Seed of --order random."),
     ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
     ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
+    ripup_effort: float = typer.Option(
+        10.0, "--ripup-effort", help="Rip-up expands at most this many times the nodes of the first pass "
+                                     "(0 = no limit)."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
     formats: str = typer.Option("gds,def,json,svg", "--formats", help="Comma-separated: gds, def, json, svg."),
     check: bool = typer.Option(False, "--check", help="Verify the written GDS (and DEF) with the independent checker."),
@@ -154,7 +157,10 @@ def route_command(
     """Route DESIGN and write GDS, DEF/LEF, a report and a picture into the output directory."""
     if ripup_passes < 0:
         _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
-    route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup)
+    if not (ripup_effort >= 0) or ripup_effort == float("inf"):
+        _fail(f"--ripup-effort must be a number >= 0, got {ripup_effort}")
+    route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup,
+                      ripup_effort=ripup_effort or None)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
                                                lef, layers, route_opts, wiring))
 
@@ -178,9 +184,55 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
         _fail("--check reads the GDS back: add gds to --formats")
     _positive(max_nodes, "--max-nodes")
 
-    t0 = time.perf_counter()
-    model = _load(design, lef, layers, wiring)
-    t_load = time.perf_counter() - t0
+    with _Phases(quiet) as phases:
+        phases("importing" if design.suffix.lower() == ".def" else "loading", 0, 0)
+        t0 = time.perf_counter()
+        model = _load(design, lef, layers, wiring)
+        t_load = time.perf_counter() - t0
+        _route_loaded(model, design, out, t_load, algorithm, wanted, order, check, max_nodes, quiet, route_opts,
+                      phases)
+
+
+class _Phases:
+    """The progress display on stderr: one line that names the phase running (import,
+    rasterise, first pass, each rip-up pass with its failed-net count, diagnosis, write,
+    check) with its count when it has one, so a user always sees what is moving."""
+
+    def __init__(self, quiet: bool) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        err = Console(stderr=True)
+        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[item]}"), TimeElapsedColumn(), console=err,
+                                 disable=quiet or not err.is_terminal, transient=True)
+        self.task = None
+        self.label = None
+
+    def __enter__(self) -> "_Phases":
+        self.progress.__enter__()
+        self.task = self.progress.add_task("", total=None, item="")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.task is not None:
+            self.task = None
+            self.progress.__exit__(*exc)
+
+    def __call__(self, label: str, done: int, total: int, item: str = "") -> None:
+        """Phase `label` at done of total (total 0: a phase without a count)."""
+        if self.task is None:
+            return
+        if label != self.label:
+            self.label = label
+            self.progress.reset(self.task, total=total or None, description=label, item=item)
+        self.progress.update(self.task, completed=done, item=item)
+
+
+def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorithm: str, wanted: list[str],
+                  order: str, check: bool, max_nodes: int | None, quiet: bool, route_opts: dict | None,
+                  phases: _Phases) -> None:
+    import era_route as er
 
     out_dir = out if out is not None else Path.cwd() / f"{model.name}_routed"
     try:
@@ -197,7 +249,7 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
     created = _writable_dir(out_dir)
     try:
         _route_and_write(model, design, out_dir, t_load, algorithm, order, wanted, check, max_nodes, quiet,
-                         route_opts=route_opts)
+                         route_opts, phases)
     except BaseException:
         _remove_if_empty(created)  # an interrupted or failed run leaves no empty folders behind
         raise
@@ -239,27 +291,21 @@ def _remove_if_empty(folders: list[Path]) -> None:
 
 def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorithm: str, order: str,
                      wanted: list[str], check: bool, max_nodes: int | None, quiet: bool,
-                     route_opts: dict | None = None) -> None:
+                     route_opts: dict | None, phases: _Phases) -> None:
     import time
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     import era_route as er
 
-    err = Console(stderr=True)
-    progress = Progress(TextColumn("routing"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[net]}"),
-                        TimeElapsedColumn(), console=err, disable=quiet or not err.is_terminal, transient=True)
-    with progress:
-        task = progress.add_task("route", total=len(model.nets), net="")
+    def tick(done: int, total: int, net: er.NetResult) -> None:
+        phases("routing", done, total, net.name)
 
-        def tick(done: int, total: int, net: er.NetResult) -> None:
-            progress.update(task, completed=done, net=net.name)
-
-        result = er.route(model, algorithm=algorithm, order=order, progress=tick, max_nodes=max_nodes,
-                          **(route_opts or {}))
+    result = er.route(model, algorithm=algorithm, order=order, progress=tick, max_nodes=max_nodes,
+                      phase=phases, **(route_opts or {}))
     result.timings = {"load": t_load, **result.timings}
 
+    phases("writing", 0, 0)
     t1 = time.perf_counter()
     try:
         written = er.write_all(result, out_dir, [f for f in wanted if f != "json"])
@@ -269,19 +315,25 @@ def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorith
     except OSError as exc:
         _fail(f"-o {out_dir}: cannot write there: {exc.strerror or exc}")
 
+    reports = []
+    if check:  # every layout written, each read back on its own
+        failed_names = [n.name for n in result.failed]
+        phases("checking the GDS", 0, 0)
+        reports = [("GDS", er.check_gds(model, written["gds"], failed_nets=failed_names))]
+        imported = getattr(model, "imported", None)  # a LEF/DEF design: its DEF reads with the input LEFs
+        lefs = [written["lef"]] if "lef" in written else list(imported.lef_paths) if imported else []
+        if "def" in written and lefs:
+            phases("checking the DEF", 0, 0)
+            reports.append(("DEF", er.check_def(model, written["def"], lefs, failed_nets=failed_names)))
+    phases.__exit__(None, None, None)  # the display ends before the summary prints
+
     if not quiet:
         er.print_summary(result, Console())
         for path in written.values():
             typer.echo(f"wrote {path}")
 
     failed = len(result.failed)
-    if check:  # every layout written, each read back on its own
-        failed_names = [n.name for n in result.failed]
-        reports = [("GDS", er.check_gds(model, written["gds"], failed_nets=failed_names))]
-        imported = getattr(model, "imported", None)  # a LEF/DEF design: its DEF reads with the input LEFs
-        lefs = [written["lef"]] if "lef" in written else list(imported.lef_paths) if imported else []
-        if "def" in written and lefs:
-            reports.append(("DEF", er.check_def(model, written["def"], lefs, failed_nets=failed_names)))
+    if check:
         for kind, report in reports:
             typer.echo(f"{kind} " + report.summary())
         if not all(report.ok for _, report in reports):

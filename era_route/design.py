@@ -33,7 +33,7 @@ from shapely.validation import explain_validity
 from .errors import DesignError
 from .layout import LayoutFile
 from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, GridSpec, Layer, Net, Obstacle, Pin,
-                    Rules, SpacingTable, ViaDef)
+                    Rules, SpacingTable, ViaDef, ViaShape)
 
 __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
 
@@ -572,7 +572,7 @@ def _vias(
     seen: dict[str, str] = {}
     for i, item in enumerate(arr):
         path = f"vias[{i}]"
-        d = _obj(item, path, ("name", "gds"), ("size", "bottom", "cut", "top", "cut_spacing"), "a via")
+        d = _obj(item, path, ("name", "gds"), ("size", "bottom", "cut", "top", "cut_spacing", "alternates"), "a via")
         vname = _name(d["name"], f"{path}.name", "the via name")
         if vname in seen:
             raise DesignError(f"{path}.name", f"duplicate via name {vname!r} (also {seen[vname]})")
@@ -601,27 +601,48 @@ def _vias(
                 if h > a:
                     rects[key] = (-h, -h, h, h)
                     given = True
-        for key, layer in (("bottom", lo), ("top", up)):
-            x0, y0, x1, y1 = rects[key]
-            if not (x0 <= 0.0 <= x1 and y0 <= 0.0 <= y1):
-                raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} must contain the "
-                                  "via centre (0, 0), where the wires meet it")
-            w_layer = raw_rules[layer.name][0]
-            if min(x1 - x0, y1 - y0) < w_layer * (1.0 - 1e-9):
-                raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} is narrower than "
-                                  f"{layer.name}'s wire width {_fmt(w_layer)}")
-            c = rects["cut"]
-            if not (x0 <= c[0] and y0 <= c[1] and c[2] <= x1 and c[3] <= y1):
-                raise DesignError(f"{path}.cut", f"the cut {_die_text(c)} is not inside the {key} metal "
-                                  f"{_die_text(rects[key])}")
+        _check_via_rects(rects, path, lo, up, raw_rules)
         cut_spacing = _non_negative(d["cut_spacing"], f"{path}.cut_spacing", "the cut spacing") \
             if "cut_spacing" in d else 0.0
+        alternates = []
+        if "alternates" in d:
+            apath = f"{path}.alternates"
+            for k, alt in enumerate(_array(d["alternates"], apath, "a list of via shapes")):
+                ap = f"{apath}[{k}]"
+                ad = _obj(alt, ap, ("name", "bottom", "cut", "top"), (), "a via shape")
+                aname = _name(ad["name"], f"{ap}.name", "the via name")
+                if aname in seen or aname in layer_paths:
+                    raise DesignError(f"{ap}.name", f"via name {aname!r} is also used by "
+                                      f"{seen.get(aname) or layer_paths[aname]}; names must differ")
+                seen[aname] = ap
+                arects = {key: _rect(ad[key], f"{ap}.{key}", f"the via's {key} rectangle")
+                          for key in ("bottom", "cut", "top")}
+                _check_via_rects(arects, ap, lo, up, raw_rules)
+                alternates.append(ViaShape(aname, *(tuple(s(v) for v in arects[key])  # type: ignore[arg-type]
+                                                    for key in ("bottom", "cut", "top"))))
         out.append(ViaDef(name=vname, gds=gds, size=s(size), lower=lo.name, upper=up.name,
                           bottom=tuple(s(v) for v in rects["bottom"]) if given else None,  # type: ignore[arg-type]
                           cut=tuple(s(v) for v in rects["cut"]) if given else None,  # type: ignore[arg-type]
                           top=tuple(s(v) for v in rects["top"]) if given else None,  # type: ignore[arg-type]
-                          cut_spacing=s(cut_spacing)))
+                          cut_spacing=s(cut_spacing), alternates=tuple(alternates)))
     return tuple(out)
+
+
+def _check_via_rects(rects: dict, path: str, lo: Layer, up: Layer, raw_rules: dict[str, tuple[float, float]]) -> None:
+    """A via's metal holds its centre, is at least its layer's wire width, and holds its cut."""
+    for key, layer in (("bottom", lo), ("top", up)):
+        x0, y0, x1, y1 = rects[key]
+        if not (x0 <= 0.0 <= x1 and y0 <= 0.0 <= y1):
+            raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} must contain the "
+                              "via centre (0, 0), where the wires meet it")
+        w_layer = raw_rules[layer.name][0]
+        if min(x1 - x0, y1 - y0) < w_layer * (1.0 - 1e-9):
+            raise DesignError(f"{path}.{key}", f"the {key} metal {_die_text(rects[key])} is narrower than "
+                              f"{layer.name}'s wire width {_fmt(w_layer)}")
+        c = rects["cut"]
+        if not (x0 <= c[0] and y0 <= c[1] and c[2] <= x1 and c[3] <= y1):
+            raise DesignError(f"{path}.cut", f"the cut {_die_text(c)} is not inside the {key} metal "
+                              f"{_die_text(rects[key])}")
 
 
 def _layer_ref(value: Any, path: str, layer_names: set[str], names_text: str) -> str:

@@ -27,13 +27,14 @@ from typing import Iterator, Sequence
 from shapely.geometry import box
 
 from .errors import DesignError
-from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
+from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef, ViaShape
 
 __all__ = ["ImportedDesign", "DefSource", "LefLayer", "LefVia", "LefViaRule", "load_def", "parse_lef_tech",
            "parse_def", "unescape", "DEFAULT_MAX_NODES", "WIRING_MODES", "DEFAULT_WIRING"]
 
 DEFAULT_MAX_NODES = 40_000_000  # the grid coarsens (pitch doubles) until it fits
 DEFAULT_VIA_COST = 3.0
+MAX_ALTERNATE_VIAS = 4  # per pair: other fixed LEF vias kept for pin access
 #: `load_def(wiring=...)`: "octilinear" (all eight moves on every layer) or "manhattan" (each
 #: layer its LEF preferred direction only; a layer without DIRECTION horizontal and vertical).
 WIRING_MODES = ("octilinear", "manhattan")
@@ -833,9 +834,19 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
             grown.append(metal)
         bottom, top = grown
         size = 2.0 * max(abs(c) for r in (bottom, top) for c in r)
+        # the pair's other fixed vias through the same cut layer, for pin access (a narrow
+        # pin may take a via whose metal runs along it where the main one's does not fit)
+        alternates = []
+        if best is not None:
+            seen = {(bottom, cut, top)}
+            for aname, ab, acut, at, acname in _fixed_vias(tech, lo, up, cname)[1:MAX_ALTERNATE_VIAS + 1]:
+                ab, at = _widened(ab, lo.width), _widened(at, up.width)
+                if (ab, acut, at) not in seen:
+                    seen.add((ab, acut, at))
+                    alternates.append(ViaShape(aname, ab, acut, at))
         vias.append(ViaDef(name=f"V{k + 1}_{name}", gds=(10 * (k + 1) + 5, 0), size=size,
                            lower=lo.name, upper=up.name, bottom=bottom, cut=cut, top=top,
-                           cut_spacing=cut_spacing))
+                           cut_spacing=cut_spacing, alternates=tuple(alternates)))
         via_names.append(name)
 
     # grid -------------------------------------------------------------------------------
@@ -962,7 +973,14 @@ def _pick_via(tech: LefTech, lo: LefLayer, up: LefLayer, cut_layer: str | None):
     """The fixed LEF via joining `lo` and `up` the router uses, as (name, bottom, cut, top,
     cut layer) with each rectangle the bounding box of the via's shapes on that layer (see
     `_via_key` for the choice); None if the LEF has none."""
-    best = None
+    got = _fixed_vias(tech, lo, up, cut_layer)
+    return got[0] if got else None
+
+
+def _fixed_vias(tech: LefTech, lo: LefLayer, up: LefLayer, cut_layer: str | None) -> list[tuple]:
+    """Every fixed LEF via joining `lo` and `up` (through `cut_layer` if given) whose metal
+    covers its origin, as for `_pick_via`, best first (`_via_key`)."""
+    found = []
     for v in tech.vias:
         lays = {lay for lay, _ in v.rects}
         if v.generated or not ({lo.name, up.name} <= lays) or len(lays - {lo.name, up.name}) != 1:
@@ -975,10 +993,8 @@ def _pick_via(tech: LefTech, lo: LefLayer, up: LefLayer, cut_layer: str | None):
         cut = _bbox([r for lay, r in v.rects if lay == cname])
         if not all(r[0] <= 1e-9 and r[1] <= 1e-9 and r[2] >= -1e-9 and r[3] >= -1e-9 for r in (bottom, top)):
             continue  # metal not over the via origin: the wires could not meet it there
-        key = _via_key(v.default, bottom, top, lo, up, v.name)
-        if best is None or key < best[0]:
-            best = (key, (v.name, bottom, cut, top, cname))
-    return None if best is None else best[1]
+        found.append((_via_key(v.default, bottom, top, lo, up, v.name), (v.name, bottom, cut, top, cname)))
+    return [v for _, v in sorted(found)]
 
 
 def _generate_via(tech: LefTech, lo: LefLayer, up: LefLayer, by_name: dict[str, LefLayer]):

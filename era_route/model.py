@@ -77,12 +77,27 @@ class ViaDef:
     cut: Rect | None = None
     top: Rect | None = None
     cut_spacing: float = 0.0  # minimum distance between cuts of this via layer
+    # other shapes of a via between the same layers, through the same cut layer (a LEF's
+    # other fixed vias): the router may use them for pin access, where the main one's metal
+    # does not fit
+    alternates: tuple["ViaShape", ...] = ()
 
     def rects(self) -> tuple[Rect, Rect, Rect]:
         """(bottom, cut, top) rectangles relative to the via centre."""
         a = self.size / 2.0
         sq = (-a, -a, a, a)
         return (self.bottom or sq, self.cut or sq, self.top or sq)
+
+
+@dataclass(frozen=True)
+class ViaShape:
+    """An alternate shape of a `ViaDef`: its own name and rectangles (relative to the via
+    centre), the same layers, cut layer and cut spacing."""
+
+    name: str
+    bottom: Rect
+    cut: Rect
+    top: Rect
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,10 @@ class PinSite:
     nodes: np.ndarray  # (n, 3) layer/row/col entry nodes (a rect pin: every node inside)
     stub: tuple[tuple[float, float], ...] | None  # point pin -> its node: 1 or 2 orthogonal pieces
     problem: str | None = None
-    # a pin-access via (lower layer, x, y) on the pin, off the grid: the pin is entered from
-    # the layer above (`layer`), through the stub from the via to the node
-    via: tuple[int, float, float] | None = None
+    # a pin-access via (lower layer, x, y, shape) on the pin, off the grid: the pin is entered
+    # from the layer above (`layer`), through the stub from the via to the node; the via is
+    # `Tech.via(lower layer, shape)` (the pair's via, or an alternate that fits the pin)
+    via: tuple[int, float, float, int] | None = None
 
 
 def _nm(v: float) -> int:
@@ -184,7 +185,7 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
             if foreign.clear(layer, stub, net):
                 foreign.add_stub(layer, stub, net)
                 return PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), pts)
-    got = _access_via(design, grid, hard_blocked, foreign, net, pin)
+    got = access_via(design, grid, hard_blocked, foreign, net, pin)
     if got is not None:
         return got
     cx, cy = pin.centre
@@ -193,23 +194,21 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
                     f"{reach} pitches that a stub can reach clear of obstacles and "
                     f"other nets' pins")
 
-def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, foreign: StubClearance,
+def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, foreign: StubClearance,
                 net: int, pin: Pin, reach: int = 3) -> PinSite | None:
     """A pin-access via for a pin no grid node of its own layer can reach: a via at the
     centre of one of the pin's shapes whose bottom metal lies inside the shape (or keeps
     clear of other nets' copper), whose top metal keeps clear on the layer above, joined
     there by a stub of one or two orthogonal pieces to the nearest free node (within
-    `reach` pitches). Records the via's metal, cut and stub in `foreign`."""
+    `reach` pitches). The pair's via is tried first, then its alternate shapes (a LEF's
+    other vias), at each shape. Records the via's metal, cut and stub in `foreign`."""
     tech = Tech.of(design)
     die = box(*design.die).buffer(1e-6)
     shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
         ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
     if pin.at is not None and not shapes:
         shapes = [(design.layer_index(pin.layer), (pin.at[0], pin.at[1], pin.at[0], pin.at[1]))]
-    for lay, r in shapes:
-        v = tech.via(lay)
-        if v is None:
-            continue
+    for lay, r, v in [(lay, r, v) for lay, r in shapes for v in tech.shapes(lay)]:
         x, y = (r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0
         x, y = _nm(x) * 0.001, _nm(y) * 0.001  # on the nanometre grid the layout is written on
         bottom, top, cut = (box(*shifted(m, x, y)) for m in (v.bottom, v.top, v.cut))
@@ -234,7 +233,7 @@ def _access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, fo
                 if pts is not None:
                     foreign.add_stub(up, LineString(pts), net)
                 foreign.cuts.append((lay, cut, net))
-                return PinSite(pin, up, node, pts, via=(lay, x, y))
+                return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt))
     return None
 
 
@@ -257,11 +256,11 @@ def access_cut_sites(tech: Tech, grid: GridGeometry, site: PinSite):
     to the cut of the site's pin-access via; None without one (or without a cut spacing)."""
     if site.via is None:
         return None
-    lay, x, y = site.via
-    v = tech.via(lay)
+    lay, x, y, alt = site.via
+    v = tech.via(lay, alt)
     if v.cut_spacing <= 0:
         return None
-    rr, cc = rects_near(box(*shifted(v.cut, x, y)), grid, v.cut, v.cut_spacing)
+    rr, cc = rects_near(box(*shifted(v.cut, x, y)), grid, tech.via(lay).cut, v.cut_spacing)
     return lay, rr, cc
 
 
@@ -279,8 +278,8 @@ def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]
     elif site.stub is None or site.via is not None:  # a point pin (a stub from it covers it)
         out.append((Point(*pin.at), True, pin_layer))
     if site.via is not None:
-        lay, x, y = site.via
-        v = tech.via(lay)
+        lay, x, y, alt = site.via
+        v = tech.via(lay, alt)
         for rect, on in ((v.bottom, lay), (v.top, lay + 1)):
             out.append((box(*shifted(rect, x, y)), False, on))
     if site.stub is not None:

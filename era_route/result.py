@@ -44,6 +44,7 @@ class Via:
     index: int
     x: float
     y: float
+    alt: int = 0  # the via's shape: 0 the pair's via, k its alternate k (`Tech.via(index, alt)`)
 
 
 @dataclass
@@ -81,8 +82,10 @@ class RipupSummary:
     accepted: int = 0  # attempts kept: they routed more nets than they ripped up
     ripped: dict[str, int] = field(default_factory=dict)  # net -> times ripped up (by name)
     expanded: int = 0  # nodes expanded by diagnosis and attempts, beyond the kept routes
-    stopped: str = "off"  # "off" (rip-up disabled), "done" (nothing left to try), "passes" or
-    #                        "time" (that limit was reached)
+    stopped: str = "off"  # "off" (rip-up disabled), "done" (nothing left to try), "passes",
+    #                        "budget" or "time" (that limit was reached)
+    budget: int = 0  # the nodes rip-up could expand (effort x the first pass's; 0 = no limit)
+    work: int = 0  # the nodes rip-up expanded (diagnosis, checks and attempts)
 
 
 @dataclass

@@ -6,7 +6,7 @@ router: it works on the `Router`'s grid and results through its commit / uncommi
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 from .diagnose import explain, wire_free_routes
 from .result import RipupSummary
@@ -15,7 +15,12 @@ if TYPE_CHECKING:
     from .router import Router
 
 
-def ripup(router: "Router", passes: int, deadline: float | None = None) -> RipupSummary:
+def _work(router: "Router") -> int:
+    return router.total_expanded + router.diagnose_expanded
+
+
+def ripup(router: "Router", passes: int, deadline: float | None = None, budget: int | None = None,
+          phase: Callable[[str, int, int], None] | None = None) -> RipupSummary:
     """Rip-up and reroute: passes over the failed nets, in routing order.
 
     For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
@@ -25,8 +30,14 @@ def ripup(router: "Router", passes: int, deadline: float | None = None) -> Ripup
     exactly as they were. So the number of routed nets only grows and nothing can cycle;
     an attempt (f, the same nets ripped) is never tried twice; a pass that keeps no
     attempt ends the loop.
+
+    `budget` caps the nodes expanded by rip-up as a whole (diagnosis, checks and
+    attempts): no new failed net is taken up once it is spent (stopped "budget"), so the
+    run ends in work proportional to the budget, and deterministically (unlike `deadline`).
+    `phase(label, done, total)` is told each pass's progress over its failed nets.
     """
-    stats = RipupSummary(enabled=True)
+    stats = RipupSummary(enabled=True, budget=budget or 0)
+    start = _work(router)
     nets = router.design.nets
     tried: set[tuple[int, tuple[int, ...]]] = set()
     ripped = [0] * len(nets)
@@ -42,12 +53,20 @@ def ripup(router: "Router", passes: int, deadline: float | None = None) -> Ripup
             break
         stats.passes += 1
         kept = False
+        label = f"rip-up pass {stats.passes}: {len(failed)} failed net{'s' if len(failed) > 1 else ''}"
+        if phase is not None:
+            phase(label, 0, len(failed))
         wire_free_routes(router, failed)
-        for f in failed:
+        for k, f in enumerate(failed):
+            if phase is not None and k:
+                phase(label, k, len(failed))
             if router.results[f].status == "routed":
                 continue
             if deadline is not None and time.perf_counter() > deadline:
                 stopped = "time"
+                break
+            if budget is not None and _work(router) - start >= budget:
+                stopped = "budget"
                 break
             hit = explain(router, f)
             if not hit:
@@ -55,6 +74,8 @@ def ripup(router: "Router", passes: int, deadline: float | None = None) -> Ripup
             for rip in rip_sets(router, f, hit):
                 if (f, rip) in tried:
                     continue
+                if budget is not None and _work(router) - start >= budget:
+                    break  # the check before the next net says so
                 tried.add((f, rip))
                 stats.attempts += 1
                 for j in rip:
@@ -63,9 +84,12 @@ def ripup(router: "Router", passes: int, deadline: float | None = None) -> Ripup
                     stats.accepted += 1
                     kept = True
                     break
+        if phase is not None:
+            phase(label, len(failed), len(failed))
         if stopped is None and not kept:
             stopped = "done"
     stats.stopped = stopped
+    stats.work = _work(router) - start
     stats.ripped = {nets[j].name: ripped[j] for j in sorted(range(len(nets)), key=lambda j: nets[j].name)
                     if ripped[j]}
     for j, r in enumerate(router.results):

@@ -43,7 +43,7 @@ from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .pins import PinSite, StubClearance, access_cut_sites, pin_reservation, pin_site
+from .pins import PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_site
 from .raster import Stencils, rasterise
 from .tech import Tech
 from . import diagnose
@@ -62,6 +62,10 @@ CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "const
 # the search takes the whole grid
 WINDOW_MARGINS = ((8, 0.5), (32, 2.0), (128, 8.0))
 _UP_BIT, _DOWN_BIT = np.uint16(1 << UP), np.uint16(1 << DOWN)
+# rip-up may expand at most RIPUP_EFFORT times the nodes of the first pass (which is at
+# least RIPUP_FLOOR a net): the default run stops by itself, in time proportional to it
+RIPUP_EFFORT = 10.0
+RIPUP_FLOOR = 1000
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 SQRT2 = math.sqrt(2.0)
 
@@ -195,6 +199,7 @@ class Router:
         self.cleanup = cleanup
         self.bounded = bounded
         self.window_searches = [0] * (len(WINDOW_MARGINS) + 1)  # searches that ended in each window
+        self.walled_in = 0  # searches that failed because the goal is walled in (see _find)
         self.timings: dict[str, float] = {}
 
         t0 = time.perf_counter()
@@ -225,6 +230,11 @@ class Router:
         self._halo_forb: list[np.ndarray] = []
         for i, sites in enumerate(self.sites):
             self._reserve(i, sites)
+        for i, k in self._walled_in_sites():  # pins whose nodes no wire can leave: a via on the pin
+            got = access_via(design, self.grid, self.hard_blocked, foreign, i, design.nets[i].pins[k])
+            if got is not None:
+                self.sites[i][k] = got
+                self._reserve(i, [got])  # the via's metal and stub, beside the pin's copper
         n = len(design.nets)
         self.results: list[NetResult | None] = [None] * n  # the latest result of each net
         self.paths: list[list[np.ndarray] | None] = [None] * n  # the grid paths of routed nets
@@ -248,7 +258,11 @@ class Router:
         cur = own[node_idx]
         own[node_idx] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
         self.searcher.blocked[np.unravel_index(node_idx, self.shape)] = True
-        self._halo_nodes.append(node_idx)
+        more = i < len(self._halo_nodes)  # net i's second reservation (an access via): added to its first
+        if more:
+            self._halo_nodes[i] = np.union1d(self._halo_nodes[i], node_idx)
+        else:
+            self._halo_nodes.append(node_idx)
 
         if len(flat):
             uf, inv = np.unique(flat, return_inverse=True)
@@ -267,9 +281,68 @@ class Router:
             pf[uf] |= mine
             ix = np.unravel_index(uf, self.shape)
             self.searcher.forbidden[ix] |= pf[uf]
-            self._halo_forb.append(uf)
         else:
-            self._halo_forb.append(np.zeros(0, np.int64))
+            uf = np.zeros(0, np.int64)
+        if more:
+            self._halo_forb[i] = np.union1d(self._halo_forb[i], uf)
+        else:
+            self._halo_forb.append(uf)
+
+    def _walled_in_sites(self) -> list[tuple[int, int]]:
+        """(net, pin) of the pin sites whose entry nodes are all walled in: no move out of
+        them (a planar step, without cutting a corner, or a via) reaches a node outside the
+        pin that the net may use, once every net's pin reservations are on the grid. Such a
+        pin (a narrow one between the neighbouring pins of its cell) is reached by an access
+        via instead, where one fits."""
+        L, R, C = self.shape
+        own = self._owner.reshape(-1)
+        hard = self.hard_blocked.reshape(-1)
+        fo = self._forb_owner.reshape(-1)
+        pf = self._pin_forb.reshape(-1)
+        hf = self.hard_forb.reshape(-1)
+        cand = [(i, k) for i, sites in enumerate(self.sites) for k, st in enumerate(sites)
+                if st.via is None and st.stub is None and st.problem is None and len(st.nodes)]
+        if not cand:
+            return []
+        nodes = np.concatenate([self.sites[i][k].nodes for i, k in cand])
+        sid = np.repeat(np.arange(len(cand)), [len(self.sites[i][k].nodes) for i, k in cand])
+        net = np.array([i for i, _ in cand], dtype=np.int64)[sid]
+        lay, rr, cc = nodes[:, 0], nodes[:, 1], nodes[:, 2]
+        flat = (lay * R + rr) * C + cc
+        # the forbidden moves at each node for its own net: the obstacles', and the other nets' pins'
+        f_own = fo[flat]
+        forb = hf[flat] | np.where((f_own == 0) | (f_own == net + 1), 0, pf[flat]).astype(np.uint16)
+        for q in np.flatnonzero(f_own == -1):  # near several nets' pins: theirs but this one's
+            others = 0
+            for j, b in self._shared_forb[int(flat[q])].items():
+                if j != net[q]:
+                    others |= b
+            forb[q] = hf[flat[q]] | others
+        N = L * R * C
+        site_key = np.unique(sid * N + flat)
+
+        def usable(ll, r2, c2, outside):
+            ok = (r2 >= 0) & (r2 < R) & (c2 >= 0) & (c2 < C) & (ll >= 0) & (ll < L)
+            f2 = (np.clip(ll, 0, L - 1) * R + np.clip(r2, 0, R - 1)) * C + np.clip(c2, 0, C - 1)
+            o = own[f2]
+            ok &= ~hard[f2] & ((o == 0) | (o == net + 1))
+            if outside:
+                ok &= ~np.isin(sid * N + f2, site_key, assume_unique=False)
+            return ok
+
+        leaves = np.zeros(len(flat), dtype=bool)
+        for k in range(10):
+            if k < 8:
+                dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
+                step = usable(lay, rr + dr, cc + dc, True)
+                if dr and dc and not self.corner_cutting:
+                    step &= usable(lay, rr + dr, cc, False) & usable(lay, rr, cc + dc, False)
+            else:
+                step = usable(lay + (1 if k == UP else -1), rr, cc, True)
+            leaves |= step & (((forb >> np.uint16(k)) & 1) == 0)
+        out_of = np.zeros(len(cand), dtype=bool)
+        np.logical_or.at(out_of, sid, leaves)
+        return [c for c, ok in zip(cand, out_of) if not ok]
 
     def _release(self, i: int, on: bool, hard: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Unblock (on=True) or re-block what only net i's own pins block, on a grid whose
@@ -580,13 +653,15 @@ class Router:
         around both (the bounding box grown by WINDOW_MARGINS), widened while the goal is
         not found in it, and at last on the whole grid. A window is fenced by blocking the
         ring of nodes just outside it (restored after), so the search inside costs work
-        proportional to the window, not to the grid."""
-        _, R, C = self.shape
+        proportional to the window, not to the grid. When the first window fails, a goal
+        that is walled in is recognised at the cost of its pocket (`_walled_in`)."""
+        L, R, C = self.shape
         expanded = 0
         if self.bounded:
             lo = np.minimum(tree[:, 1:].min(axis=0), goal[1:])
             hi = np.maximum(tree[:, 1:].max(axis=0), goal[1:]) + 1
             span = int((hi - lo).max())
+            reachable = False  # a search from the goal has met the tree
             for w, (least, times) in enumerate(WINDOW_MARGINS):
                 m = max(least, int(math.ceil(times * span)))
                 r0, c0 = (int(v) for v in np.maximum(lo - m, 0))
@@ -599,9 +674,38 @@ class Router:
                 if path.found:
                     self.window_searches[w] += 1
                     return path, expanded
+                if not reachable:  # the goal may be walled in: then nothing wider can help
+                    back = self._from_goal(searcher, tree, goal, L * (r1 - r0) * (c1 - c0), False)
+                    expanded += back.expanded
+                    if back.status == "unreachable":
+                        return back, expanded
+                    reachable = back.found
+            if not reachable and expanded:  # before the whole grid: the goal's side, up to half of it
+                back = self._from_goal(searcher, tree, goal, L * R * C // 2, self.cleanup)
+                expanded += back.expanded
+                if back.status == "unreachable":
+                    return back, expanded
+                if back.found:  # the same way, walked from the tree
+                    self.window_searches[-1] += 1
+                    return dataclasses.replace(back, cells=back.cells[::-1].copy()), expanded
         path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
         self.window_searches[-1] += 1
         return path, expanded + path.expanded
+
+    def _from_goal(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray, cap: int, cleanup: bool):
+        """A search from the goal to the tree's node nearest to it, of at most `cap`
+        expansions: `found`, `limit`, or `unreachable` when it exhausted the goal's part of
+        the grid without reaching any tree node, which proves there is no way (every
+        forbidden move is forbidden at both ends, so reachability is symmetric). A goal that
+        is walled in so costs its pocket, where the windows and the whole grid would be
+        searched in vain."""
+        near = tree[int(np.argmin(np.abs(tree[:, 1:] - goal[1:]).max(axis=1)))]
+        back = searcher.find(goal, near, algorithm=self.algorithm, max_expansions=cap, cleanup=cleanup)
+        if back.status == "unreachable":
+            if searcher.discovered(tree).any():  # it met another tree node: no proof
+                return dataclasses.replace(back, status="limit")
+            self.walled_in += 1
+        return back
 
     # diagnosis and rip-up: era_route.diagnose, era_route.ripup -------------------------------
     def wire_free_routes(self, nets: list[int]) -> None:
@@ -613,8 +717,9 @@ class Router:
     def explain(self, i: int) -> list[int] | None:
         return diagnose.explain(self, i)
 
-    def ripup(self, passes: int, deadline: float | None = None) -> RipupSummary:
-        return ripup_mod.ripup(self, passes, deadline)
+    def ripup(self, passes: int, deadline: float | None = None, budget: int | None = None,
+              phase: Callable[[str, int, int], None] | None = None) -> RipupSummary:
+        return ripup_mod.ripup(self, passes, deadline, budget, phase)
 
     def _free_around(self, i: int) -> tuple[int, int]:
         """(free nodes around net i's most crowded pin, around all its pins): nodes within
@@ -637,20 +742,24 @@ class Router:
 def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner_cutting: bool = False,
           progress: Callable[[int, int, NetResult], None] | None = None,
           max_nodes: int | None = None, seed: int | None = None, ripup: bool = True,
-          ripup_passes: int = 3, ripup_time_s: float | None = None,
-          cleanup: bool = True, bounded: bool = True) -> RoutingResult:
+          ripup_passes: int = 3, ripup_time_s: float | None = None, ripup_effort: float | None = RIPUP_EFFORT,
+          cleanup: bool = True, bounded: bool = True,
+          phase: Callable[[str, int, int], None] | None = None) -> RoutingResult:
     """Route every net of `design`; failed nets are reported (with the reason: no path at
     all, or the routed nets in the way), not raised.
 
     order: one of ORDERS; seed: the seed of order "random" (None = 0). ripup: rip up and
     reroute the nets in a failed net's way, for at most `ripup_passes` passes and
     `ripup_time_s` seconds (None = no limit; a limit that is reached makes the result depend
-    on the machine's speed). cleanup: shorten each found path with `era_route.cleanup` before
+    on the machine's speed), and at most `ripup_effort` times the nodes the first pass
+    expanded (None = no limit; deterministic: the default makes every run stop by itself in
+    time proportional to the first pass). cleanup: shorten each found path with `era_route.cleanup` before
     it is committed (same end nodes, legal on the same grid, never costlier). bounded: search
     each connection in a window around it first, widening only when the goal is not found
     there (`Router._find`); False searches the whole grid every time.
     progress(done, total, net_result) is called after each net of the first pass (the CLI's
-    progress bar).
+    progress bar); phase(label, done, total) for the phases after it (each rip-up pass over
+    its failed nets, the final diagnosis).
     A grid of more than `max_nodes` nodes (default: what fits in the available memory) is
     refused with `ResourceLimitError` before anything is allocated.
     """
@@ -660,11 +769,17 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
                                      or not isinstance(ripup_time_s, (int, float, np.integer, np.floating))
                                      or not math.isfinite(ripup_time_s) or ripup_time_s < 0):
         raise ValueError(f"ripup_time_s must be a number >= 0 or None, got {ripup_time_s!r}")
+    if ripup_effort is not None and (isinstance(ripup_effort, bool)
+                                     or not isinstance(ripup_effort, (int, float, np.integer, np.floating))
+                                     or not math.isfinite(ripup_effort) or ripup_effort < 0):
+        raise ValueError(f"ripup_effort must be a number >= 0 or None, got {ripup_effort!r}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"seed must be an int or None, got {seed!r}")
     check_grid_size(design, max_nodes)
     warmup()  # load the compiled kernels now, so the first net's time is its own
     halo_warmup()
+    if phase is not None:
+        phase("rasterising", 0, 0)
     router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting, seed=seed,
                     cleanup=cleanup, bounded=bounded)
     t0 = time.perf_counter()
@@ -676,11 +791,20 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     stats = RipupSummary()
     if ripup:
         deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
-        stats = router.ripup(ripup_passes, deadline)
+        # at least a floor of work, so that a first pass that expanded almost nothing
+        # still leaves rip-up room for a few searches
+        budget = None if ripup_effort is None else \
+            int(ripup_effort * max(router.total_expanded, RIPUP_FLOOR * len(router.order_idx)))
+        stats = router.ripup(ripup_passes, deadline, budget, phase)
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
+    label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"
+    if phase is not None and failed:
+        phase(label, 0, len(failed))
     router.wire_free_routes(failed)
-    for i in failed:  # the final reason of every net still failing
+    for k, i in enumerate(failed):  # the final reason of every net still failing
         router.explain(i)
+        if phase is not None:
+            phase(label, k + 1, len(failed))
     stats.expanded = router.total_expanded + router.diagnose_expanded - sum(r.expanded for r in router.results)
     router.timings["route"] = time.perf_counter() - t0
     return RoutingResult(design=design, nets=[router.results[i] for i in router.order_idx],

@@ -255,6 +255,14 @@ class Searcher:
         self._by_alg[alg] = st
         return st
 
+    def discovered(self, cells: np.ndarray) -> np.ndarray:
+        """Whether each of the (n, 3) (or (n, 2)) cells was reached by the last query. After a
+        query that ended `unreachable`, that is exactly the start's part of the free grid."""
+        cells = np.asarray(cells, dtype=np.int64)
+        if self.ndim == 2:
+            cells = np.concatenate([np.zeros((len(cells), 1), dtype=np.int64), cells], axis=1)
+        return (self._mark[self.flat_index(cells)] >> K.MARK_SHIFT) == self._gen
+
     def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0,
              cleanup: bool = False) -> Path:
         """Path from `start` (a cell, or a sequence of cells: the path leaves from whichever

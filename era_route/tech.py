@@ -65,6 +65,8 @@ class ViaTech:
     top: Rect  # metal on layer `pair + 1`
     cut_spacing: float
     definition: ViaDef
+    alt: int = 0  # 0: the pair's via; k > 0: its alternate shape k - 1 (`ViaDef.alternates`)
+    alternates: tuple["ViaTech", ...] = ()  # on the pair's via (alt 0): its alternates, alt 1, 2, ...
 
     @property
     def lower(self) -> int:
@@ -119,9 +121,16 @@ class Tech:
         return got
 
     # lookups ---------------------------------------------------------------------------
-    def via(self, pair: int) -> ViaTech | None:
-        """The via between layers `pair` and `pair + 1` (None where there is none)."""
-        return self.vias[pair] if 0 <= pair < len(self.vias) else None
+    def via(self, pair: int, alt: int = 0) -> ViaTech | None:
+        """The via between layers `pair` and `pair + 1` (None where there is none), or its
+        alternate shape `alt` (1, 2, ...; see `ViaDef.alternates`)."""
+        v = self.vias[pair] if 0 <= pair < len(self.vias) else None
+        return v if v is None or alt == 0 else v.alternates[alt - 1]
+
+    def shapes(self, pair: int) -> tuple[ViaTech, ...]:
+        """The pair's via and then its alternates, in the order to try them; () if none."""
+        v = self.via(pair)
+        return () if v is None else (v, *v.alternates)
 
     def vias_on(self, layer: int) -> list[tuple[int, ViaTech]]:
         """(pair, via) of each via with metal on `layer`: the pair below, then above."""
@@ -166,10 +175,15 @@ def _build(design: Design) -> Tech:
         if v is None:
             vias.append(None)
             continue
+        flip = v.lower == design.layers[j + 1].name  # written upside down: metal follows the layers
+        alts = []
+        for k, a in enumerate(v.alternates):
+            ab, at = (a.top, a.bottom) if flip else (a.bottom, a.top)
+            alts.append(ViaTech(j, a.name, tuple(v.gds), ab, a.cut, at, float(v.cut_spacing), v, k + 1))
         bottom, cut, top = v.rects()
-        if v.lower == design.layers[j + 1].name:  # written upside down: metal follows the layers
+        if flip:
             bottom, top = top, bottom
-        vias.append(ViaTech(j, v.name, tuple(v.gds), bottom, cut, top, float(v.cut_spacing), v))
+        vias.append(ViaTech(j, v.name, tuple(v.gds), bottom, cut, top, float(v.cut_spacing), v, 0, tuple(alts)))
     layers = []
     for i, ly in enumerate(design.layers):
         w = float(r.wire_width if ly.width is None else ly.width)

@@ -21,8 +21,8 @@ def fill_geometry(res: NetResult, design: Design, grid: GridGeometry, sites: lis
         if site.stub is not None:
             res.wires.append(Wire(layers[site.layer].name, site.stub, stub=True))
         if site.via is not None:  # a pin-access via, off the grid, on the pin
-            lay, x, y = site.via
-            res.vias.append(Via(lay, x, y))
+            lay, x, y, alt = site.via
+            res.vias.append(Via(lay, x, y, alt))
     for path in paths:
         if len(path) < 2:
             continue

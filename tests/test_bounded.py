@@ -65,3 +65,29 @@ def test_fence_restores_the_grid_exactly():
             assert np.array_equal(blocked[inside], before[inside])  # ... and the window untouched
         assert np.array_equal(blocked, before)
     assert len(WINDOW_MARGINS) >= 2
+
+
+def test_a_walled_in_goal_is_proved_unreachable_without_a_flood():
+    """The goal pin sits in a closed ring of obstacles: every window fails, and the search
+    from the goal exhausts its pocket of a few nodes, so the whole grid is never searched
+    (unbounded: the search floods all of the free grid before it gives up)."""
+    ring = [[150, 150, 160, 151], [150, 159, 160, 160], [150, 151, 151, 159], [159, 151, 160, 159]]
+    d = er.load_design({
+        "name": "pocket", "die": [0, 0, 300, 300], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.4, "spacing": 0.4},
+        "obstacles": [{"rect": r} for r in ring],
+        "nets": [{"name": "shut", "pins": [{"at": [10.5, 10.5]}, {"at": [155.5, 155.5]}]}],
+    })
+    router = Router(d)
+    res = router.route_net(0)
+    assert res.status == "failed" and "no path" in res.reason
+    assert router.walled_in == 1 and router.window_searches[-1] == 0
+    flood = er.route(d, bounded=False, ripup=False).nets[0]
+    assert flood.status == "failed"
+    pocket = 7 * 7  # the free nodes inside the ring (clear of its walls)
+    first = (155 + 73 + 1) ** 2  # the first window: the pins' box grown by half its span, clipped to the die
+    assert flood.expanded > 80000 and res.expanded <= first + pocket
+    # what it costs beyond the first window: the pocket
+    router._release(0, True)  # the net's own pins free, as while it routes
+    probe = router.searcher.find(np.array([0, 155, 155]), np.array([0, 10, 10]))
+    assert probe.status == "unreachable" and probe.expanded <= pocket

@@ -30,7 +30,7 @@ def test_crowded_pads_are_reached_by_access_vias(tmp_path):
     d = crowded()
     router = Router(d)
     vias = {d.nets[i].name: site.via for i, sites in enumerate(router.sites) for site in sites if site.via}
-    assert vias == {"a": (0, 10.76, 10.5)}  # at the pad's centre (x off the grid), entered from M2
+    assert vias == {"a": (0, 10.76, 10.5, 0)}  # at the pad's centre (x off the grid), entered from M2
     assert all(site.stub is not None for sites in router.sites for site in sites if site.pin.rect)
     result = er.route(d)
     assert [n.status for n in result.nets] == ["routed"] * 3
@@ -41,3 +41,90 @@ def test_crowded_pads_are_reached_by_access_vias(tmp_path):
     assert gds.ok, gds.summary()
     dr = er.check_def(d, files["def"], [files["lef"]])
     assert dr.ok, dr.summary()
+
+
+def walled_in(alternates: bool):
+    """Pad a holds a column of grid nodes, but every move out of them is blocked: the columns
+    beside it by its neighbours c and b, the nodes above and below by obstacles, and the via
+    up by V1's wide bottom metal, which would come too close to c and b. V1's alternate
+    shape V1V runs along the pad and fits inside it."""
+    pads = {"c": [9.75, 4.0, 10.05, 17.0], "a": [10.35, 6.0, 10.65, 15.0], "b": [10.95, 4.0, 11.25, 17.0]}
+    far = {"c": [2.5, 20.5], "a": [20.5, 20.5], "b": [20.5, 2.5]}
+    via = {"name": "V1", "gds": [15, 0], "bottom": [-0.35, -0.1, 0.35, 0.1], "cut": [-0.1, -0.1, 0.1, 0.1],
+           "top": [-0.1, -0.1, 0.1, 0.1]}
+    if alternates:
+        via["alternates"] = [{"name": "V1V", "bottom": [-0.1, -0.35, 0.1, 0.35], "cut": [-0.1, -0.1, 0.1, 0.1],
+                              "top": [-0.1, -0.35, 0.1, 0.35]}]
+    return er.load_design({
+        "name": "walled", "die": [0, 0, 24, 24], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.2, "spacing": 0.3},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [via],
+        "obstacles": [{"rect": [10.2, 4.0, 10.8, 5.7], "layer": "M1"}, {"rect": [10.2, 15.3, 10.8, 17.0], "layer": "M1"}],
+        "nets": [{"name": n, "pins": [{"rect": pads[n], "layer": "M1"}, {"at": far[n], "layer": "M2"}]}
+                 for n in ("a", "b", "c")],
+    })
+
+
+def test_walled_in_pad_is_reached_by_an_alternate_via(tmp_path):
+    plain = walled_in(False)
+    router = Router(plain)
+    a = router.sites[0][0]
+    assert a.via is None and len(a.nodes) == 9  # no via shape fits: its nodes stay, walled in
+    assert router._walled_in_sites() == [(0, 0)]
+    res = {n.name: n for n in er.route(plain, ripup=False).nets}
+    assert [res[n].status for n in "abc"] == ["failed", "routed", "routed"]
+    assert "no path" in res["a"].reason
+
+    d = walled_in(True)
+    router = Router(d)
+    a = router.sites[0][0]
+    assert a.via == (0, 10.5, 10.5, 1) and a.layer == 1  # V1V at the pad's centre, entered from M2
+    assert router._walled_in_sites() == []
+    result = er.route(d)
+    assert [n.status for n in result.nets] == ["routed"] * 3
+    net_a = next(n for n in result.nets if n.name == "a")
+    assert [v.alt for v in net_a.vias] == [1] + [0] * (len(net_a.vias) - 1)
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    files = er.write_all(result, tmp_path, ["gds", "def"])
+    lef = files["lef"].read_text()
+    assert "VIA V1V\n" in lef and "VIA V1 DEFAULT" in lef
+    assert "( 10500 10500 ) V1V" in files["def"].read_text()
+    gds = er.check_gds(d, files["gds"])
+    assert gds.ok, gds.summary()
+    dr = er.check_def(d, files["def"], [files["lef"]])
+    assert dr.ok, dr.summary()
+
+
+def test_alternate_via_shapes_are_validated():
+    import copy
+
+    import pytest
+
+    from era_route.model import ViaShape
+    from era_route.tech import Tech
+
+    good = walled_in(True)
+    assert Tech.of(good).via(0, 1).name == "V1V" and [v.alt for v in Tech.of(good).shapes(0)] == [0, 1]
+    assert good.vias[0].alternates == (ViaShape("V1V", (-0.1, -0.35, 0.1, 0.35), (-0.1, -0.1, 0.1, 0.1),
+                                                (-0.1, -0.35, 0.1, 0.35)),)
+    raw = {"name": "v", "die": [0, 0, 10, 10], "grid": {"pitch": 1.0}, "rules": {"wire_width": 0.2, "spacing": 0.3},
+           "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+           "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2,
+                     "alternates": [{"name": "V1V", "bottom": [-0.1, -0.35, 0.1, 0.35], "cut": [-0.1, -0.1, 0.1, 0.1],
+                                     "top": [-0.1, -0.35, 0.1, 0.35]}]}],
+           "nets": [{"name": "n", "pins": [{"at": [1.5, 1.5]}, {"at": [8.5, 8.5]}]}]}
+    er.load_design(raw)
+    for edit, path, words in [
+        (lambda a: a.update(bottom=[-0.05, -0.35, 0.05, 0.35]), "vias[0].alternates[0].bottom", "narrower"),
+        (lambda a: a.update(name="M2"), "vias[0].alternates[0].name", "also used"),
+        (lambda a: a.update(name="V1"), "vias[0].alternates[0].name", "also used"),
+        (lambda a: a.update(cut=[-0.2, -0.2, 0.2, 0.2]), "vias[0].alternates[0].cut", "not inside"),
+        (lambda a: a.pop("top"), "vias[0].alternates[0].top", "missing"),
+    ]:
+        bad = copy.deepcopy(raw)
+        edit(bad["vias"][0]["alternates"][0])
+        with pytest.raises(er.DesignError) as e:
+            er.load_design(bad)
+        assert str(e.value).startswith(path + ":") and words in str(e.value), str(e.value)

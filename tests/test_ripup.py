@@ -145,8 +145,20 @@ def test_ripup_routes_what_sequential_routing_cannot(tmp_path):
     assert_clean(design, rip, tmp_path / "rip")
     rep = report_dict(rip)
     assert rep["ripup"] == {"enabled": True, "passes": 1, "attempts": 1, "accepted": 1, "ripped": {"a": 1},
-                            "expanded": rip.ripup.expanded, "stopped": "done"}
+                            "expanded": rip.ripup.expanded, "budget": rip.ripup.budget,
+                            "work": rip.ripup.work, "stopped": "done"}
     assert rip.ripup.expanded > 0
+    # the default budget: RIPUP_EFFORT times the first pass's nodes (at least RIPUP_FLOOR a net)
+    first = sum(n.expanded for n in seq.nets)
+    assert rip.ripup.budget == int(er.router.RIPUP_EFFORT * max(first, er.router.RIPUP_FLOOR * 2))
+    assert 0 < rip.ripup.work < rip.ripup.budget  # it finished ("done") inside the budget
+    # no budget left: rip-up stops before its first attempt, and says why
+    phases = []
+    none = er.route(design, ripup_effort=0, phase=lambda label, done, total: phases.append((label, done, total)))
+    assert [n.name for n in none.failed] == ["b"]
+    assert (none.ripup.attempts, none.ripup.stopped, none.ripup.budget) == (0, "budget", 0)
+    assert phases[0] == ("rasterising", 0, 0)
+    assert ("rip-up pass 1: 1 failed net", 0, 1) in phases and ("diagnosis: 1 failed net", 1, 1) in phases
     assert [e["ripped"] for e in rep["nets"]] == [1, 0]
 
 

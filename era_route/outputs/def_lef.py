@@ -22,7 +22,8 @@ writer's `via_box` does, so the DEF + LEF via equals the GDS via).
 `write_def(result, path)` writes `DESIGN`, `UNITS DISTANCE MICRONS 1000`, `DIEAREA` and a
 `NETS` section in result order. Every routed net gets `+ ROUTED <layer> ( x y 0 ) ( x * 0 ) ...`
 for its first wire and `NEW <layer> ...` for each further wire, then
-`NEW <lower layer> ( x y ) <via>` for each via (the pair's via, `Tech.via(index)`). A
+`NEW <lower layer> ( x y ) <via>` for each via (the pair's via or, for a pin-access via,
+an alternate shape of it: `Tech.via(index, alt)`). A
 failed net is written as `- name ;` without routing. No PINS or COMPONENTS section is written (net terminals are not cell
 pins). Coordinates are DEF units (1 nm), rounded exactly like the GDS writer (`to_dbu`),
 so the DEF and GDS centrelines agree to the nanometre. `*` repeats the previous point's
@@ -156,18 +157,17 @@ def lef_text(design: Design) -> str:
             if via.cut_spacing > 0:
                 out += [f"  SPACING {_um(via.cut_spacing)} ;"]
             out += [f"END {cut}", ""]
-    for via in tech.vias:
-        if via is None:
-            continue
-        name = def_name(via.name)
-        out += [f"VIA {name} DEFAULT"]
-        for lname, rect in (
-            (design.layers[via.lower].name, via.bottom),
-            (cut_layer_name(via.name), via.cut),
-            (design.layers[via.upper].name, via.top),
-        ):
-            out += [f"  LAYER {def_name(lname)} ;", _rect_text(rect)]
-        out += [f"END {name}", ""]
+    for main in tech.vias:
+        for via in () if main is None else (main, *main.alternates):
+            name = def_name(via.name)
+            out += [f"VIA {name}{' DEFAULT' if via.alt == 0 else ''}"]
+            for lname, rect in (
+                (design.layers[via.lower].name, via.bottom),
+                (cut_layer_name(main.name), via.cut),
+                (design.layers[via.upper].name, via.top),
+            ):
+                out += [f"  LAYER {def_name(lname)} ;", _rect_text(rect)]
+            out += [f"END {name}", ""]
     out += ["END LIBRARY", ""]
     return "\n".join(out)
 
@@ -222,7 +222,7 @@ def def_text(result: RoutingResult) -> str:
                     continue
                 pieces.append(f"{def_name(wire.layer)} {text}")
             for via in nr.vias:
-                vt = tech.via(via.index)
+                vt = tech.via(via.index, via.alt)
                 if vt is None:
                     raise ValueError(f"net {nr.name}: a via at ({via.x}, {via.y}) on layer pair "
                                      f"{via.index}, which has no via")

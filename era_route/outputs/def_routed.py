@@ -11,7 +11,8 @@ Coordinates are in the input's DEF units (nodes lie on the DEF grid, so they are
 the points of a wire are its corners, consecutive points differ by a horizontal, vertical
 or 45-degree step (a pin stub from the edge of a pin too small for a node may be at
 another angle; KLayout reads it as written). Each via is written by the name of the LEF
-VIA definition the importer chose for its layer pair (`DefSource.via_names`), so a reader
+VIA definition the importer chose for its layer pair (`DefSource.via_names`; a pin-access
+via of an alternate shape by that LEF via's own name), so a reader
 of the DEF with the input LEFs draws the real via: its bottom metal, cut and top metal.
 A pair with no fixed LEF via has a via the importer made from a VIARULE GENERATE
 (`DefSource.generated_vias`); the ones the routing uses are defined in the DEF's ``VIAS``
@@ -78,8 +79,12 @@ def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...], u
         if n >= 2:
             pieces.append(f"{wire.layer} {text}")
     for via in nr.vias:
-        used.add(via.index)
-        pieces.append(f"{tech.layers[via.index].name} ( {u(via.x)} {u(via.y)} ) {via_names[via.index]}")
+        if via.alt:  # an alternate shape: a fixed LEF via, by its own name
+            name = tech.via(via.index, via.alt).name
+        else:
+            used.add(via.index)
+            name = via_names[via.index]
+        pieces.append(f"{tech.layers[via.index].name} ( {u(via.x)} {u(via.y)} ) {name}")
     return pieces
 
 

@@ -193,7 +193,7 @@ def build_layout(result: RoutingResult) -> db.Layout:
                     #           as the DEF writer drops it too
                 shapes(wire_pair(wire.layer)).insert(wire_path((a, b), w), pid)
         for via in nr.vias:
-            vt = tech.via(via.index)
+            vt = tech.via(via.index, via.alt)
             if vt is None:
                 raise ValueError(f"net {nr.name}: a via at ({via.x}, {via.y}) on layer pair {via.index}, "
                                  "which has no via")

@@ -4,7 +4,8 @@
 
     design, units ("um"), algorithm, order, seed (of order "random", else null), cleanup,
     totals:  nets, routed, failed, length_um, vias, expanded
-    ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, stopped
+    ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, budget, work,
+             stopped (off, done, passes, budget, time)
     failed:  [{name, reason, blocked_by}]
     nets:    [{name, pins, status, reason, blocked_by, ripped, length_um, vias, bends45,
                bends90, lower_bound_um, ratio, expanded}]   (in routing order)
@@ -98,6 +99,8 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "accepted": rip.accepted,
             "ripped": dict(sorted(rip.ripped.items())),
             "expanded": rip.expanded,
+            "budget": rip.budget,
+            "work": rip.work,
             "stopped": rip.stopped,
         },
         "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
@@ -156,6 +159,10 @@ def format_table(result: RoutingResult, limit: int = 50) -> Table:
     return t
 
 
+_STOPPED = {"done": "nothing left to try", "passes": "the pass limit (--ripup-passes)",
+            "budget": "its work limit (--ripup-effort times the first pass)", "time": "the time limit"}
+
+
 def print_summary(result: RoutingResult, console: Console | None = None, limit: int = 50) -> None:
     """Print the per-net table, totals, failed nets with reasons and the time split."""
     console = console or Console()
@@ -168,9 +175,13 @@ def print_summary(result: RoutingResult, console: Console | None = None, limit: 
     )
     rip = r["ripup"]
     if rip["enabled"] and rip["attempts"]:
-        ripped = ", ".join(f"{k} x{v}" for k, v in rip["ripped"].items())
+        ripped = ", ".join(f"{k} x{v}" for k, v in list(rip["ripped"].items())[:limit])
+        if len(rip["ripped"]) > limit:
+            ripped += f", ... {len(rip['ripped']) - limit} more"
+        why = _STOPPED.get(rip["stopped"], rip["stopped"])
         console.print(f"[bold]Rip-up:[/] {rip['passes']} pass(es), {rip['attempts']} attempt(s), "
-                      f"{rip['accepted']} kept; ripped: {ripped or 'none'}", highlight=False)
+                      f"{rip['accepted']} kept, {rip['work']} nodes expanded; stopped: {why}; "
+                      f"ripped: {ripped or 'none'}", highlight=False)
     if r["failed"]:
         console.print(f"[bold red]Failed nets ({len(r['failed'])}):[/]")
         for f in r["failed"][:limit]:

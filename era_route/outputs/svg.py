@@ -148,7 +148,7 @@ def svg_text(result: RoutingResult) -> str:
         metal = []
         for nr in result.nets:
             for via in nr.vias:
-                vt = tech.via(via.index)
+                vt = tech.via(via.index, via.alt)
                 if vt is None or i not in (vt.lower, vt.upper):
                     continue
                 metal.append(_rect(vt.metal(i), via.x, via.y, f' fill="{colours[nr.name]}"'))
@@ -176,7 +176,7 @@ def svg_text(result: RoutingResult) -> str:
     out.append(f'<g id="vias" fill="#202020" fill-opacity="0.8" stroke="#ffffff" stroke-width="{_n(thin * 0.15)}">')
     for nr in result.nets:
         for via in nr.vias:
-            vt = tech.via(via.index)
+            vt = tech.via(via.index, via.alt)
             if vt is not None:
                 out.append(_rect(vt.cut, via.x, via.y))
     out.append("</g>")
