@@ -23,9 +23,9 @@ _EXPORTS = {
     "CheckReport": "check", "check_def": "check", "check_gds": "check",
     "load_design": "design",
     "ImportedDesign": "lefdef", "load_def": "lefdef",
-    "DesignError": "errors", "EraRouteError": "errors", "SearchError": "errors",
+    "CheckError": "errors", "DesignError": "errors", "EraRouteError": "errors", "SearchError": "errors",
     "Design": "model",
-    "FORMATS": "outputs", "print_summary": "outputs", "report_dict": "outputs", "write_all": "outputs",
+    "DEFAULT_FORMATS": "outputs", "FORMATS": "outputs", "print_summary": "outputs", "report_dict": "outputs", "write_all": "outputs",
     "write_def": "outputs", "write_gds": "outputs", "write_lef": "outputs", "write_report": "outputs",
     "write_svg": "outputs", "write_timings": "outputs",
     "ResourceLimitError": "resources", "check_grid_size": "resources", "default_max_nodes": "resources",
@@ -56,10 +56,10 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .batch import route_batch
     from .check import CheckReport, check_def, check_gds
     from .design import load_design
-    from .errors import DesignError, EraRouteError, SearchError
+    from .errors import CheckError, DesignError, EraRouteError, SearchError
     from .lefdef import ImportedDesign, load_def
     from .model import Design
-    from .outputs import (FORMATS, print_summary, report_dict, write_all, write_def, write_gds, write_lef,
+    from .outputs import (DEFAULT_FORMATS, FORMATS, print_summary, report_dict, write_all, write_def, write_gds, write_lef,
                           write_report, write_svg, write_timings)
     from .resources import ResourceLimitError, check_grid_size, default_max_nodes
     from .result import NetResult, RoutingResult, Via, Wire

@@ -72,7 +72,7 @@ class BatchOptions:
 
     algorithm: str = "era"
     order: str = "hpwl"
-    formats: tuple[str, ...] = tuple(er.FORMATS)
+    formats: tuple[str, ...] = tuple(er.DEFAULT_FORMATS)
     seed: int = 0  # of order "random"
     ripup: bool = True
     ripup_passes: int = 3

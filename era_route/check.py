@@ -6,12 +6,15 @@ Shapely, and compares it with the `Design`. The rules it checks against are the 
 own, read through `era_route.tech` (per-layer width, spacing and spacing table; per-pair
 via rectangles and cut spacing): the model, not the router.
 
-GDS conventions (what the writer produces; top cell = ``design.name``, dbu 0.001 um):
+GDS conventions (what the writer produces, and what another tool's GDS must follow; the
+cell checked is the layout's single top cell or the one asked for, any dbu):
 
 * for every design layer l with ``gds = (L, D)``:
-  - ``(L, D)``: copper, GDS user property 1 = net name. Routed wires are PATHS of the
-    layer's width (``Tech.layers[l].width``) with round ends; boxes and polygons (the metal
-    of vias, patches) are copper exactly as drawn. Text labels on this layer are ignored.
+  - ``(L, D)``: copper, GDS user property 1 = net name (on the shape, or on the instance of
+    the cell it sits in). Routed wires are PATHS of at least the layer's width
+    (``Tech.layers[l].width``); era-route's have round ends, checked exactly as spine and
+    radius, any other end style as the path's exact polygon; boxes and polygons (the metal of
+    vias, patches) are copper exactly as drawn. Text labels on this layer are ignored.
   - ``(L, D+1)``: pins (a point pin is a square of the layer's width; property 1 = net
     name). The checker takes pin copper from the design, not from these shapes; they are
     only checked for a net property.
@@ -47,7 +50,12 @@ Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own
    tol`` apart (where that is > 0), whatever their nets;
 6. opens: all pins of a net in one connected component of its copper (touching within a
    layer; a cut joins its two layers);
-7. off-die: every routed shape (its real, round-capped extent) inside ``design.die``.
+7. off-die: every routed shape (its real, round-capped extent) inside ``design.die``, except
+   that a wire or via may end in its own net's pin where that pin lies across the die edge
+   (its spine or centre, where off the die, inside the pin).
+
+`era_route.rdb.write_rdb` writes a report as a KLayout report database; docs/check.md lists
+the rules checked and not checked.
 """
 
 from __future__ import annotations
@@ -56,6 +64,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple, Sequence
 
+import re
+
 import klayout.db as db
 import numpy as np
 import shapely
@@ -63,11 +73,13 @@ import shapely.affinity
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from .errors import CheckError
 from .model import Design
 from .tech import Tech, ViaTech
 
 TOL = 0.001  # um: GDS database unit; spacing may be short by this much
 TOUCH = 1e-6  # um: copper closer than this touches (connects, or shorts)
+_SPNET = ".SPNET"  # layer-name suffix of the special wiring read from a DEF
 
 
 # --------------------------------------------------------------------------- report
@@ -91,6 +103,7 @@ class Spacing(NamedTuple):
 class Open(NamedTuple):
     net: str
     detail: str
+    boxes: tuple = ()  # bounding box (um) of each unconnected group of pins, largest group first
 
 
 class OffDie(NamedTuple):
@@ -138,6 +151,7 @@ class Malformed(NamedTuple):
 
 _KINDS = ("shorts", "spacing", "opens", "off_die", "width", "enclosure", "cut_spacing",
           "unknown", "malformed")
+KINDS = _KINDS  # the violation kinds, in report order
 
 
 @dataclass
@@ -154,6 +168,7 @@ class CheckReport:
     malformed: list[Malformed] = field(default_factory=list)  # breaks the GDS conventions
     notes: list[str] = field(default_factory=list)  # informational; do not affect `ok`
     stats: dict[str, int] = field(default_factory=dict)
+    cell: str = ""  # the layout's cell that was checked (the DEF's DESIGN)
 
     @property
     def ok(self) -> bool:
@@ -180,6 +195,43 @@ class CheckReport:
         for rows in (self.opens, self.off_die, self.width, self.enclosure):
             for v in rows:
                 add(v.net)
+        return out
+
+    def violations(self) -> list[tuple[str, str, list[tuple[float, float, float, float]], list[str]]]:
+        """Every violation as (kind, one-line text, marker boxes in um, net names), kinds in
+        `KINDS` order: what the `.lyrdb` report database holds, one item each."""
+        out: list[tuple[str, str, list[tuple[float, float, float, float]], list[str]]] = []
+
+        def at(p: tuple[float, float], r: float = 0.05) -> list[tuple[float, float, float, float]]:
+            return [(p[0] - r, p[1] - r, p[0] + r, p[1] + r)]
+
+        for s in self.shorts:
+            out.append(("shorts", f"short {s.net_a} / {s.net_b} on {s.layer} at {_fmt_pt(s.location)}",
+                        at(s.location), [s.net_a, s.net_b]))
+        locs = list(self.spacing_locations) + [None] * len(self.spacing)
+        for v, loc in zip(self.spacing, locs):
+            nets = [v.what_a] + ([] if v.what_b.startswith("<obstacle") else [v.what_b])
+            out.append(("spacing", f"spacing {v.what_a} / {v.what_b} on {v.layer}: {v.distance:.4f} um < "
+                        f"{v.required:g} um", at(loc, max(v.required / 2, 0.05)) if loc is not None else [],
+                        nets))
+        for o in self.opens:
+            out.append(("opens", f"open {o.net}: {o.detail}", list(o.boxes), [o.net]))
+        for o in self.off_die:
+            out.append(("off_die", f"off-die {o.net} on {o.layer}, extent {_fmt_box(o.bbox)}", [o.bbox], [o.net]))
+        for v in self.width:
+            out.append(("width", f"width {v.net} on {v.layer}: {v.width:.4f} um < {v.required:g} um",
+                        at(v.location, max(v.required / 2, 0.05)), [v.net]))
+        for v in self.enclosure:
+            out.append(("enclosure", f"via {v.via} of {v.net}: cut not covered by its copper on {v.layer}",
+                        at(v.location), [v.net]))
+        for v in self.cut_spacing:
+            out.append(("cut_spacing", f"cut spacing {v.net_a} / {v.net_b} ({v.via}): {v.distance:.4f} um < "
+                        f"{v.required:g} um", at(v.location, max(v.required / 2, 0.05)),
+                        sorted({v.net_a, v.net_b})))
+        for u in self.unknown:
+            out.append(("unknown", f"{u.kind} on {u.layer} without a net property", [u.bbox], []))
+        for m in self.malformed:
+            out.append(("malformed", f"{m.what}: {m.detail}", [], []))
         return out
 
     def summary(self, limit: int = 10) -> str:
@@ -316,6 +368,9 @@ class _Items:
         self.kind: list[str] = []
         self.group: list[int] = []  # connectivity node (a path, a via, a pin, ...)
         self.label: list[str] = []  # obstacle label
+        # where the piece is attached (wire spine, via centre); None: the piece itself. A piece
+        # off the die is excused when its anchor's off-die part lies in its net's own pin there
+        self.anchor: list[BaseGeometry | None] = []
         self.n_groups = 0
         self.pin_groups: dict[int, list[tuple[int, str]]] = {}  # net -> [(group, desc)]
         self.routed_nets: set[int] = set()
@@ -356,8 +411,10 @@ class _Items:
         group: int,
         label: str = "",
         width: float | None = None,
+        anchor: BaseGeometry | None = None,
     ) -> None:
         self.core.append(core)
+        self.anchor.append(anchor)
         self.radius.append(radius)
         self.width.append(float(width) if width is not None
                           else (2.0 * radius if radius > 0 else _geom_width(core)))
@@ -369,12 +426,13 @@ class _Items:
         if kind in (_WIRE, _VIA, _OTHER):
             self.routed_nets.add(net)
 
-    def add_box(self, net: int, layer: int, bounds, kind: str, group: int | None = None) -> int:
+    def add_box(self, net: int, layer: int, bounds, kind: str, group: int | None = None,
+                anchor: BaseGeometry | None = None) -> int:
         """A rectangle (x0, y0, x1, y1); its geometry is made by `flush`."""
         g = self.new_group() if group is None else group
         self._boxes.append((len(self.core), tuple(bounds)))
         self.add(net, layer, None, 0.0, kind, g,  # type: ignore[arg-type]
-                 width=min(bounds[2] - bounds[0], bounds[3] - bounds[1]))
+                 width=min(bounds[2] - bounds[0], bounds[3] - bounds[1]), anchor=anchor)
         return g
 
     def add_cut_box(self, net: int, pair: int, bounds, via: int | None = None) -> int:
@@ -439,8 +497,8 @@ class _Items:
         """A whole via of `pair` centred at (x, y): its two metal rectangles and its cut."""
         v = self.tech.via(pair)
         assert v is not None
-        self.add_box(net, v.lower, _shifted(v.bottom, x, y), _VIA)
-        self.add_box(net, v.upper, _shifted(v.top, x, y), _VIA)
+        self.add_box(net, v.lower, _shifted(v.bottom, x, y), _VIA, anchor=Point(x, y))
+        self.add_box(net, v.upper, _shifted(v.top, x, y), _VIA, anchor=Point(x, y))
         self.add_cut_box(net, pair, _shifted(v.cut, x, y))
 
     def add_design(self) -> None:
@@ -522,12 +580,24 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
     if len(core):
         bounds = shapely.bounds(core)
         ext = bounds + np.stack([-radius, -radius, radius, radius], axis=1)
-        out = routed & (
-            (ext[:, 0] < x0 - TOL) | (ext[:, 1] < y0 - TOL)
-            | (ext[:, 2] > x1 + TOL) | (ext[:, 3] > y1 + TOL)
-        )
+        beyond = ((ext[:, 0] < x0 - TOL) | (ext[:, 1] < y0 - TOL)
+                  | (ext[:, 2] > x1 + TOL) | (ext[:, 3] > y1 + TOL))
+        out = routed & beyond
+        # a pin placed across the die edge (an IO pin on the boundary): its own net's wires
+        # and vias may end in it, and their copper there is not off the die
+        edge_pins: dict[int, list[BaseGeometry]] = {}
+        for i in np.flatnonzero(is_pin & beyond):
+            edge_pins.setdefault(int(net[i]), []).append(
+                core[i] if radius[i] <= 0 else core[i].buffer(radius[i], quad_segs=16))
+        edge_union = {n: shapely.union_all(g).buffer(TOL) for n, g in edge_pins.items()}
+        inner = shapely.box(x0 + TOL, y0 + TOL, x1 - TOL, y1 - TOL)
         seen_off: dict[tuple[int, int, int], int] = {}
         for i in np.flatnonzero(out):
+            pin = edge_union.get(int(net[i]))
+            if pin is not None:
+                a = items.anchor[i] if items.anchor[i] is not None else core[i]
+                if pin.covers(a.difference(inner)):
+                    continue
             key = (int(net[i]), int(layer[i]), int(group[i]))
             bb = tuple(float(v) for v in ext[i])
             if key in seen_off:  # merge segments of one wire
@@ -608,6 +678,12 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
         report.spacing_locations.append(loc)
 
     # (6) opens
+    bbox_of: dict[int, tuple[float, float, float, float]] = {}  # pin group -> its extent
+    for i in np.flatnonzero(is_pin):
+        b = tuple(float(v) for v in ext[i])
+        o = bbox_of.get(int(group[i]))
+        bbox_of[int(group[i])] = b if o is None else (min(o[0], b[0]), min(o[1], b[1]),
+                                                      max(o[2], b[2]), max(o[3], b[3]))
     for ni, pins in items.pin_groups.items():
         name = items.net_names[ni]
         if name in failed or len(pins) < 2:
@@ -626,7 +702,14 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
             detail += f"pins in {len(parts)} unconnected groups: " + "; ".join(
                 "[" + ", ".join(p) + "]" for p in parts
             )
-            report.opens.append(Open(name, detail))
+            boxes = []
+            for part in parts:
+                bb = [bbox_of.get(g) for g, desc in pins if desc in part]
+                bb = [b for b in bb if b is not None]
+                if bb:
+                    boxes.append((min(b[0] for b in bb), min(b[1] for b in bb),
+                                  max(b[2] for b in bb), max(b[3] for b in bb)))
+            report.opens.append(Open(name, detail, tuple(boxes)))
 
     report.stats.update(
         nets=len(d.nets),
@@ -805,26 +888,41 @@ def _size_ok(bb, rect) -> bool:
             and abs(bb.height() - (rect[3] - rect[1])) <= TOL + 1e-9)
 
 
-def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> CheckReport:
-    """Read the routed GDS back with KLayout and check it against the design.
+def _top_cell(layout, cell: str | None, what: str):
+    """The cell to check: `cell` if given, else the layout's single top cell."""
+    if cell is not None:
+        if not layout.has_cell(cell):
+            names = sorted(c.name for c in layout.top_cells())
+            raise CheckError("--cell", f"{what} has no cell named {cell!r} (top cells: {', '.join(names) or 'none'})")
+        return layout.cell(cell)
+    tops = layout.top_cells()
+    if len(tops) != 1:
+        names = sorted(c.name for c in tops)
+        if not names:
+            raise CheckError("", f"{what} holds no cell")
+        raise CheckError("--cell", f"{what} has {len(names)} top cells ({', '.join(names[:8])}"
+                         f"{', ...' if len(names) > 8 else ''}): choose one with --cell")
+    return tops[0]
 
-    ``failed_nets``: names of nets the router gave up on; they are not reported as opens
-    (their pins still count as copper for shorts and spacing).
+
+def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = (), cell: str | None = None) -> CheckReport:
+    """Read a routed GDS (or OASIS) layout with KLayout and check it against the design.
+
+    The layout may come from any tool that draws the design's layers (GDS numbers as
+    `era_route.outputs.gds` writes them) and names each piece of copper by GDS property 1.
+    Paths of any end style, boxes and polygons are checked as the exact shapes they are.
+    ``cell``: the cell to check, with everything below it [default: the single top cell;
+    `CheckError` if there are several]. ``failed_nets``: names of nets the router gave up
+    on; they are not reported as opens (their pins still count as copper for shorts and
+    spacing).
     """
     report = CheckReport()
     layout = db.Layout()
     layout.read(str(gds_path))
     if abs(layout.dbu - 0.001) > 1e-12:
-        report.notes.append(f"dbu is {layout.dbu} um, expected 0.001 (coordinates read in um anyway)")
-    top = layout.cell(design.name) if layout.has_cell(design.name) else None
-    if top is None:
-        tops = layout.top_cells()
-        report.malformed.append(
-            Malformed("top cell", f"no cell named {design.name!r} (found {[c.name for c in tops]})")
-        )
-        if len(tops) != 1:
-            return report
-        top = tops[0]
+        report.notes.append(f"dbu is {layout.dbu} um (coordinates are read in um)")
+    top = _top_cell(layout, cell, str(gds_path))
+    report.cell = top.name
 
     items = _Items(design)
     items.add_design()
@@ -842,6 +940,18 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
         if vt.gds in roles and roles[vt.gds][0] != "via":
             report.notes.append(f"via {vt.name} gds {vt.gds} collides with a layer's; read as {roles[vt.gds][0]}")
         roles.setdefault(vt.gds, ("via", j))
+
+    # the metal rectangles of the vias on each layer: a box of that size is (most likely) a
+    # via's metal, attached at the via's centre
+    via_metal: dict[int, dict[tuple[float, float], tuple[float, float]]] = {}
+    for vt in tech.vias:
+        if vt is not None:
+            for li, r in ((vt.lower, vt.bottom), (vt.upper, vt.top)):
+                via_metal.setdefault(li, {})[(round(r[2] - r[0], 3), round(r[3] - r[1], 3))] = (r[0], r[1])
+
+    def via_centre(li: int, bb) -> BaseGeometry | None:
+        off = via_metal.get(li, {}).get((round(bb[2] - bb[0], 3), round(bb[3] - bb[1], 3)))
+        return None if off is None else Point(bb[0] - off[0], bb[1] - off[1])
 
     unknown_nets: set[str] = set()
     for lidx in layout.layer_indexes():
@@ -865,12 +975,17 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
             shape = it.shape()
             trans = it.dtrans()
             itrans = it.trans()
+            prop = shape.property(1)
+            if prop is None:  # a shape of a cell placed for a net (a via cell): the instance's net
+                for el in reversed(it.path()):
+                    prop = el.inst().property(1)
+                    if prop is not None:
+                        break
             it.next()
             if shape.is_text():
                 continue
             if not (shape.is_path() or shape.is_box() or shape.is_polygon() or shape.is_simple_polygon()):
                 continue
-            prop = shape.property(1)
             net = None if prop is None else str(prop)
             if rname == "pin":
                 if net is None:
@@ -904,11 +1019,6 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                 width = dpath.width
                 if width < w - TOL:
                     report.width.append(Width(net, lname, width, w, pts[0] if pts else (0.0, 0.0)))
-                elif width > w + TOL:
-                    report.malformed.append(Malformed(
-                        f"wire of net {net!r} on {lname} at {_fmt_pt(pts[0]) if pts else '?'}",
-                        f"width {width:.4f} um, the layer's wire width is {w:g} um",
-                    ))
                 if dpath.round and pts:
                     g = items.add_spine(ni, ri, pts, width / 2.0, _WIRE)
                     if len(set(pts)) > 2:
@@ -919,18 +1029,19 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = ()) -> Chec
                         corner = _dpolygon_to_shapely(dpath.polygon()).intersection(joins)
                         if not corner.is_empty:
                             items.add_geometry(ni, ri, corner, _WIRE, g, width=width)
-                else:
-                    report.malformed.append(Malformed(
-                        f"wire of net {net!r} on {lname} at {_fmt_pt(pts[0]) if pts else '?'}",
-                        "path is not round-ended (checked as its exact polygon)",
-                    ))
-                    items.add_geometry(ni, ri, _dpolygon_to_shapely(dpath.polygon()), _WIRE, width=width)
+                else:  # flat or square ends (any extension): the path's exact polygon
+                    spine = LineString(pts) if len(set(pts)) > 1 else Point(pts[0]) if pts else None
+                    poly = _dpolygon_to_shapely(dpath.polygon())
+                    first = len(items.core)
+                    items.add_geometry(ni, ri, poly, _WIRE, width=width)
+                    for k in range(first, len(items.core)):
+                        items.anchor[k] = spine
             elif shape.is_box() and trans.is_ortho():  # via metal, patches: copper as drawn
                 bb = _dbox(shape.dbbox().transformed(trans))
                 bw = min(bb[2] - bb[0], bb[3] - bb[1])
                 if bw < w - TOL:
                     report.width.append(Width(net, lname, bw, w, ((bb[0] + bb[2]) / 2, (bb[1] + bb[3]) / 2)))
-                items.add_box(ni, ri, bb, _OTHER)
+                items.add_box(ni, ri, bb, _OTHER, anchor=via_centre(ri, bb))
             else:
                 geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
                 _check_width(report, net, lname, shape.polygon.transformed(itrans), layout.dbu, w)
@@ -966,43 +1077,176 @@ def _inst_transforms(inst) -> list:
             for i in range(max(inst.na, 1)) for k in range(max(inst.nb, 1))]
 
 
+_DEF_VIA_ORIENT = {"N", "S", "E", "W", "FN", "FS", "FE", "FW"}
+_DEF_ROUTE_START = {"ROUTED", "FIXED", "COVER", "NOSHIELD"}
+
+
+def _def_rename(text: str) -> tuple[str, dict[str, str]]:
+    """Names KLayout's DEF reader cannot take, replaced by placeholders: (new text, {placeholder:
+    name}). A name ending in a backslash (qflow's escaped Verilog names, ``\\foo.bar$buf0\\``)
+    escapes the white space after it for the reader, which then runs into the next token."""
+    bad = sorted({m.group() for m in re.finditer(r"\S+", text)
+                  if (len(m.group()) - len(m.group().rstrip("\\"))) % 2 == 1})
+    if not bad:
+        return text, {}
+    base = "ERA_DEFNAME_"
+    while base in text:
+        base = "_" + base
+    to_new = {name: f"{base}{k}" for k, name in enumerate(bad)}
+    new = re.sub(r"\S+", lambda m: to_new.get(m.group(), m.group()), text)
+    return new, {v: k for k, v in to_new.items()}
+
+
+def _def_statements(text: str, section: str) -> Iterable[list[str]]:
+    """The ';'-separated statements of a DEF section (NETS, SPECIALNETS), '#' comments dropped."""
+    m = re.search(rf"(?m)^\s*{section}\b[^;]*;(.*?)^\s*END\s+{section}\b", text, re.S)
+    if m is None:
+        return
+    toks: list[str] = []
+    for line in m.group(1).splitlines():
+        for tok in re.findall(r'"[^"]*"|;|[^\s;]+', line):
+            if tok.startswith("#"):
+                break
+            if tok == ";":
+                if toks:
+                    yield toks
+                toks = []
+            else:
+                toks.append(tok)
+    if toks:
+        yield toks
+
+
+def _def_vias(text: str) -> tuple[int, dict[tuple[str, int, int], list[str]], set[str]]:
+    """(DEF units per um, {(via name, x, y in DEF units): [net, ...]} of every via the NETS and
+    SPECIALNETS routing places, the nets of SPECIALNETS). A via belongs to the net whose
+    routing statement names it, also when it stands alone at one point."""
+    m = re.search(r"UNITS\s+DISTANCE\s+MICRONS\s+(\d+)", text)
+    units = int(m.group(1)) if m else 1000
+    out: dict[tuple[str, int, int], list[str]] = {}
+    special: set[str] = set()
+    for section in ("NETS", "SPECIALNETS"):
+        for st in _def_statements(text, section):
+            if len(st) < 2 or st[0] != "-":
+                continue
+            net = st[1]
+            if section == "SPECIALNETS":
+                special.add(net)
+            routing, need_layer, need_width, pt = False, False, False, None
+            i = 2
+            while i < len(st):
+                tok = st[i]
+                i += 1
+                if tok == "+":
+                    kw = st[i] if i < len(st) else ""
+                    i += 1
+                    if kw in _DEF_ROUTE_START:
+                        routing, need_layer, pt = True, True, None
+                    elif kw in ("SHAPE", "STYLE", "MASK") and routing:
+                        i += 1
+                    else:
+                        routing = False
+                    continue
+                if not routing:
+                    continue
+                if tok == "NEW":
+                    need_layer, pt = True, None
+                elif need_layer:
+                    need_layer, need_width = False, section == "SPECIALNETS"
+                elif tok == "(":
+                    need_width = False
+                    j = st.index(")", i) if ")" in st[i:] else len(st)
+                    vals = st[i:j]
+                    i = j + 1
+                    if len(vals) >= 2:
+                        x = pt[0] if vals[0] == "*" and pt else _def_int(vals[0])
+                        y = pt[1] if vals[1] == "*" and pt else _def_int(vals[1])
+                        if x is not None and y is not None:
+                            pt = (x, y)
+                elif need_width and _def_int(tok) is not None:
+                    need_width = False
+                elif tok in ("MASK", "TAPERRULE", "STYLE"):
+                    i += 1
+                elif tok == "RECT":  # RECT ( dx1 dy1 dx2 dy2 ): a patch at the last point
+                    j = st.index(")", i) if ")" in st[i:] else len(st)
+                    i = j + 1
+                elif tok in ("TAPER", "VIRTUAL", "DO", "BY", "STEP"):
+                    continue
+                elif pt is not None and _def_int(tok) is None:
+                    out.setdefault((tok, pt[0], pt[1]), []).append(net)
+                    if i < len(st) and st[i] in _DEF_VIA_ORIENT:
+                        i += 1
+    return units, out, special
+
+
+def _def_int(tok: str) -> int | None:
+    try:
+        return int(round(float(tok)))
+    except ValueError:
+        return None
+
+
 def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterable[str] = ()) -> CheckReport:
     """Read a routed DEF (with its LEF files) through KLayout's LEF/DEF reader and check it.
 
-    Wires are the regular routing of the NETS section: the reader gives each piece as a path
-    or polygon with the net name as property 1, the width the DEF or the LEF layer gives and
-    the ends the DEF asks for (flat at an extension of 0, half a width beyond the point by
-    default, octagons on 45-degree pieces), so the checker takes their exact polygons, and
-    checks them with the same per-layer rules as `check_gds`. Net names are matched through
-    the renaming a DEF needs (`_def_spelling`) and its escapes (``a\\[1\\]`` is ``a[1]``, both
-    ways). Vias are instances of the reader's via cells (``VIA_<name>``), drawn from the LEF
-    VIA: metal on the design's layers, cuts on the LEF cut layer between them. They carry no
-    net name, so a via belongs to the net whose copper its metal touches (touching two nets
-    is a short); its cuts are checked as in `check_gds` (enclosure, cut spacing). Pins and
-    obstacles come from the design, as for `check_gds`; special nets, cell geometry and IO
-    pin shapes are not read.
+    Wires are the routing of the NETS section, and the SPECIALNETS routing of the design's
+    signal nets (routers write pin stubs there); special wiring of other nets (power) is the
+    design's obstacles. The reader gives each piece as a path or polygon with the net name
+    as property 1, the width the DEF or the LEF layer gives and the ends the DEF asks for
+    (flat at an extension of 0, half a width beyond the point by default, octagons on
+    45-degree pieces), so the checker takes their exact polygons, and checks them with the
+    same per-layer rules as `check_gds`. Net names are matched through the renaming a DEF
+    needs (`_def_spelling`) and its escapes (``a\\[1\\]`` is ``a[1]``, both ways); names
+    ending in a backslash, which KLayout's reader cannot take, are renamed in a temporary
+    copy and mapped back. Vias are instances of the reader's via cells (``VIA_<name>``),
+    drawn from the LEF VIA: metal on the design's layers, cuts on the LEF cut layer between
+    them. A via belongs to the net whose routing places it (read from the DEF text); one the
+    text does not account for belongs to the net whose copper its metal touches (touching
+    two nets is a short). Its cuts are checked as in `check_gds` (enclosure, cut spacing).
+    Pins and obstacles come from the design, as for `check_gds`; cell geometry and IO pin
+    shapes are not read.
     """
+    import tempfile
+
     report = CheckReport()
+    with open(def_path, encoding="utf-8", errors="surrogateescape", newline="") as fh:
+        text = fh.read()
+    text, renamed = _def_rename(text)
+    units, text_vias, special_nets = _def_vias(text)
     opt = db.LoadLayoutOptions()
     cfg = opt.lefdef_config  # a copy: assign it back below
     cfg.read_lef_with_def = False
     cfg.lef_files = [str(Path(f).resolve()) for f in lef_paths]
     cfg.macro_resolution_mode = 1
-    for flag in ("produce_special_routing", "produce_pins", "produce_lef_pins", "produce_obstructions",
-                 "produce_blockages", "produce_labels", "produce_lef_labels", "produce_fills",
+    cfg.dbu = 1.0 / units  # the DEF's own grid, exactly
+    for flag in ("produce_lef_pins", "produce_obstructions",
+                 "produce_blockages", "produce_lef_labels", "produce_fills",
                  "produce_regions", "produce_placement_blockages"):
         setattr(cfg, flag, False)
+    cfg.produce_pins = cfg.produce_labels = True  # (on layers of their own, ignored; else KLayout warns)
     cfg.produce_routing = True
+    cfg.produce_special_routing = True
+    cfg.special_routing_suffix = _SPNET
+    cfg.special_routing_datatype = 5  # its own layers, not merged into the regular routing
     cfg.produce_via_geometry = True
     prefix = cfg.via_cellname_prefix
     opt.lefdef_config = cfg
     layout = db.Layout()
-    layout.read(str(def_path), opt)
+    if renamed:
+        with tempfile.TemporaryDirectory(prefix="era-route-check-") as tmp:
+            copy = Path(tmp) / Path(def_path).name
+            with open(copy, "w", encoding="utf-8", errors="surrogateescape", newline="") as fh:
+                fh.write(text)
+            layout.read(str(copy), opt)
+    else:
+        layout.read(str(def_path), opt)
     top = layout.top_cell()
     if top is None or not top.name:  # KLayout reads any text as an empty DEF
         raise RuntimeError("no DESIGN statement in it: not a DEF file")
-    if top.name != design.name and _unescape(top.name) != _unescape(design.name):
-        report.malformed.append(Malformed("DESIGN", f"is {top.name!r}, the design is {design.name!r}"))
+    top_name = renamed.get(top.name, top.name)
+    report.cell = top_name
+    if top_name != design.name and _unescape(top_name) != _unescape(design.name):
+        report.malformed.append(Malformed("DESIGN", f"is {top_name!r}, the design is {design.name!r}"))
 
     items = _Items(design)
     items.add_design()
@@ -1019,14 +1263,22 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
                                                   f"{other!r}'s: the DEF cannot tell them apart"))
                 continue
             from_def[k] = name
+
+    def net_name(raw: str) -> str:
+        """The design's name of a net as KLayout (or the DEF text) spells it."""
+        raw = renamed.get(raw, raw)
+        return from_def.get(_unescape(raw), raw)
+
+    special_only = {net_name(n) for n in special_nets} - design_nets  # power: the design's obstacles
     unknown_nets: set[str] = set()
     rules = items.rules
     dbu = layout.dbu
     layer_of: dict[int, int] = {}
     for lidx in layout.layer_indexes():
         name = layout.get_info(lidx).name
-        if name in items.layer_ix:
-            layer_of[lidx] = items.layer_ix[name]
+        base = name[:-len(_SPNET)] if name.endswith(_SPNET) else name
+        if base in items.layer_ix:
+            layer_of[lidx] = items.layer_ix[base]
     for lidx, ri in layer_of.items():
         lname = design.layers[ri].name
         w = rules.width[ri]
@@ -1039,21 +1291,27 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             if prop is None:
                 report.unknown.append(Unknown(lname, "wire" if shape.is_path() else "polygon", bb))
                 continue
-            net = from_def.get(_unescape(str(prop)), str(prop))
+            net = net_name(str(prop))
+            if net in special_only:
+                continue
             if net not in design_nets and net not in unknown_nets:
                 unknown_nets.add(net)
                 report.malformed.append(Malformed(f"net {net!r}", "copper of a net not in the design"))
             ni = items.net_id(net)
             geom = _dpolygon_to_shapely(shape.dpolygon)
+            if geom.is_empty:  # a zero-length special wire without extension: no copper
+                continue
+            anchor = None
             if shape.is_path():
                 sw = shape.dpath.width
+                pts = [(p.x, p.y) for p in shape.dpath.each_point()]
+                anchor = LineString(pts) if len(set(pts)) > 1 else Point(pts[0])
                 if sw < w - TOL:
-                    p0 = next(iter(shape.dpath.each_point()))
-                    report.width.append(Width(net, lname, sw, w, (p0.x, p0.y)))
+                    report.width.append(Width(net, lname, sw, w, pts[0]))
             else:
                 _check_width(report, net, lname, shape.polygon, dbu, w)
                 sw = _geom_width(geom) if shape.is_box() or _is_rect(geom) else w
-            items.add(ni, ri, geom, 0.0, _WIRE, items.new_group(), width=sw)
+            items.add(ni, ri, geom, 0.0, _WIRE, items.new_group(), width=sw, anchor=anchor)
 
     # vias: each instance's metal on the design's layers, its cuts on the layers between
     items.flush()
@@ -1068,7 +1326,7 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
     reach = max(rules.width) if rules.width else 0.0
     cells: dict[int, tuple[list, list]] = {}  # via cell -> (metal [(layer, geom)], cuts [geom])
     n_cuts_unpaired = 0
-    placed = []  # (via name, pair, metal [(layer, geom)], cuts [geom])
+    placed = []  # (via name, pair, metal [(layer, geom)], cuts [geom], centre, net from the text)
     for inst in top.each_inst():
         cell = inst.cell
         if not cell.name.startswith(prefix):
@@ -1086,16 +1344,26 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
             continue
         lays = sorted({ri for ri, _ in metal0})
         pair = lays[0] if len(lays) == 2 and lays[1] == lays[0] + 1 and items.tech.via(lays[0]) else None
+        vname = cell.name[len(prefix):]
         for trans in _inst_transforms(inst):
             mat = _affine(trans)
-            placed.append((cell.name[len(prefix):], pair,
+            c = (trans.disp.x, trans.disp.y)
+            owners = text_vias.get((vname, int(round(c[0] * units)), int(round(c[1] * units))))
+            owner = net_name(owners.pop(0)) if owners else None
+            if owner in special_only:
+                continue  # a power net's via: part of the design's obstacles
+            placed.append((vname, pair,
                            [(ri, shapely.affinity.affine_transform(g, mat)) for ri, g in metal0],
-                           [shapely.affinity.affine_transform(g, mat) for _, g in cuts0]))
-    # a via's net: that of the wire or pin copper its metal touches, directly or through the
-    # vias it touches (a via stack between two layers' wires, or down onto a pin)
+                           [shapely.affinity.affine_transform(g, mat) for _, g in cuts0], Point(c), owner))
+    # a via the text does not account for: the net of the wire or pin copper its metal
+    # touches, directly or through the vias it touches (a via stack between two layers'
+    # wires, or down onto a pin)
     direct: list[set[int]] = []
-    for _, _, metal, _ in placed:
+    for _, _, metal, _, _, owner in placed:
         nets: set[int] = set()
+        if owner is not None:
+            direct.append({items.net_id(owner)})
+            continue
         for ri, geom in metal:
             idx, tree = trees[ri]
             if tree is None:
@@ -1107,35 +1375,42 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
         direct.append(nets)
     stack = _UnionFind(len(placed))
     for li in range(len(design.layers)):
-        owner = [v for v, (_, _, metal, _) in enumerate(placed) for ri, _ in metal if ri == li]
-        geoms = [g for _, _, metal, _ in placed for ri, g in metal if ri == li]
+        owner_of = [v for v, p in enumerate(placed) for ri, _ in p[2] if ri == li]
+        geoms = [g for p in placed for ri, g in p[2] if ri == li]
         if len(geoms) < 2:
             continue
         qa, qb = shapely.STRtree(geoms).query(geoms, predicate="dwithin", distance=TOUCH)
         for a, b in zip(qa[qa < qb], qb[qa < qb]):
-            if owner[a] != owner[b]:
-                stack.union(owner[a], owner[b])
+            if owner_of[a] != owner_of[b] and (placed[owner_of[a]][5] is None or placed[owner_of[b]][5] is None):
+                stack.union(owner_of[a], owner_of[b])
     cluster: dict[int, set[int]] = {}
     for v, nets in enumerate(direct):
-        cluster.setdefault(stack.find(v), set()).update(nets)
-    for v, (vname, pair, metal, cuts) in enumerate(placed):
-        nets = cluster[stack.find(v)]
-        if not nets:
-            if all(obstacles[ri] is not None and obstacles[ri].covers(geom) for ri, geom in metal):
-                continue  # part of an obstacle (a special net's via in an imported design)
-            bb = shapely.bounds(shapely.union_all([g for _, g in metal]))
-            report.unknown.append(Unknown(f"via {vname}", "via", tuple(map(float, bb))))
-            continue
-        ni = min(direct[v]) if direct[v] else min(nets)  # touching several nets: a short, found below
+        if placed[v][5] is None:
+            cluster.setdefault(stack.find(v), set()).update(nets)
+    for v, (vname, pair, metal, cuts, centre, owner) in enumerate(placed):
+        if owner is not None:
+            ni = items.net_id(owner)
+            if owner not in design_nets and owner not in unknown_nets:
+                unknown_nets.add(owner)
+                report.malformed.append(Malformed(f"net {owner!r}", "copper of a net not in the design"))
+        else:
+            nets = cluster.get(stack.find(v), set())
+            if not nets:
+                if all(obstacles[ri] is not None and obstacles[ri].covers(geom) for ri, geom in metal):
+                    continue  # part of an obstacle (a special net's via in an imported design)
+                bb = shapely.bounds(shapely.union_all([g for _, g in metal]))
+                report.unknown.append(Unknown(f"via {vname}", "via", tuple(map(float, bb))))
+                continue
+            ni = min(direct[v]) if direct[v] else min(nets)  # touching several nets: a short, found below
         if pair is None or not cuts:  # its metal is all one piece of copper
             if cuts:
                 n_cuts_unpaired += 1
             g = items.new_group()
             for ri, geom in metal:
-                items.add(ni, ri, geom, 0.0, _VIA, g)
+                items.add(ni, ri, geom, 0.0, _VIA, g, anchor=centre)
             continue
         for ri, geom in metal:
-            items.add(ni, ri, geom, 0.0, _VIA, items.new_group())
+            items.add(ni, ri, geom, 0.0, _VIA, items.new_group(), anchor=centre)
         vid = items.new_via()
         for cg in cuts:
             items.add_cut(ni, pair, cg, via=vid)

@@ -136,7 +136,9 @@ def route_command(
     ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
     ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
-    formats: str = typer.Option("gds,def,json,svg", "--formats", help="Comma-separated: gds, def, json, svg."),
+    formats: str = typer.Option("gds,def,json,svg", "--formats",
+                                help="Comma-separated: gds (with its KLayout .lyp), def, json, svg, png "
+                                     "(the die drawn by KLayout)."),
     check: bool = typer.Option(False, "--check", help="Verify the written GDS (and DEF) with the independent checker."),
     max_nodes: Optional[int] = typer.Option(
         None, "--max-nodes", help="Refuse grids with more nodes than this [default: what fits in 80% of "
@@ -282,8 +284,14 @@ def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorith
         lefs = [written["lef"]] if "lef" in written else list(imported.lef_paths) if imported else []
         if "def" in written and lefs:
             reports.append(("DEF", er.check_def(model, written["def"], lefs, failed_nets=failed_names)))
+        from era_route.rdb import write_rdb
+
         for kind, report in reports:
             typer.echo(f"{kind} " + report.summary())
+            checked = written[kind.lower()]
+            rdb_path = write_rdb(report, checked.with_name(checked.name + ".lyrdb"), source=checked.name)
+            if not quiet:
+                typer.echo(f"wrote {rdb_path}")
         if not all(report.ok for _, report in reports):
             raise typer.Exit(EXIT_CHECK_FAILED)
     if failed:
@@ -304,16 +312,24 @@ def check_command(
     report_file: Optional[Path] = typer.Option(
         None, "--report", help="The router's report.json: nets it lists as failed are not counted as opens."),
     limit: int = typer.Option(20, "--limit", min=0, help="Violations listed per kind."),
+    cell: Optional[str] = typer.Option(
+        None, "--cell", help="For a GDS/OASIS layout: the cell to check [default: its single top cell]."),
+    rdb: Optional[Path] = typer.Option(
+        None, "--rdb", help="Write the violations as a KLayout report database here "
+                            "[default: ROUTED.lyrdb beside the layout, e.g. out.gds.lyrdb]."),
+    no_rdb: bool = typer.Option(False, "--no-rdb", help="Write no report database."),
 ) -> None:
-    """Check ROUTED against DESIGN for opens, shorts, spacing, width and unnamed shapes.
+    """Check ROUTED against DESIGN for opens, shorts, spacing, width, enclosure, cut spacing,
+    off-die copper and unnamed shapes; write the violations for KLayout's marker browser.
 
     The checker shares no code with the router: it reads the layout back with KLayout and
     rebuilds the copper with Shapely.
     """
-    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit))
+    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit, cell, rdb, no_rdb))
 
 
-def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int) -> None:
+def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int,
+           cell: str | None = None, rdb: Path | None = None, no_rdb: bool = False) -> None:
     import json
 
     import era_route as er
@@ -335,14 +351,34 @@ def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None
     for f in lefs:
         if not f.is_file():
             _fail(f"--lef {f}: no such file (a DEF layout needs its LEF)")
+    if cell is not None and is_def:
+        _fail("--cell is for a GDS/OASIS layout (a DEF has one DESIGN)")
+    if rdb is not None and no_rdb:
+        _fail("--rdb and --no-rdb exclude each other")
+    rdb_path = None if no_rdb else (rdb if rdb is not None else routed.with_name(routed.name + ".lyrdb"))
+    if rdb_path is not None:
+        if rdb_path.suffix.lower() != ".lyrdb":
+            _fail(f"--rdb {rdb_path}: a KLayout report database is named *.lyrdb")
+        if rdb_path.is_dir() or not rdb_path.parent.is_dir():
+            _fail(f"--rdb {rdb_path}: " + ("is a directory" if rdb_path.is_dir() else "its folder does not exist"))
     try:
         if is_def:
             report = er.check_def(model, routed, lefs, failed_nets=failed)
         else:
-            report = er.check_gds(model, routed, failed_nets=failed)
+            report = er.check_gds(model, routed, failed_nets=failed, cell=cell)
+    except er.CheckError as exc:
+        _fail(f"{routed}: {exc}")
     except RuntimeError as exc:  # KLayout's reader: the file is not what its name says
         _fail(f"{routed}: cannot read it: {str(exc).splitlines()[0]}")
     typer.echo(report.summary(limit=limit))
+    if rdb_path is not None:
+        from era_route.rdb import write_rdb
+
+        try:
+            write_rdb(report, rdb_path, source=routed.name)
+            typer.echo(f"wrote {rdb_path}")
+        except OSError as exc:
+            typer.echo(f"era-route: warning: --rdb {rdb_path}: cannot write it: {exc.strerror or exc}", err=True)
     if not report.ok:
         raise typer.Exit(EXIT_CHECK_FAILED)
 
@@ -373,7 +409,9 @@ def batch_command(
     ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
     ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
-    formats: str = typer.Option("gds,def,json,svg", "--formats", help="Comma-separated: gds, def, json, svg."),
+    formats: str = typer.Option("gds,def,json,svg", "--formats",
+                                help="Comma-separated: gds (with its KLayout .lyp), def, json, svg, png "
+                                     "(the die drawn by KLayout)."),
     max_nodes: Optional[int] = typer.Option(
         None, "--max-nodes", help="Refuse grids with more nodes than this [default: what fits in 80% of "
                                   "the available memory]."),

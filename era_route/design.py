@@ -424,6 +424,7 @@ def _build(data: Any, source: str | None) -> Design:
     if from_layout is not None:  # after the nets: label pins' shapes are pins, not obstacles
         obstacles.extend(from_layout.obstacles())
     _check_pins_clear_of_obstacles(nets, obstacles, {n: s(h) for n, h in half_width.items()})
+    check_vias(layers, vias)
 
     return Design(
         name=name,
@@ -525,6 +526,15 @@ def _spacing_table(value: Any, path: str, s: Any) -> SpacingTable:
             raise DesignError(rp, f"expected {len(lengths)} spacing(s), one per length, got {len(row)}")
         table.append(tuple(s(_non_negative(v, f"{rp}[{j}]", "a spacing")) for j, v in enumerate(row)))
     return SpacingTable(tuple(s(v) for v in lengths), tuple(s(v) for v in widths), tuple(table))
+
+
+def check_vias(layers: Sequence[Layer], vias: Sequence[ViaDef]) -> None:
+    """Raise `DesignError` ("vias: no via joins layers M2 and M3") unless every adjacent pair
+    of layers has a via joining it (a single-layer design needs none)."""
+    names = [layer.name for layer in layers]
+    for lo, up in zip(names, names[1:]):
+        if not any({v.lower, v.upper} == {lo, up} for v in vias):
+            raise DesignError("vias", f"no via joins layers {lo} and {up}")
 
 
 def _vias(

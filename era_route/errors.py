@@ -18,3 +18,12 @@ class DesignError(EraRouteError, ValueError):
 
 class SearchError(EraRouteError, ValueError):
     """A search was called with bad arguments (the argument is named in the message)."""
+
+
+class CheckError(EraRouteError, ValueError):
+    """The checker cannot check a layout as asked (e.g. which cell); `option` names the option."""
+
+    def __init__(self, option: str, message: str) -> None:
+        self.option = option
+        self.message = message
+        super().__init__(f"{option}: {message}" if option else message)

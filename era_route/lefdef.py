@@ -807,8 +807,8 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         else:
             rule = _generate_via(tech, lo, up, by_name)
             if rule is None:
-                raise DesignError("--lef", f"no VIA and no VIARULE GENERATE between {lo.name} and {up.name} "
-                                  "in the LEF files")
+                raise DesignError("vias", f"no via joins layers {lo.name} and {up.name} (no VIA and no "
+                                  "VIARULE GENERATE between them in the LEF files)")
             rname, bottom, cut, top, cname = rule
             name = rname
             n = 0

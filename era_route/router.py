@@ -39,6 +39,7 @@ from typing import Callable
 
 import numpy as np
 
+from .design import check_vias
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
@@ -662,6 +663,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         raise ValueError(f"ripup_time_s must be a number >= 0 or None, got {ripup_time_s!r}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"seed must be an int or None, got {seed!r}")
+    check_vias(design.layers, design.vias)  # a design made in Python, not by the loaders
     check_grid_size(design, max_nodes)
     warmup()  # load the compiled kernels now, so the first net's time is its own
     halo_warmup()

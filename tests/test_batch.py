@@ -212,7 +212,7 @@ def test_outputs_equal_a_single_design_run(local_run, designs, tmp_path):
         single = tmp_path / name
         er.write_all(er.route(er.load_design(designs / f"{name}.json")), single)
         assert outputs(out / name) == outputs(single)
-        assert set(outputs(single)) == {f"{name}.{x}" for x in ("gds", "def", "lef", "report.json", "svg")}
+        assert set(outputs(single)) == {f"{name}.{x}" for x in ("gds", "lyp", "def", "lef", "report.json", "svg")}
         assert (out / name / f"{name}.timings.json").is_file()
 
 
@@ -318,7 +318,7 @@ def test_cli_refuses_before_routing(designs, tmp_path):
     for args, message in [((str(tmp_path / "*.json"),), "no file matches"),
                           ((designs, "--jobs", "0"), "--jobs must be a positive integer"),
                           ((designs, "--algorithm", "bfs"), "--algorithm must be one of"),
-                          ((designs, "--formats", "gds,png"), "--formats takes"),
+                          ((designs, "--formats", "gds,pdf"), "--formats takes"),
                           ((designs, "--jobs", "2", "--scheduler", "tcp://127.0.0.1:9"), "--jobs is for local")]:
         r = cli(*args, "-o", out)
         assert r.exit_code == 2 and message in r.stderr, (args, r.output)

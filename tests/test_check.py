@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
 from era_route.check import TOL, check_gds, check_result_geometry
+from era_route.errors import CheckError
 from era_route.model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
 
 W = 0.2  # wire width
@@ -310,7 +311,7 @@ def test_shape_without_net_property(tmp_path):
     assert {u.kind for u in rep.unknown} == {"wire"}
 
 
-def test_wrong_width_and_unknown_net_are_malformed(tmp_path):
+def test_wider_wire_is_legal_and_unknown_net_is_malformed(tmp_path):
     d, wires = two_parallel(1.0)
 
     def extra(ly, top):
@@ -322,16 +323,19 @@ def test_wrong_width_and_unknown_net_are_malformed(tmp_path):
         s.set_property(1, "Z")
 
     rep = check_gds(d, write_gds(tmp_path / "a.gds", d, wires, extra=extra))
-    assert len(rep.malformed) == 2
-    assert rep.opens == [] and rep.shorts == [] and not rep.ok
+    assert [m.what for m in rep.malformed] == ["net 'Z'"]  # a wider wire is legal copper
+    assert rep.width == [] and rep.opens == [] and rep.shorts == [] and not rep.ok
 
 
-def test_missing_top_cell_is_reported(tmp_path):
+def test_top_cell_is_the_single_top_cell_or_the_one_named(tmp_path):
     d, wires = two_parallel(1.0)
     path = write_gds(tmp_path / "a.gds", d, wires)
     other = Design(**{**d.__dict__, "name": "other"})
-    rep = check_gds(other, path)
-    assert rep.malformed and rep.malformed[0].what == "top cell"
+    rep = check_gds(other, path)  # any name: the layout's only top cell
+    assert rep.ok and rep.cell == d.name, rep.summary()
+    assert check_gds(other, path, cell=d.name).ok
+    with pytest.raises(CheckError, match="--cell: .* no cell named 'nope'"):
+        check_gds(d, path, cell="nope")
 
 
 def test_check_result_geometry():

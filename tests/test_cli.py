@@ -22,7 +22,7 @@ from era_route.design import load_design
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ROOT / "designs" / "tiny.json"
-ALL_FILES = {"tiny.gds", "tiny.def", "tiny.lef", "tiny.report.json", "tiny.timings.json", "tiny.svg"}
+ALL_FILES = {"tiny.gds", "tiny.lyp", "tiny.def", "tiny.lef", "tiny.report.json", "tiny.timings.json", "tiny.svg"}
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -86,7 +86,7 @@ def test_algorithms(tmp_path, algorithm):
 def test_formats_subset(tmp_path):
     r = invoke(TINY, "-o", tmp_path, "--formats", "gds,json")
     assert r.exit_code == 0, r.output
-    assert {p.name for p in tmp_path.iterdir()} == {"tiny.gds", "tiny.report.json", "tiny.timings.json"}
+    assert {p.name for p in tmp_path.iterdir()} == {"tiny.gds", "tiny.lyp", "tiny.report.json", "tiny.timings.json"}
 
 
 def test_formats_def_brings_lef(tmp_path):
@@ -280,7 +280,7 @@ def test_output_is_a_file(tmp_path):
 
 
 @pytest.mark.parametrize("option,value", [("--algorithm", "bogus"), ("-a", "dijkstra"),
-                                          ("--order", "bogus"), ("--formats", "gds,png"),
+                                          ("--order", "bogus"), ("--formats", "gds,pdf"),
                                           ("--formats", ",")])
 def test_bad_options_exit_2(tmp_path, option, value):
     out = tmp_path / "out"
@@ -318,7 +318,8 @@ def test_unroutable_net_exits_1_and_writes(tmp_path):
     out = tmp_path / "out"
     r = invoke(src, "-o", out, "--check")
     assert r.exit_code == 1, r.output
-    names = {"walled.gds", "walled.def", "walled.lef", "walled.report.json", "walled.timings.json", "walled.svg"}
+    names = {"walled.gds", "walled.lyp", "walled.def", "walled.lef", "walled.report.json", "walled.timings.json",
+             "walled.svg", "walled.gds.lyrdb", "walled.def.lyrdb"}  # --check: a report database per layout
     assert {p.name for p in out.iterdir()} == names
     assert leftovers(out) == []
     assert "check: OK" in r.stdout  # the failed net is not an open
@@ -336,7 +337,7 @@ def test_unroutable_net_quiet_subprocess(tmp_path):
     assert proc.stdout == ""
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip() == "era-route: 1 of 4 nets failed"
-    assert len(list(out.iterdir())) == 6 and leftovers(out) == []
+    assert len(list(out.iterdir())) == 7 and leftovers(out) == []
 
 
 @pytest.mark.parametrize("args,needle", [(["--bogus"], "--bogus"), (["check"], "Missing argument"),

@@ -490,7 +490,8 @@ def test_cli_routes_a_def(tmp_path):
     assert "era-route: warning: DEF: REGIONS" in r.output  # warnings go out one line each
     assert "check: OK" in r.output
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "fixture.def", "fixture.gds", "fixture.report.json", "fixture.timings.json"]
+        "fixture.def", "fixture.def.lyrdb", "fixture.gds", "fixture.gds.lyrdb", "fixture.lyp", "fixture.report.json",
+        "fixture.timings.json"]
 
 
 def test_cli_def_input_errors(tmp_path):

@@ -163,8 +163,8 @@ def test_gds_no_timestamp(tmp_path, result):
 def test_byte_identical_rerun(tmp_path, result):
     d1 = write_all(result, tmp_path / "one")
     d2 = write_all(make_result(), tmp_path / "two")
-    assert set(d1) == {"gds", "def", "lef", "json", "timings", "svg"}
-    for fmt in ("gds", "def", "lef", "json", "svg"):  # timings.json holds wall-clock times
+    assert set(d1) == {"gds", "lyp", "def", "lef", "json", "timings", "svg"}
+    for fmt in ("gds", "lyp", "def", "lef", "json", "svg"):  # timings.json holds wall-clock times
         assert d1[fmt].read_bytes() == d2[fmt].read_bytes(), fmt
     assert d1["gds"].name == "demo.gds" and d1["json"].name == "demo.report.json"
     assert d1["timings"].name == "demo.timings.json"

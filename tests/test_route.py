@@ -277,7 +277,7 @@ def test_rerun_is_byte_identical(tmp_path, name):
         outs.append({fmt: p.read_bytes() for fmt, p in files.items()})
         assert json.loads(files["json"].read_text()) == report_dict(result, timings=False)
         assert report_json(result, timings=False) == files["json"].read_text()
-    assert set(outs[0]) == {"gds", "def", "lef", "svg", "json"}
+    assert set(outs[0]) == {"gds", "lyp", "def", "lef", "svg", "json"}
     for fmt in outs[0]:
         assert outs[0][fmt] == outs[1][fmt], fmt
 

@@ -149,7 +149,7 @@ def test_interrupt_while_writing_leaves_no_partial_file(tmp_path, monkeypatch):
     one_line_error(r, 130, "interrupted")
     names = sorted(p.name for p in out.iterdir())
     assert len(calls) == 2 and not [n for n in names if ".tmp" in n], names
-    assert names == ["tiny.gds", "tiny.lef"], names  # the DEF was the one cut short
+    assert names == ["tiny.gds", "tiny.lyp"], names  # the LEF (after the GDS's .lyp) was cut short
     assert er.check_gds(er.load_design(TINY), out / "tiny.gds").ok  # complete, not truncated
 
 
