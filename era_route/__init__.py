@@ -32,7 +32,7 @@ _EXPORTS = {
     "NetResult": "result", "RoutingResult": "result", "Via": "result", "Wire": "result",
     "ORDERS": "router", "route": "router",
     "ALGORITHMS": "search", "Path": "search", "Searcher": "search", "find_path": "search",
-    "path_metrics": "search", "warmup": "search",
+    "path_metrics": "search", "warmup": "search", "MoveCosts": "search", "WEIGHTED_ALGORITHMS": "search",
     "route_batch": "batch",
 }
 
@@ -64,4 +64,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .resources import ResourceLimitError, check_grid_size, default_max_nodes
     from .result import NetResult, RoutingResult, Via, Wire
     from .router import ORDERS, route
-    from .search import ALGORITHMS, Path, Searcher, find_path, path_metrics, warmup
+    from .search import ALGORITHMS, WEIGHTED_ALGORITHMS, MoveCosts, Path, Searcher, find_path, path_metrics, warmup

@@ -1,4 +1,4 @@
-"""Numba kernels: ERA*, relaxed A* (RA*) and exact A* on a padded 3-D grid. Not user API.
+"""Numba kernels: ERA*, relaxed A* (RA*), exact A* and weighted A* on a padded 3-D grid. Not user API.
 
 Arrays in, status codes and arrays out; this module imports only numpy and numba.
 `era_route.search` owns the arrays, validates arguments and turns codes into errors.
@@ -608,3 +608,246 @@ def flat_cells(cells, shape, blocked):
             return out, False
         out[i] = f
     return out, True
+
+
+# --- weighted A* / Dijkstra ---------------------------------------------------------------
+#
+# Costs. A path costs a + b*sqrt(2) + v*via_cost with integer counters (rec's p, q, v):
+# a = the orthogonal moves times their layer's multiplier + the integer per-pair via costs +
+# the node penalties, b = the diagonal moves times their multiplier, v = the vias (priced at
+# the float `via_cost`, 0 when per-pair integer via costs are given). The heuristic is the
+# octile distance to the goals' bounding box times `hmul`, the smallest planar multiplier
+# (hmul = 0: Dijkstra), so f = (a + ha) + (b + hb)*sqrt(2) + v*via_cost with integer ha, hb.
+# Exactness: for integers A, B >= 0 with A + B*sqrt(2) <= M, two distinct values differ by
+# at least 1/(2M) (|dA^2 - 2 dB^2| >= 1 and |dA - dB*sqrt(2)| <= 2M) while each float key is
+# within 3 * 2**-53 * M of its value; below KEY_LIMIT = 2**24 that error is 2.7x below half
+# the gap, so comparing float keys is comparing exact costs (as in the unit-cost kernels,
+# exactly so for integer via costs). A key above KEY_LIMIT stops the query (OVERFLOW).
+#
+# Queue. A 4-ary min-heap in two preallocated arrays (the key; the tie order and the node
+# packed into one int64), with lazy deletion: a node whose cost improves is pushed again and its older entry, which has
+# a larger key, is skipped when it comes up (the node is closed by then: the heuristic is
+# consistent). Ties on the key go to the entry pushed last (deterministic, and on a grid it
+# reaches the goal with fewer expansions than FIFO). A full heap stops the query (HEAP_FULL);
+# the caller grows the heap and runs the query again.
+
+HEAP_FULL = 3
+OVERFLOW = 4  # a key above KEY_LIMIT: the float keys could no longer be compared exactly
+BAD_PENALTY = 5  # a negative node penalty was read
+KEY_LIMIT = 2.0**24
+SEQ_LIMIT = 2**31 - 1  # pushes per query (the tie order takes the upper 31 bits of a heap value)
+NODE_MASK = 2**32 - 1  # nodes per grid (the lower 32 bits)
+
+
+@njit(**NUMBA_OPTS)
+def weighted_search(blocked, forbidden, shape, corner_cutting, via_cost, starts, goals, gbox, hmul,
+                    inc_a, inc_b, ban, penalty, has_pen, max_expansions,
+                    gen, mark, rec, hkey, hval, low_bit):
+    """One weighted A* query (Dijkstra for hmul = 0). Returns (status, expanded, pushed, goal):
+    goal is the padded flat index of the goal reached (`path_cells` reads the path, rec[goal]
+    its counters), -1 if none.
+
+    shape: padded (L, R, C). starts: flat indices (repeats allowed, all free); goals: sorted
+    flat indices of the goal cells (free); gbox: their bounding box (r0, r1, c0, c1), padded.
+    inc_a/inc_b: int64 (L * 10,) integer cost counters added by move k out of layer l at
+    l * 10 + k (planar: multiplier to a for orthogonal, to b for diagonal; vias: the pair's
+    integer cost to a); ban: int64 (L,) bit mask of the moves banned on each layer.
+    penalty: the unpadded (L * (R-2) * (C-2),) node penalties (uint8/uint16/int32, read only if
+    has_pen), added to a when a node is entered. mark, rec: the node state of the module
+    docstring (rec's next field unused); hkey/hval: the heap's keys and (tie << 32 | node), of
+    any equal length.
+    """
+    L = shape[0]
+    SR = shape[2]
+    SL = shape[1] * SR
+    UC = SR - 2
+    UL = (shape[1] - 2) * UC
+    inv_sr = 1.0 / SR
+    inv_sl = 1.0 / SL
+    has_forb = forbidden.shape[0] > 1
+    has_v = L > 1
+    cap = hkey.shape[0]
+    ngoals = goals.shape[0]
+    goal0 = goals[0]
+    gr0 = gbox[0]
+    gr1 = gbox[1]
+    gc0 = gbox[2]
+    gc1 = gbox[3]
+    mark0 = np.int32(gen << MARK_SHIFT)
+    recf = rec.reshape(-1)
+
+    delta = np.empty(10, dtype=np.int64)
+    udelta = np.empty(10, dtype=np.int64)  # the same moves in the unpadded penalty array
+    for k in range(8):
+        delta[k] = DR[k] * SR + DC[k]
+        udelta[k] = DR[k] * UC + DC[k]
+    delta[8] = SL
+    delta[9] = -SL
+    udelta[8] = UL
+    udelta[9] = -UL
+
+    size = 0
+    seq = 0
+    pushed = 0
+    expanded = 0
+    for i in range(starts.shape[0]):
+        s = starts[i]
+        if (mark[s] >> MARK_SHIFT) == gen:
+            continue
+        mark[s] = mark0  # pred = -1
+        recf[_ix(s * REC_FIELDS + F_P)] = 0
+        recf[_ix(s * REC_FIELDS + F_Q)] = 0
+        recf[_ix(s * REC_FIELDS + F_V)] = 0
+        t = s - _div(s, inv_sl) * SL
+        r = _div(t, inv_sr)
+        c = t - r * SR
+        dy = max(gr0 - r, r - gr1, 0)
+        dx = max(gc0 - c, c - gc1, 0)
+        lo = min(dx, dy)
+        key = np.float64(hmul * (max(dx, dy) - lo)) + (hmul * lo) * SQRT2
+        if key > KEY_LIMIT:
+            return OVERFLOW, expanded, pushed, s
+        if size == cap:
+            return HEAP_FULL, expanded, pushed, -1
+        # sift (key, val) up from the bottom: smaller key first, on equal keys smaller val
+        # (the later push: val = (SEQ_LIMIT - seq) << 32 | node)
+        val = ((SEQ_LIMIT - seq) << 32) | s
+        j = size
+        size += 1
+        while j > 0:
+            pa = (j - 1) >> 2
+            if hkey[pa] < key or (hkey[pa] == key and hval[pa] < val):
+                break
+            hkey[j] = hkey[pa]
+            hval[j] = hval[pa]
+            j = pa
+        hkey[j] = key
+        hval[j] = val
+        seq += 1
+
+    while size > 0:
+        node = hval[0] & NODE_MASK
+        # pop the root: sift the last entry down from the top (4 children a node)
+        size -= 1
+        if size > 0:
+            lk = hkey[size]
+            lv = hval[size]
+            j = 0
+            while True:
+                ch = 4 * j + 1
+                if ch >= size:
+                    break
+                bk = hkey[ch]
+                bv = hval[ch]
+                end = min(ch + 4, size)
+                for c2 in range(ch + 1, end):
+                    k2 = hkey[c2]
+                    if k2 < bk or (k2 == bk and hval[c2] < bv):
+                        bk = k2
+                        bv = hval[c2]
+                        ch = c2
+                if lk < bk or (lk == bk and lv < bv):
+                    break
+                hkey[j] = bk
+                hval[j] = bv
+                j = ch
+            hkey[j] = lk
+            hval[j] = lv
+        mk = mark[_ix(node)]
+        if mk & CLOSED_BIT:
+            continue  # an older entry of a node already expanded
+        mark[_ix(node)] = mk | CLOSED_BIT
+        if ngoals == 1:
+            if node == goal0:
+                return FOUND, expanded, pushed, node
+        else:
+            gi = np.searchsorted(goals, node)
+            if gi < ngoals and goals[gi] == node:
+                return FOUND, expanded, pushed, node
+        expanded += 1
+        if max_expansions > 0 and expanded > max_expansions:
+            return LIMIT, expanded, pushed, -1
+
+        layer = 0
+        t = node
+        if has_v:
+            layer = _div(node, inv_sl)
+            t = node - layer * SL
+        r = _div(t, inv_sr)
+        c = t - r * SR
+        un = layer * UL + (r - 1) * UC + (c - 1)  # the node in the unpadded penalty array
+        na = recf[_ix(node * REC_FIELDS + F_P)]
+        nb = recf[_ix(node * REC_FIELDS + F_Q)]
+        nv = recf[_ix(node * REC_FIELDS + F_V)]
+
+        moves = 0
+        for k in range(8):
+            moves |= (1 - np.int64(blocked[_ix(node + delta[k])])) << k
+        if not corner_cutting:
+            moves = _no_corner_cutting(moves)
+        if has_v:
+            if layer < L - 1 and not blocked[_ix(node + SL)]:
+                moves |= 1 << 8
+            if layer > 0 and not blocked[_ix(node - SL)]:
+                moves |= 1 << 9
+        if has_forb:
+            moves &= ~np.int64(forbidden[_ix(node)])
+        moves &= ~ban[_ix(layer)]
+        base = layer * 10
+
+        while moves != 0:
+            k = np.int64(low_bit[_ix(moves)])
+            moves &= moves - 1
+            n = node + delta[_ix(k)]
+            mn = mark[_ix(n)]
+            seen = (mn >> MARK_SHIFT) == gen
+            if seen and (mn & CLOSED_BIT):
+                continue
+            a2 = na + inc_a[_ix(base + k)]
+            b2 = nb + inc_b[_ix(base + k)]
+            v2 = nv
+            if k < 8:
+                rr = r + DR[_ix(k)]
+                cc = c + DC[_ix(k)]
+            else:
+                rr = r
+                cc = c
+                v2 += 1
+            if has_pen:
+                pen = penalty[_ix(un + udelta[_ix(k)])]
+                if pen < 0:
+                    return BAD_PENALTY, expanded, pushed, n
+                a2 += np.int64(pen)
+            if seen:
+                # keep the first of equal costs: replace only a strictly cheaper one
+                if (a2 + v2 * via_cost) + b2 * SQRT2 >= (recf[_ix(n * REC_FIELDS + F_P)] + recf[_ix(n * REC_FIELDS + F_V)] * via_cost) + recf[_ix(n * REC_FIELDS + F_Q)] * SQRT2:
+                    continue
+            dy = max(gr0 - rr, rr - gr1, 0)
+            dx = max(gc0 - cc, cc - gc1, 0)
+            lo = min(dx, dy)
+            key = np.float64(a2 + hmul * (max(dx, dy) - lo) + v2 * via_cost) + (b2 + hmul * lo) * SQRT2
+            if key > KEY_LIMIT:
+                return OVERFLOW, expanded, pushed, n
+            if size == cap:
+                return HEAP_FULL, expanded, pushed, -1
+            mark[_ix(n)] = mark0 | (k + 1)
+            recf[_ix(n * REC_FIELDS + F_P)] = a2
+            recf[_ix(n * REC_FIELDS + F_Q)] = b2
+            recf[_ix(n * REC_FIELDS + F_V)] = v2
+            pushed += 1
+            if seq >= SEQ_LIMIT:
+                return OVERFLOW, expanded, pushed, n
+            val = ((SEQ_LIMIT - seq) << 32) | n
+            j = size
+            size += 1
+            while j > 0:
+                pa = (j - 1) >> 2
+                if hkey[pa] < key or (hkey[pa] == key and hval[pa] < val):
+                    break
+                hkey[j] = hkey[pa]
+                hval[j] = hval[pa]
+                j = pa
+            hkey[j] = key
+            hval[j] = val
+            seq += 1
+    return NOT_FOUND, expanded, pushed, -1

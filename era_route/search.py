@@ -13,6 +13,15 @@ The algorithms (see docs/algorithm.md):
 
 Costs: 1 per orthogonal move, sqrt(2) per diagonal, `via_cost` per layer change; the
 heuristic is the octile distance, which ignores the layer.
+
+Weighted costs (`WEIGHTED_ALGORITHMS`, with `costs=MoveCosts(...)` and/or `penalty=`):
+
+- ``"weighted"``: exact A* with integer multipliers per layer and move class (horizontal,
+  vertical, diagonal; 0 bans the class), integer per-pair via costs (or `via_cost`), and an
+  optional non-negative integer penalty per node, paid on entering it. Heuristic: the
+  octile distance to the goals' bounding box times the smallest multiplier (admissible and
+  consistent), so the path is optimal; the goal may be a set of cells.
+- ``"weighted-dijkstra"``: the same search with no heuristic.
 """
 
 from __future__ import annotations
@@ -29,6 +38,9 @@ from . import kernels as K
 from .errors import SearchError
 
 ALGORITHMS = {"era": K.ALG_ERA, "ra": K.ALG_RA, "astar": K.ALG_ASTAR}
+WEIGHTED_ALGORITHMS = ("weighted", "weighted-dijkstra")  # the searches that take costs= and penalty=
+MAX_MULTIPLIER = 1000  # a planar multiplier or integer via cost (keys stay far below KEY_LIMIT)
+PENALTY_DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.int32))
 MAX_VIA_COST = 1000.0  # the bucket queue spans the largest step cost
 SQRT2 = math.sqrt(2.0)
 
@@ -58,6 +70,88 @@ def _new_path(found, cells, length, vias, cost, expanded, algorithm, status) -> 
     p.__dict__.update(found=found, cells=cells, length=length, vias=vias, cost=cost, expanded=expanded,
                       algorithm=algorithm, status=status)
     return p
+
+
+def _int_field(v, name: str, lo: int, hi: int) -> int:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+        raise SearchError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class MoveCosts:
+    """Integer move prices for `algorithm="weighted"` / `"weighted-dijkstra"`.
+
+    `planar`: one (horizontal, vertical, diagonal) triple of multipliers for every layer, or
+    one triple per layer: a horizontal move (same row) costs h, a vertical one v, a diagonal
+    d * sqrt(2); 0 bans that move class on the layer. `via`: None (every via costs the
+    searcher's `via_cost`), one integer for every layer pair, or one per pair (l, l + 1).
+    Values are integers in 0..MAX_MULTIPLIER; lists are stored as tuples."""
+
+    planar: tuple = (1, 1, 1)
+    via: int | tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        pl = self.planar
+        if not isinstance(pl, (tuple, list)) or len(pl) == 0:
+            raise SearchError(f"costs.planar must be an (h, v, d) triple or a sequence of them, got {pl!r}")
+        triples = [pl] if not isinstance(pl[0], (tuple, list)) else list(pl)
+        out = []
+        for i, t in enumerate(triples):
+            name = "costs.planar" if triples[0] is pl else f"costs.planar[{i}]"
+            if not isinstance(t, (tuple, list)) or len(t) != 3:
+                raise SearchError(f"{name} must be an (h, v, d) triple of integers, got {t!r}")
+            out.append(tuple(_int_field(x, f"{name}[{j}]", 0, MAX_MULTIPLIER) for j, x in enumerate(t)))
+        object.__setattr__(self, "planar", out[0] if triples[0] is pl else tuple(out))
+        via = self.via
+        if via is not None:
+            if isinstance(via, (tuple, list)):
+                via = tuple(_int_field(x, f"costs.via[{j}]", 0, MAX_MULTIPLIER) for j, x in enumerate(via))
+            else:
+                via = _int_field(via, "costs.via", 0, MAX_MULTIPLIER)
+            object.__setattr__(self, "via", via)
+
+    @classmethod
+    def for_directions(cls, directions: Sequence[str | None], *, wrong_way: int = 3, diagonal: int = 1,
+                       via: int | Sequence[int] | None = None) -> "MoveCosts":
+        """Multipliers by each layer's preferred direction ("horizontal", "vertical", or
+        anything else for none): 1 along it, `wrong_way` across it (0 bans it), `diagonal`
+        for the diagonals."""
+        planar = tuple((1, wrong_way, diagonal) if d == "horizontal" else (wrong_way, 1, diagonal)
+                       if d == "vertical" else (1, 1, diagonal) for d in directions)
+        return cls(planar, tuple(via) if isinstance(via, (list, tuple)) else via)
+
+    def tables(self, layers: int, via_cost: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+        """(inc_a, inc_b, ban, hmul, via_cost) of `kernels.weighted_search` for a grid of
+        `layers` layers whose searcher's via cost is `via_cost`."""
+        triples = (self.planar,) * layers if not isinstance(self.planar[0], tuple) else self.planar
+        if len(triples) != layers:
+            raise SearchError(f"costs.planar has {len(triples)} layer triples, the grid has {layers} layer(s)")
+        if isinstance(self.via, tuple):
+            if len(self.via) != max(layers - 1, 0):
+                raise SearchError(f"costs.via has {len(self.via)} values, the grid has {max(layers - 1, 0)} "
+                                  f"layer pair(s)")
+            pair = self.via
+        else:
+            pair = (0 if self.via is None else self.via,) * max(layers - 1, 0)
+        inc_a = np.zeros(layers * 10, dtype=np.int64)
+        inc_b = np.zeros(layers * 10, dtype=np.int64)
+        ban = np.zeros(layers, dtype=np.int64)
+        for lay, (h, v, d) in enumerate(triples):
+            for k, (m, to_b) in enumerate(((h, 0), (d, 1), (v, 0), (d, 1), (h, 0), (d, 1), (v, 0), (d, 1))):
+                (inc_b if to_b else inc_a)[lay * 10 + k] = m
+                if m == 0:
+                    ban[lay] |= 1 << k
+            if lay < layers - 1:
+                inc_a[lay * 10 + 8] = pair[lay]
+            if lay > 0:
+                inc_a[lay * 10 + 9] = pair[lay - 1]
+        used = [m for t in triples for m in t if m > 0]
+        hmul = min(used) if used else 0
+        return inc_a, inc_b, ban, hmul, (via_cost if self.via is None else 0.0)
+
+
+UNIT_COSTS = MoveCosts()
 
 
 def path_metrics(cells: np.ndarray) -> tuple[float, int]:
@@ -127,6 +221,10 @@ class Searcher:
         self._by_alg: list[tuple | None] = [None] * len(ALGORITHMS)  # _query_state by algorithm
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
         self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
+        # the weighted search's heap (grown when a query outgrows it), tables by MoveCosts
+        self._heap = (np.empty(4096, dtype=np.float64), np.empty(4096, dtype=np.int64))
+        self._wtables: dict[tuple, tuple] = {}
+        self._no_penalty = np.zeros(1, dtype=np.uint8)
 
     @property
     def via_cost(self) -> float:
@@ -256,13 +354,23 @@ class Searcher:
         return st
 
     def find(self, start, goal, *, algorithm: str = "era", max_expansions: int = 0,
-             cleanup: bool = False) -> Path:
+             cleanup: bool = False, costs: MoveCosts | None = None, penalty: np.ndarray | None = None) -> Path:
         """Path from `start` (a cell, or a sequence of cells: the path leaves from whichever
         suits) to `goal`. Unreachable goals give `found=False`. `cleanup=True` shortens the
         found path with `era_route.cleanup` (same end nodes, never costlier); the length,
-        vias and cost are then the cleaned path's, `expanded` the search's alone."""
+        vias and cost are then the cleaned path's, `expanded` the search's alone.
+
+        `algorithm="weighted"` / `"weighted-dijkstra"` take `costs` (a `MoveCosts`, default unit
+        costs) and `penalty` (an integer array of the grid's shape, added on entering a
+        node), and `goal` may then be a sequence of cells (the path ends at whichever is
+        cheapest); `cost` is then the weighted cost."""
         if algorithm not in ALGORITHMS:
-            raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+            if algorithm in WEIGHTED_ALGORITHMS:
+                return self._find_weighted(start, goal, algorithm, max_expansions, cleanup, costs, penalty)
+            raise SearchError(f"algorithm must be one of "
+                              f"{', '.join(sorted(ALGORITHMS) + list(WEIGHTED_ALGORITHMS))}, got {algorithm!r}")
+        if costs is not None or penalty is not None:
+            raise SearchError(f"costs and penalty need algorithm 'weighted' or 'weighted-dijkstra', got {algorithm!r}")
         alg = ALGORITHMS[algorithm]
         # fast path: one start given as a tuple/list/1-D array of ints (plain comparisons);
         # anything else, or any invalid cell, goes through the general validation
@@ -283,10 +391,7 @@ class Searcher:
                 or max_expansions < 0):
             raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
 
-        self._gen += 1
-        if self._gen >= K.GEN_LIMIT:
-            self._mark[:] = 0
-            self._gen = 1
+        self._next_gen()
         head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
         status, expanded, _pushed = kernel(
@@ -305,21 +410,129 @@ class Searcher:
         return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
 
 
+    def _next_gen(self) -> None:
+        """A fresh query stamp (every node then counts as undiscovered)."""
+        self._gen += 1
+        if self._gen >= K.GEN_LIMIT:
+            self._mark[:] = 0
+            self._gen = 1
+
+    def _goal_flats(self, goal) -> tuple[np.ndarray, np.ndarray]:
+        """(sorted unique padded flat indices, padded bounding box r0, r1, c0, c1) of the goal
+        cells (validated)."""
+        R2, C2 = self.shape[1] + 2, self.shape[2] + 2
+        f = self._fast_flat(goal)
+        if f >= 0:
+            t = f % (R2 * C2)
+            r, c = divmod(t, C2)
+            return np.array([f], dtype=np.int64), np.array([r, r, c, c], dtype=np.int64)
+        cells = self._cells(goal, "goal")
+        flats = np.unique(self.flat_index(cells))
+        r, c = cells[:, 1] + 1, cells[:, 2] + 1
+        return flats, np.array([r.min(), r.max(), c.min(), c.max()], dtype=np.int64)
+
+    def _penalty_flat(self, penalty) -> np.ndarray:
+        """The caller's penalty array as a flat C-ordered view (a copy only if it is not
+        contiguous), checked for type and shape; its values are checked by the kernel."""
+        want = self.shape if self.ndim == 3 else self.shape[1:]
+        if not isinstance(penalty, np.ndarray) or penalty.dtype not in PENALTY_DTYPES:
+            got = f"dtype {penalty.dtype}" if isinstance(penalty, np.ndarray) else type(penalty).__name__
+            raise SearchError(f"penalty must be a uint8, uint16 or int32 array of shape {want}, got {got}")
+        if penalty.shape != want:
+            raise SearchError(f"penalty must have the grid's shape {want}, got {penalty.shape}")
+        return np.ascontiguousarray(penalty).reshape(-1)
+
+    def _find_weighted(self, start, goal, algorithm, max_expansions, cleanup, costs, penalty) -> Path:
+        """`find` for the weighted algorithms (see `find`)."""
+        if cleanup:
+            raise SearchError("cleanup applies to unit costs only: not with algorithm " + repr(algorithm))
+        if self._mark.size > K.NODE_MASK:
+            raise SearchError(f"the weighted search takes grids of up to {K.NODE_MASK} nodes (padded), "
+                              f"got {self._mark.size}")
+        if costs is None:
+            costs = UNIT_COSTS
+        elif not isinstance(costs, MoveCosts):
+            raise SearchError(f"costs must be a MoveCosts, got {type(costs).__name__}")
+        key = (costs, self._via_cost)
+        tables = self._wtables.get(key)
+        if tables is None:
+            tables = costs.tables(self.shape[0], self._via_cost)
+            if len(self._wtables) > 16:
+                self._wtables.clear()
+            self._wtables[key] = tables
+        inc_a, inc_b, ban, hmul, via_cost = tables
+        if algorithm == "weighted-dijkstra":
+            hmul = 0
+        f = self._fast_flat(start)
+        if f >= 0:
+            starts = self._one_start
+            starts[0] = f
+        else:
+            starts = self._start_flats(start)
+        goals, gbox = self._goal_flats(goal)
+        if isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer)) \
+                or max_expansions < 0:
+            raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
+        pen = self._no_penalty if penalty is None else self._penalty_flat(penalty)
+        forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
+        while True:
+            self._next_gen()
+            hkey, hval = self._heap
+            status, expanded, _pushed, node = K.weighted_search(
+                self._flat_blocked, forb, self.padded_shape, self.corner_cutting, via_cost, starts, goals, gbox,
+                hmul, inc_a, inc_b, ban, pen, penalty is not None, int(max_expansions),
+                self._gen, self._mark, self._rec, hkey, hval, K.LOW_BIT)
+            if status != K.HEAP_FULL:
+                break
+            n = 2 * len(hkey)  # the open list outgrew the heap: double it, run the query again
+            self._heap = (np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int64))
+        if status == K.BAD_PENALTY:
+            cell = self._unpadded(node)
+            raise SearchError(f"penalty must be >= 0, got {int(pen[self._unpadded_flat(node)])} at cell {cell}")
+        if status == K.OVERFLOW:
+            raise SearchError(f"path costs grow above {K.KEY_LIMIT:.0f} (at cell {self._unpadded(node)}), "
+                              f"where they could no longer be compared exactly: lower the multipliers or "
+                              f"penalties")
+        if status != K.FOUND:
+            return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
+                             algorithm, "limit" if status == K.LIMIT else "unreachable")
+        cells, orth, diag, vias = K.path_cells(self._mark, node, self.padded_shape, self.ndim)
+        a, b, v = (int(x) for x in self._rec[node, K.F_P:K.F_V + 1])
+        cost = (a + v * via_cost) + b * SQRT2  # as the kernel's key
+        return _new_path(True, cells, orth + diag * SQRT2, vias, cost, expanded, algorithm, "found")
+
+    def _unpadded(self, node: int) -> tuple[int, ...]:
+        """The cell of padded flat index node, as the caller writes it."""
+        _, R, C = self.shape
+        layer, t = divmod(int(node), (R + 2) * (C + 2))
+        r, c = divmod(t, C + 2)
+        return (layer, r - 1, c - 1) if self.ndim == 3 else (r - 1, c - 1)
+
+    def _unpadded_flat(self, node: int) -> int:
+        _, R, C = self.shape
+        cell = self._unpadded(node)
+        layer, r, c = cell if len(cell) == 3 else (0,) + cell
+        return (layer * R + r) * C + c
+
+
 def find_path(blocked: np.ndarray, start: Sequence[int] | np.ndarray, goal: Sequence[int] | np.ndarray, *,
               algorithm: str = "era", corner_cutting: bool = False, via_cost: float = 1.0,
               forbidden_moves: np.ndarray | None = None, max_expansions: int = 0,
-              cleanup: bool = False) -> Path:
-    """One query; for many queries on one grid use a `Searcher`.
+              cleanup: bool = False, costs: MoveCosts | None = None, penalty: np.ndarray | None = None) -> Path:
+    """One query; for many queries on one grid use a `Searcher`. `costs` and `penalty`: see
+    `Searcher.find` (weighted algorithms only).
 
     Without `forbidden_moves`, each thread keeps the `Searcher` of its last call: a later
     call on a grid of the same shape and options copies the grid into it (so changing the
     array in place between calls is safe) instead of allocating a new workspace."""
-    if algorithm not in ALGORITHMS:
-        raise SearchError(f"algorithm must be one of {', '.join(sorted(ALGORITHMS))}, got {algorithm!r}")
+    if algorithm not in ALGORITHMS and algorithm not in WEIGHTED_ALGORITHMS:
+        raise SearchError(f"algorithm must be one of "
+                          f"{', '.join(sorted(ALGORITHMS) + list(WEIGHTED_ALGORITHMS))}, got {algorithm!r}")
     s = _cached_searcher(blocked, corner_cutting, via_cost) if forbidden_moves is None else None
     if s is None:
         s = Searcher(blocked, corner_cutting=corner_cutting, via_cost=via_cost, forbidden_moves=forbidden_moves)
-    return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions, cleanup=cleanup)
+    return s.find(start, goal, algorithm=algorithm, max_expansions=max_expansions, cleanup=cleanup,
+                  costs=costs, penalty=penalty)
 
 
 _local = threading.local()  # find_path's Searcher of the last call, one per thread
@@ -361,4 +574,5 @@ def warmup() -> None:
     for alg in ALGORITHMS:
         s.find((0, 0, 0), (1, 2, 2), algorithm=alg)
         s.find(several, (1, 2, 2), algorithm=alg)
+    s.find(several, (1, 2, 2), algorithm="weighted")
     CL.warmup()

@@ -119,3 +119,67 @@ def reachable(blocked, starts, goal, *, corner_cutting=False, forbidden=None):
                 seen.add(nb)
                 stack.append(nb)
     return False
+
+
+def weighted_neighbours(grid, forbidden, node, corner_cutting, planar, via, via_cost, penalty):
+    """(neighbour, step cost) pairs out of node under weighted costs: planar[l] = (h, v, d)
+    multipliers of layer l (a horizontal move changes the column only, vertical the row only;
+    0 bans the class), a via between l and l+1 costs via[l] (via_cost if via is None), and
+    entering a cell adds penalty[cell] (penalty: None or a (layers, rows, cols) array)."""
+    l = node[0]
+    h, v, d = planar[l]
+    for nb, w in neighbours(grid, forbidden, node, corner_cutting, via_cost):
+        if nb[0] != l:
+            w = float(via_cost) if via is None else float(via[min(l, nb[0])])
+        elif nb[1] != node[1] and nb[2] != node[2]:
+            if d == 0:
+                continue
+            w = d * ROOT2
+        elif nb[1] == node[1]:
+            if h == 0:
+                continue
+            w = float(h)
+        else:
+            if v == 0:
+                continue
+            w = float(v)
+        if penalty is not None:
+            w += float(penalty[nb])
+        yield nb, w
+
+
+def weighted_dijkstra(blocked, starts, goals, *, corner_cutting=False, forbidden=None, via_cost=1.0,
+                      planar=None, via=None, penalty=None):
+    """Optimal weighted cost from the nearest of `starts` to the nearest of `goals` (each a cell
+    or a sequence of cells), or None. planar: one (h, v, d) triple per layer (default all 1);
+    via: one integer per layer pair, the cost of its vias (default: every via costs
+    `via_cost`); penalty: an array of blocked's shape."""
+    ndim, grid, forbidden = _norm(blocked, forbidden)
+    L = grid.shape[0]
+    planar = [(1, 1, 1)] * L if planar is None else list(planar)
+    via = None if via is None else list(via)
+    if penalty is not None:
+        penalty = np.asarray(penalty)
+        penalty = penalty if penalty.ndim == 3 else penalty[None]
+    goal_set = set(_cells(goals, ndim))
+    dist = {}
+    heap = []
+    for s in _cells(starts, ndim):
+        if s not in dist:
+            dist[s] = 0.0
+            heap.append((0.0, s))
+    heapq.heapify(heap)
+    done = set()
+    while heap:
+        d, node = heapq.heappop(heap)
+        if node in done:
+            continue
+        if node in goal_set:
+            return d
+        done.add(node)
+        for nb, w in weighted_neighbours(grid, forbidden, node, corner_cutting, planar, via, via_cost, penalty):
+            nd = d + w
+            if nb not in done and nd < dist.get(nb, math.inf):
+                dist[nb] = nd
+                heapq.heappush(heap, (nd, nb))
+    return None

@@ -149,3 +149,29 @@ def check_cost(algorithm: str, cost: float, optimum: float, tol: float = 1e-9) -
         assert abs(cost - optimum) < tol, (cost, optimum)
     else:
         assert cost >= optimum - tol, (cost, optimum)
+
+
+def weighted_path_cost(path_cells, *, planar, via=None, via_cost=0.0, penalty=None) -> float:
+    """The weighted cost of a path (already checked by `validate_path`), from its cells alone:
+    planar[l] = (h, v, d) multipliers of layer l (h: the column changes, v: the row changes,
+    d * sqrt(2): both), a via between l and l+1 costs via[l] (via_cost if via is None), entering a cell adds
+    penalty[cell]. Asserts that no step uses a class whose multiplier is 0 (banned)."""
+    cells = np.asarray(path_cells)
+    pts = [tuple(int(v) for v in c) for c in cells]
+    pts = pts if cells.shape[1] == 3 else [(0,) + p for p in pts]
+    pen = None if penalty is None else np.asarray(penalty)
+    if pen is not None and pen.ndim == 2:
+        pen = pen[None]
+    total = 0.0
+    for i in range(len(pts) - 1):
+        (l0, r0, c0), (l1, r1, c1) = pts[i], pts[i + 1]
+        if l0 != l1:
+            total += float(via[min(l0, l1)]) if via is not None else float(via_cost)
+        else:
+            h, v, d = planar[l0]
+            m = d if (r0 != r1 and c0 != c1) else (h if r0 == r1 else v)
+            assert m != 0, f"step {i}: {pts[i]} -> {pts[i + 1]} uses a banned move class on layer {l0}"
+            total += m * ROOT2 if (r0 != r1 and c0 != c1) else float(m)
+        if pen is not None:
+            total += float(pen[pts[i + 1]])
+    return total
