@@ -52,6 +52,7 @@ Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple, Sequence
@@ -60,6 +61,7 @@ import klayout.db as db
 import numpy as np
 import shapely
 import shapely.affinity
+import shapely.geometry.polygon
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
@@ -131,13 +133,34 @@ class CutSpacing(NamedTuple):
     location: tuple[float, float]
 
 
+class MinArea(NamedTuple):
+    """A piece of merged copper of one net on one layer smaller than the layer's AREA."""
+
+    net: str
+    layer: str
+    area: float  # um^2
+    required: float
+    location: tuple[float, float]  # a point of the piece
+
+
+class EndOfLine(NamedTuple):
+    """Foreign copper (or an obstacle) in front of a line end closer than the EOL spacing."""
+
+    net: str  # the net whose line end it is
+    other: str  # a net name, or "<obstacle PATH>"
+    layer: str
+    distance: float  # um, from the line-end edge
+    required: float
+    location: tuple[float, float]  # the middle of the line-end edge
+
+
 class Malformed(NamedTuple):
     what: str
     detail: str
 
 
 _KINDS = ("shorts", "spacing", "opens", "off_die", "width", "enclosure", "cut_spacing",
-          "unknown", "malformed")
+          "min_area", "end_of_line", "unknown", "malformed")
 
 
 @dataclass
@@ -150,6 +173,8 @@ class CheckReport:
     width: list[Width] = field(default_factory=list)  # copper narrower than its layer's width
     enclosure: list[Enclosure] = field(default_factory=list)  # one per (cut, metal layer)
     cut_spacing: list[CutSpacing] = field(default_factory=list)  # one per (a, b, via), the worst
+    min_area: list[MinArea] = field(default_factory=list)  # one per piece below the layer's AREA
+    end_of_line: list[EndOfLine] = field(default_factory=list)  # one per (net, other, layer), the worst
     unknown: list[Unknown] = field(default_factory=list)  # shapes without a net property
     malformed: list[Malformed] = field(default_factory=list)  # breaks the GDS conventions
     notes: list[str] = field(default_factory=list)  # informational; do not affect `ok`
@@ -177,9 +202,12 @@ class CheckReport:
             add(v.net_a)
             if v.net_b != v.net_a:
                 add(v.net_b)
-        for rows in (self.opens, self.off_die, self.width, self.enclosure):
+        for rows in (self.opens, self.off_die, self.width, self.enclosure, self.min_area):
             for v in rows:
                 add(v.net)
+        for v in self.end_of_line:
+            add(v.net)
+            add(v.other)
         return out
 
     def summary(self, limit: int = 10) -> str:
@@ -238,6 +266,10 @@ class CheckReport:
             [f"{v.net_a} / {v.net_b} cuts of {v.via}: {v.distance:.4f} um < {v.required:g} um at "
              f"{_fmt_pt(v.location)}" for v in self.cut_spacing],
         )
+        section("min-area", [f"{v.net} on {v.layer}: {v.area:.4f} um^2 < {v.required:g} um^2 at "
+                             f"{_fmt_pt(v.location)}" for v in self.min_area])
+        section("end-of-line", [f"{v.net} / {v.other} on {v.layer}: {v.distance:.4f} um < {v.required:g} um "
+                                f"in front of the line end at {_fmt_pt(v.location)}" for v in self.end_of_line])
         section(
             "without net property",
             [f"{u.kind} on {u.layer}, extent {_fmt_box(u.bbox)}" for u in self.unknown],
@@ -600,6 +632,11 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
     if items.cut_geom:
         _check_cuts(items, report, uf, trees, shorts, core, radius, net, is_obst)
 
+    if any(lt.min_area or lt.end_of_line for lt in items.tech.layers):
+        _check_area_eol(items, report, core, radius, layer, net, routed, is_obst)
+        shorted = {frozenset((s.net_a, s.net_b)) for s in shorts.values()}
+        report.end_of_line[:] = [v for v in report.end_of_line if frozenset((v.net, v.other)) not in shorted]
+
     report.shorts.extend(shorts.values())
     for key, (v, loc) in viol.items():
         if key in shorts:  # the short already says it
@@ -738,6 +775,115 @@ def _check_cuts(items: _Items, report: CheckReport, uf: _UnionFind, trees, short
                 worst[key] = CutSpacing(na, nb, v.name, float(dd), float(need),
                                         _location(cgeom[i], cgeom[j]))
     report.cut_spacing.extend(worst.values())
+
+
+AREA_TOL = 1e-6  # um^2: a piece may be short of the layer's AREA by this much
+EOL_TURN = 89.99  # degrees: a line end turns outward by at least this at both of its corners
+
+
+def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net, routed, is_obst) -> None:
+    """(8) minimum area and (9) end-of-line spacing, on the copper of each net merged per layer.
+
+    A piece is the union of the net's copper on the layer (wires with their round ends,
+    via metal, pins) that touches; pieces with no routed copper (a pin alone) are the
+    design's and are not checked. A line end is an edge of a piece shorter than the rule's
+    `width` whose two corners both turn outward by 90 degrees or more (the flat end of a
+    wire, the side of a via pad or pin); the round ends of GDS paths and the chamfered ends
+    of 45-degree DEF wires have no such edge and are not line ends. No copper of another
+    net, and no obstacle, may overlap the area in front of it: the edge widened by
+    `within` on both sides and pushed out by `spacing - tol`.
+    """
+    for li, lt in enumerate(items.tech.layers):
+        if not (lt.min_area or lt.end_of_line):
+            continue
+        idx = np.flatnonzero((layer == li) & (net >= 0))
+        if not len(idx):
+            continue
+        geoms = [core[k] if radius[k] <= 0 else core[k].buffer(radius[k], quad_segs=16) for k in idx]
+        by_net: dict[int, list[int]] = {}
+        for pos, k in enumerate(idx):
+            by_net.setdefault(int(net[k]), []).append(pos)
+        pieces: list[tuple[int, Polygon, bool]] = []  # (net, merged piece, has routed copper)
+        for ni in sorted(by_net):
+            members = by_net[ni]
+            merged = shapely.union_all([geoms[p] for p in members])
+            wired = [geoms[p] for p in members if routed[idx[p]]]
+            wired_u = shapely.union_all(wired) if wired else None
+            for part in shapely.get_parts(merged):
+                if isinstance(part, Polygon) and not part.is_empty:
+                    pieces.append((ni, part, wired_u is not None and part.intersects(wired_u)))
+        if lt.min_area:
+            for ni, part, wired in pieces:
+                if wired and part.area < lt.min_area - AREA_TOL:
+                    p = part.representative_point()
+                    report.min_area.append(MinArea(items.net_names[ni], lt.name, round(float(part.area), 6),
+                                                   float(lt.min_area), (round(p.x, 6), round(p.y, 6))))
+        if lt.end_of_line:
+            _check_eol(items, report, li, lt, pieces, idx, geoms, routed, is_obst, net)
+
+
+def _line_ends(part: Polygon, max_len: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Edges (a, b) of `part`, interior on their left, shorter than `max_len` and turning
+    outward by at least `EOL_TURN` degrees at both ends."""
+    # simplify: the union of shapes whose edges should be collinear leaves steps of 1e-15 um
+    part = shapely.geometry.polygon.orient(part.simplify(1e-4), 1.0)
+    out = []
+    for ring in [part.exterior, *part.interiors]:
+        pts = np.array(ring.coords)[:-1]
+        n = len(pts)
+        if n < 3:
+            continue
+        d = np.roll(pts, -1, axis=0) - pts  # edge i: pts[i] -> pts[i+1]
+        length = np.hypot(d[:, 0], d[:, 1])
+        dprev = np.roll(d, 1, axis=0)
+        turn = np.degrees(np.arctan2(dprev[:, 0] * d[:, 1] - dprev[:, 1] * d[:, 0],
+                                     (dprev * d).sum(axis=1)))  # the turn at the start of edge i
+        for i in np.flatnonzero((length < max_len - 1e-9) & (length > 0)):
+            if turn[i] >= EOL_TURN and turn[(i + 1) % n] >= EOL_TURN:
+                out.append((tuple(pts[i]), tuple(pts[(i + 1) % n])))
+    return out
+
+
+def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geoms, routed, is_obst, net) -> None:
+    rule = lt.end_of_line
+    depth = rule.spacing - TOL
+    obst = [k for k in np.flatnonzero((np.array(items.layer) == li) & is_obst)]
+    others = list(range(len(idx))) + [-1 - k for k in range(len(obst))]
+    shapes = geoms + [items.core[k] for k in obst]
+    tree = shapely.STRtree(shapes)
+    worst: dict[tuple[str, str], EndOfLine] = {}
+    for ni, part, wired in pieces:
+        for a, b in _line_ends(part, rule.width):
+            ax, ay = a
+            bx, by = b
+            ln = math.hypot(bx - ax, by - ay)
+            tx, ty = (bx - ax) / ln, (by - ay) / ln
+            nx, ny = ty, -tx  # outward: the interior is on the left
+            w = rule.within
+            front = Polygon([(ax - tx * w, ay - ty * w), (bx + tx * w, by + ty * w),
+                             (bx + tx * w + nx * depth, by + ty * w + ny * depth),
+                             (ax - tx * w + nx * depth, ay - ty * w + ny * depth)])
+            edge = LineString([a, b])
+            for q in tree.query(front, predicate="intersects"):
+                o = others[int(q)]
+                if o >= 0:
+                    k = int(idx[o])
+                    if int(net[k]) == ni or not (wired or routed[k]):
+                        continue
+                    what = items.net_names[int(net[k])]
+                else:
+                    if not wired:
+                        continue
+                    what = items.label[obst[-1 - o]]
+                g = shapes[int(q)]
+                if shapely.intersection(g, front).area <= 1e-9:
+                    continue
+                dist = float(shapely.distance(edge, g))
+                key = (items.net_names[ni], what)
+                if key not in worst or dist < worst[key].distance:
+                    worst[key] = EndOfLine(items.net_names[ni], what, lt.name, round(dist, 6), float(rule.spacing),
+                                           (round((ax + bx) / 2, 6), round((ay + by) / 2, 6)))
+    report.end_of_line.extend(worst[k] for k in sorted(worst))
 
 
 def _location(a: BaseGeometry, b: BaseGeometry) -> tuple[float, float]:

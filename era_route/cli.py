@@ -304,19 +304,25 @@ def check_command(
     report_file: Optional[Path] = typer.Option(
         None, "--report", help="The router's report.json: nets it lists as failed are not counted as opens."),
     limit: int = typer.Option(20, "--limit", min=0, help="Violations listed per kind."),
+    engine: str = typer.Option("native", "--engine", help="native (Shapely), klayout (KLayout's DRC engine, "
+                               "era_route.drc) or both (each report; violations if either finds any)."),
 ) -> None:
     """Check ROUTED against DESIGN for opens, shorts, spacing, width and unnamed shapes.
 
     The checker shares no code with the router: it reads the layout back with KLayout and
     rebuilds the copper with Shapely.
     """
-    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit))
+    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit, engine))
 
 
-def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int) -> None:
+def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int,
+           engine: str = "native") -> None:
     import json
 
     import era_route as er
+
+    if engine not in ("native", "klayout", "both"):
+        _fail(f"--engine: expected native, klayout or both, got {engine!r}")
 
     model = _load(design, lef if design.suffix.lower() == ".def" else None)  # a DEF design: the same LEFs
     if not routed.is_file():
@@ -335,15 +341,22 @@ def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None
     for f in lefs:
         if not f.is_file():
             _fail(f"--lef {f}: no such file (a DEF layout needs its LEF)")
+    reports = []
     try:
-        if is_def:
-            report = er.check_def(model, routed, lefs, failed_nets=failed)
-        else:
-            report = er.check_gds(model, routed, failed_nets=failed)
+        if engine in ("native", "both"):
+            if is_def:
+                reports.append(("native", er.check_def(model, routed, lefs, failed_nets=failed)))
+            else:
+                reports.append(("native", er.check_gds(model, routed, failed_nets=failed)))
+        if engine in ("klayout", "both"):
+            from era_route.drc import klayout_check
+
+            reports.append(("klayout", klayout_check(model, routed, lefs, failed_nets=failed)))
     except RuntimeError as exc:  # KLayout's reader: the file is not what its name says
         _fail(f"{routed}: cannot read it: {str(exc).splitlines()[0]}")
-    typer.echo(report.summary(limit=limit))
-    if not report.ok:
+    for name, report in reports:
+        typer.echo((f"{name} " if engine == "both" else "") + report.summary(limit=limit))
+    if not all(report.ok for _, report in reports):
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 

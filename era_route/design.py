@@ -32,7 +32,7 @@ from shapely.validation import explain_validity
 
 from .errors import DesignError
 from .layout import LayoutFile
-from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, GridSpec, Layer, Net, Obstacle, Pin,
+from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin,
                     Rules, SpacingTable, ViaDef)
 
 __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
@@ -461,7 +461,8 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str], s: An
     for i, item in enumerate(arr):
         path = f"layers[{i}]"
         d = _obj(item, path, ("name", "gds"),
-                 ("directions", "width", "spacing", "direction", "spacing_table"), "a layer")
+                 ("directions", "width", "spacing", "direction", "spacing_table", "min_area",
+                  "end_of_line"), "a layer")
         lname = _name(d["name"], f"{path}.name", "the layer name")
         if lname in seen:
             raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
@@ -490,9 +491,20 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str], s: An
             raise DesignError(f"{path}.direction", "expected \"horizontal\" or \"vertical\" (the preferred "
                               f"direction), got {_describe(direction)}")
         table = _spacing_table(d["spacing_table"], f"{path}.spacing_table", s) if "spacing_table" in d else None
+        min_area = (s(s(_positive(d["min_area"], f"{path}.min_area", "the minimum area")))
+                    if "min_area" in d else None)
+        eol = _end_of_line(d["end_of_line"], f"{path}.end_of_line", s) if "end_of_line" in d else None
         out.append(Layer(name=lname, gds=gds, directions=directions, width=width, spacing=spacing,
-                         direction=direction, spacing_table=table))
+                         direction=direction, spacing_table=table, min_area=min_area, end_of_line=eol))
     return tuple(out)
+
+
+def _end_of_line(value: Any, path: str, s: Any) -> EndOfLine:
+    """{"spacing": s, "width": w, "within": d}: LEF SPACING s ENDOFLINE w WITHIN d."""
+    d = _obj(value, path, ("spacing", "width"), ("within",), "an end-of-line rule")
+    return EndOfLine(spacing=s(_positive(d["spacing"], f"{path}.spacing", "the end-of-line spacing")),
+                     width=s(_positive(d["width"], f"{path}.width", "the end-of-line width")),
+                     within=s(_non_negative(d.get("within", 0), f"{path}.within", "the within distance")))
 
 
 def _ascending(value: Any, path: str, what: str) -> list[float]:

@@ -27,7 +27,7 @@ from typing import Iterator, Sequence
 from shapely.geometry import box
 
 from .errors import DesignError
-from .model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
+from .model import Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
 
 __all__ = ["ImportedDesign", "DefSource", "LefLayer", "LefVia", "LefViaRule", "load_def", "parse_lef_tech",
            "parse_def", "unescape", "DEFAULT_MAX_NODES", "WIRING_MODES", "DEFAULT_WIRING"]
@@ -82,6 +82,9 @@ class LefLayer:
     spacing: float = 0.0  # minimum spacing: plain SPACING or the first SPACINGTABLE entry
     # SPACINGTABLE PARALLELRUNLENGTH: (run lengths, widths, rows of spacings per width)
     spacing_table: tuple[tuple[float, ...], tuple[float, ...], tuple[tuple[float, ...], ...]] | None = None
+    min_area: float = 0.0  # AREA (um^2), 0 if not given
+    # SPACING s ENDOFLINE w WITHIN d (the first such rule without PARALLELEDGE etc.): (s, w, d)
+    end_of_line: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -197,6 +200,7 @@ def _lef_layer(toks: list[str], i: int, name: str, fname: str) -> tuple[int, Lef
     j, stmts = _statements(toks, i, name)
     kind, direction, pitch, width, spacing = "", "", 0.0, 0.0, None
     table = None
+    min_area, eol = 0.0, None
     for st in stmts:
         if not st:
             continue
@@ -213,6 +217,11 @@ def _lef_layer(toks: list[str], i: int, name: str, fname: str) -> tuple[int, Lef
         elif key == "SPACING" and len(st) == 2:  # plain minimum spacing (no EOL/RANGE rule)
             v = _num(st[1], where)
             spacing = v if spacing is None else min(spacing, v)
+        elif (key == "SPACING" and len(st) == 6 and st[2].upper() == "ENDOFLINE"
+              and st[4].upper() == "WITHIN" and eol is None):
+            eol = (_num(st[1], where), _num(st[3], where), _num(st[5], where))
+        elif key == "AREA" and len(st) == 2 and kind in ("ROUTING", ""):
+            min_area = _num(st[1], where)
         elif key == "SPACINGTABLE":
             up = [t.upper() for t in st]
             if len(up) > 1 and up[1] == "PARALLELRUNLENGTH" and "WIDTH" in up:
@@ -237,7 +246,7 @@ def _lef_layer(toks: list[str], i: int, name: str, fname: str) -> tuple[int, Lef
                         table = (lengths, tuple(widths), tuple(rows))
                     v = rows[0][0]  # the first row: width 0, shortest run length
                     spacing = v if spacing is None else min(spacing, v)
-    return j, LefLayer(name, kind, direction, pitch, width, spacing or 0.0, table)
+    return j, LefLayer(name, kind, direction, pitch, width, spacing or 0.0, table, min_area, eol)
 
 
 def _lef_viarule(toks: list[str], i: int, name: str, fname: str) -> tuple[int, LefViaRule | None]:
@@ -774,8 +783,10 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         if ly.spacing_table is not None:
             lengths, widths, rows = ly.spacing_table
             table = SpacingTable(lengths=lengths, widths=widths, spacings=rows)
+        eol = EndOfLine(*ly.end_of_line) if ly.end_of_line is not None else None
         model_layers.append(Layer(name=ly.name, gds=(10 * (k + 1), 0), directions=moves, width=ly.width,
-                                  spacing=ly.spacing, direction=direction, spacing_table=table))
+                                  spacing=ly.spacing, direction=direction, spacing_table=table,
+                                  min_area=ly.min_area or None, end_of_line=eol))
     w = max(ly.width for ly in chosen)  # Rules: the defaults, the widest (read through era_route.tech)
     s = max(ly.spacing for ly in chosen)
 

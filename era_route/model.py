@@ -44,6 +44,17 @@ class SpacingTable:
 
 
 @dataclass(frozen=True)
+class EndOfLine:
+    """LEF ``SPACING spacing ENDOFLINE width WITHIN within``: an edge of copper shorter than
+    `width` (a line end) needs `spacing` to foreign copper in front of it, over the edge
+    widened by `within` on both sides."""
+
+    spacing: float
+    width: float
+    within: float
+
+
+@dataclass(frozen=True)
 class Layer:
     """A routing layer, bottom to top in `Design.layers`.
 
@@ -57,6 +68,8 @@ class Layer:
     spacing: float | None = None  # minimum spacing of wires (narrow shapes) on the layer
     direction: str | None = None  # preferred direction (PREFERRED_DIRECTIONS), informative
     spacing_table: SpacingTable | None = None  # width-dependent spacing, if the design gives one
+    min_area: float | None = None  # LEF AREA (um^2): every piece of merged copper at least this
+    end_of_line: EndOfLine | None = None  # LEF SPACING ... ENDOFLINE ... WITHIN ...
 
 
 @dataclass(frozen=True)

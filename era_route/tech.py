@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .model import Design, Rect, SpacingTable, ViaDef
+from .model import Design, EndOfLine, Rect, SpacingTable, ViaDef
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,8 @@ class LayerTech:
     directions: str
     direction: str | None
     table: SpacingTable | None
+    min_area: float | None = None  # checked, not yet honoured by the router
+    end_of_line: EndOfLine | None = None  # checked, not yet honoured by the router
 
     @property
     def half(self) -> float:
@@ -181,7 +183,7 @@ def _build(design: Design) -> Tech:
                     widest = max(widest, rect_width(vias[j].metal(i)))
             s = max(s, ly.spacing_table.spacing(widest))
         layers.append(LayerTech(i, ly.name, tuple(ly.gds), w, s, ly.directions, ly.direction,
-                                ly.spacing_table))
+                                ly.spacing_table, ly.min_area, ly.end_of_line))
     return Tech(tuple(layers), tuple(vias), float(r.via_cost))
 
 

@@ -1,0 +1,51 @@
+"""Route N fuzzed designs and check each layout (GDS and DEF) with both engines.
+
+    python benchmarks/drc_agree.py [--n 200] [--seed 0]
+
+Prints one line per design that the native checker (era_route.check) and the KLayout engine
+(era_route.drc) disagree on, and a total; exit 1 if any disagree. Not part of pass/fail.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+import era_route as er  # noqa: E402
+from agree import differences  # noqa: E402
+from designgen import random_design  # noqa: E402
+from era_route.drc import klayout_check  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    bad = 0
+    dirty = 0
+    for k in range(args.seed, args.seed + args.n):
+        d = er.load_design(random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2))
+        result = er.route(d)
+        failed = [n.name for n in result.failed]
+        with tempfile.TemporaryDirectory() as tmp:
+            files = er.write_all(result, tmp, formats=("gds", "def"))
+            rows = []
+            for kind, native in (("GDS", er.check_gds(d, files["gds"], failed_nets=failed)),
+                                 ("DEF", er.check_def(d, files["def"], [files["lef"]], failed_nets=failed))):
+                ours = klayout_check(d, files[kind.lower()], [files["lef"]], failed_nets=failed)
+                dirty += (not native.ok) + (not ours.ok)
+                rows += [f"{kind} {x}" for x in differences(native, ours)]
+        if rows:
+            bad += 1
+            print(f"seed {k}: " + "; ".join(rows))
+    print(f"{args.n} designs, {bad} with disagreements, {dirty} reports with violations")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,244 @@
+"""The KLayout engine (era_route.drc) against the native checker: seeded violations, each
+found by both; the example designs and fuzzed designs routed and checked by both, which must
+agree violation by violation; qrouter's routed Watchdog when qrouter is installed."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import klayout.db as db
+import pytest
+
+import era_route as er
+from agree import differences, keys
+from era_route.check import check_gds
+from era_route.drc import klayout_check, klayout_check_gds
+from era_route.model import Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+
+ROOT = Path(__file__).resolve().parent.parent
+W, S = 0.2, 0.2
+EOL = EndOfLine(spacing=0.4, width=0.25, within=0.05)
+
+
+def design(nets, obstacles=()) -> Design:
+    """Two layers; M1 with AREA 0.5 um^2 and SPACING 0.4 ENDOFLINE 0.25 WITHIN 0.05."""
+    return Design(
+        name="top", units="um", die=(0.0, 0.0, 20.0, 20.0), grid=GridSpec(pitch=0.5, origin=(0.0, 0.0)),
+        rules=Rules(wire_width=W, spacing=S, via_cost=1.0),
+        layers=(Layer("M1", (10, 0), min_area=0.5, end_of_line=EOL), Layer("M2", (20, 0))),
+        vias=(ViaDef("V12", (15, 0), 0.3, "M1", "M2", cut_spacing=0.3),),
+        obstacles=tuple(obstacles),
+        nets=tuple(Net(n, tuple(Pin(layer=l, rect=r) for l, r in pins), path=f"nets[{i}]")
+                   for i, (n, pins) in enumerate(nets.items())),
+    )
+
+
+def layout(path, d: Design, boxes=(), paths=(), cuts=()) -> Path:
+    """boxes: (net, layer, rect); paths: (net, layer, points) round-ended; cuts: (net, rect)."""
+    ly = db.Layout()
+    ly.dbu = 0.001
+    top = ly.create_cell(d.name)
+    gds = {layer.name: layer.gds for layer in d.layers}
+    for net, lname, r in boxes:
+        top.shapes(ly.layer(*gds[lname])).insert(db.DBox(*r)).set_property(1, net)
+    for net, lname, pts in paths:
+        p = db.DPath([db.DPoint(x, y) for x, y in pts], W, W / 2, W / 2, True)
+        top.shapes(ly.layer(*gds[lname])).insert(p).set_property(1, net)
+    for net, r in cuts:
+        top.shapes(ly.layer(15, 0)).insert(db.DBox(*r)).set_property(1, net)
+    ly.write(str(path))
+    return Path(path)
+
+
+def wire(net, y, x0=2.0, x1=10.0, layer="M1"):
+    return (net, layer, (x0, y - W / 2, x1, y + W / 2))
+
+
+def pins(y, x0=2.0, x1=10.0, layer="M1"):
+    return [(layer, (x0, y - W / 2, x0 + W, y + W / 2)), (layer, (x1 - W, y - W / 2, x1, y + W / 2))]
+
+
+def both(d, path):
+    return check_gds(d, path), klayout_check_gds(d, path)
+
+
+def test_clean_agrees(tmp_path):
+    d = design({"A": pins(5), "B": pins(8)})
+    a, b = both(d, layout(tmp_path / "a.gds", d, boxes=[wire("A", 5), wire("B", 8)]))
+    assert a.ok and b.ok, (a.summary(), b.summary())
+
+
+SEEDED = {
+    # name: (nets, boxes, paths, cuts, the kind both must report)
+    "short": ({"A": pins(5), "B": pins(5.15)}, [wire("A", 5), wire("B", 5.15)], [], [], "shorts"),
+    "spacing": ({"A": pins(5), "B": pins(5.3)}, [wire("A", 5), wire("B", 5.3)], [], [], "spacing"),
+    "open": ({"A": pins(5), "B": pins(8)}, [wire("A", 5, x1=6.0), wire("B", 8)], [], [], "opens"),
+    "width": ({"A": pins(5), "B": pins(8)}, [("A", "M1", (2, 4.95, 10, 5.05)), wire("B", 8)], [], [], "width"),
+    "off_die": ({"A": pins(5), "B": pins(8)}, [wire("A", 5), wire("B", 8, x1=20.5)], [], [], "off_die"),
+    "enclosure": ({"A": pins(5), "B": pins(8)}, [wire("A", 5), wire("B", 8), ("A", "M1", (5.85, 4.85, 6.15, 5.15))],
+                  [], [("A", (5.9, 4.9, 6.1, 5.1))], "enclosure"),
+    "min_area": ({"A": pins(5, layer="M2"), "B": pins(8)},
+                 [wire("A", 5, layer="M2"), wire("B", 8), ("A", "M1", (5.85, 4.85, 6.15, 5.15))],
+                 [], [("A", (5.9, 4.9, 6.1, 5.1))], "min_area"),
+    "end_of_line": ({"A": pins(5), "B": [("M1", (10.3, 3.0, 10.5, 3.2)), ("M1", (10.3, 6.8, 10.5, 7.0))]},
+                    [wire("A", 5), ("B", "M1", (10.3, 3.0, 10.5, 7.0))], [], [], "end_of_line"),
+    "cut_spacing": ({"A": pins(5, layer="M2"), "B": pins(5.4, layer="M2")},
+                    [wire("A", 5, layer="M2"), wire("B", 5.4, layer="M2", x0=2.0, x1=12.0),
+                     ("A", "M1", (5.0, 4.85, 7.0, 5.15)), ("B", "M1", (5.0, 5.25, 7.0, 5.55))],
+                    [], [("A", (5.9, 4.9, 6.1, 5.1)), ("B", (5.9, 5.3, 6.1, 5.5))], "cut_spacing"),
+    "spacing_round": ({"A": pins(5), "B": pins(5.35)}, [],
+                      [("A", "M1", [(2.1, 5), (9.9, 5)]), ("B", "M1", [(2.1, 5.35), (9.9, 5.35)])], [], "spacing"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SEEDED))
+def test_seeded_violation_found_by_both(tmp_path, case):
+    nets, boxes, paths, cuts, kind = SEEDED[case]
+    d = design(nets)
+    a, b = both(d, layout(tmp_path / f"{case}.gds", d, boxes, paths, cuts))
+    assert keys(a)[kind], a.summary()
+    assert keys(b)[kind], b.summary()
+    assert differences(a, b) == [], (a.summary(), b.summary())
+
+
+def test_eol_is_not_plain_spacing(tmp_path):
+    """The line end 0.3 um from B: legal by the spacing (0.2), not by the EOL rule (0.4);
+    moved 0.45 um away it is legal; B beside the end, more than `within` off it, is legal."""
+    for gap, bad in ((0.3, True), (0.45, False)):
+        nets = {"A": pins(5), "B": [("M1", (10 + gap, 3.0, 10.2 + gap, 3.2)), ("M1", (10 + gap, 6.8, 10.2 + gap, 7.0))]}
+        d = design(nets)
+        a, b = both(d, layout(tmp_path / f"g{gap}.gds", d, [wire("A", 5), ("B", "M1", (10 + gap, 3.0, 10.2 + gap, 7.0))]))
+        assert bool(a.end_of_line) == bad and bool(b.end_of_line) == bad, (gap, a.summary(), b.summary())
+        assert not a.spacing and not b.spacing
+
+
+def test_obstacle_spacing_agrees(tmp_path):
+    from shapely.geometry import box
+    d = design({"A": pins(5), "B": pins(8)}, obstacles=[Obstacle(box(4, 5.2, 6, 6), "M1", "obstacles[0]")])
+    a, b = both(d, layout(tmp_path / "o.gds", d, boxes=[wire("A", 5), wire("B", 8)]))
+    assert keys(a)["spacing"] == {(frozenset({"A", "<obstacle obstacles[0]>"}), "M1")}
+    assert differences(a, b) == [], (a.summary(), b.summary())
+
+
+# --------------------------------------------------------------------------- routed designs
+
+
+def _route_and_compare(d, tmp_path) -> list[str]:
+    result = er.route(d)
+    files = er.write_all(result, tmp_path, formats=("gds", "def"))
+    failed = [n.name for n in result.failed]
+    out = []
+    native_gds = er.check_gds(d, files["gds"], failed_nets=failed)
+    ours_gds = klayout_check(d, files["gds"], failed_nets=failed)
+    out += [f"GDS {x}" for x in differences(native_gds, ours_gds)]
+    native_def = er.check_def(d, files["def"], [files["lef"]], failed_nets=failed)
+    ours_def = klayout_check(d, files["def"], [files["lef"]], failed_nets=failed)
+    out += [f"DEF {x}" for x in differences(native_def, ours_def)]
+    assert ours_gds.ok and ours_def.ok, (ours_gds.summary(), ours_def.summary())
+    return out
+
+
+@pytest.mark.parametrize("name", ["tiny", "board2", "tech3", "macro"])
+def test_engines_agree_on_examples(tmp_path, name):
+    d = er.load_design(ROOT / "designs" / f"{name}.json")
+    assert _route_and_compare(d, tmp_path) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_engines_agree_on_fuzzed(tmp_path, seed):
+    from designgen import random_design
+    d = er.load_design(random_design(seed=seed, size=(30, 40), max_nets=12, per_layer=True))
+    assert _route_and_compare(d, tmp_path) == []
+
+
+WATCHDOG = Path("/work/shared/designs-real/watchdog")
+if not WATCHDOG.is_dir():
+    WATCHDOG = ROOT.parent / "shared" / "designs-real" / "watchdog"
+
+
+@pytest.mark.skipif(shutil.which("qrouter") is None or not WATCHDOG.is_dir(),
+                    reason="needs qrouter and ../shared/designs-real/watchdog")
+def test_engines_agree_on_qrouter_watchdog(tmp_path):
+    for f in ("Watchdog_unroute.def", "osu018_stdcells.lef"):
+        shutil.copy(WATCHDOG / f, tmp_path / f)
+    (tmp_path / "route.cfg").write_text("lef osu018_stdcells.lef\nnum_layers 6\nvia_stack 1\n")
+    (tmp_path / "run.tcl").write_text("read_config route.cfg\nread_def Watchdog_unroute.def\nstage1\n"
+                                      "stage2 effort 100\nwrite_def Watchdog_qr.def\nquit\n")
+    subprocess.run(["qrouter", "-nog", "-noc", "-s", "run.tcl"], cwd=tmp_path, capture_output=True, timeout=300)
+    routed = tmp_path / "Watchdog_qr.def"
+    if not routed.is_file():
+        pytest.skip("qrouter did not write a routed DEF")
+    lef = [tmp_path / "osu018_stdcells.lef"]
+    d = er.load_def(tmp_path / "Watchdog_unroute.def", lef)
+    native = er.check_def(d, routed, lef)
+    ours = klayout_check(d, routed, lef)
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+
+
+# --------------------------------------------------------------------------- the rules in the model
+
+
+def test_design_json_min_area_and_eol():
+    base = {"name": "t", "die": [0, 0, 10, 10], "grid": {"pitch": 1.0}, "rules": {"wire_width": 0.4, "spacing": 0.4},
+            "nets": [{"name": "a", "pins": [{"at": [1.5, 1.5]}, {"at": [5.5, 5.5]}]}]}
+    d = er.load_design({**base, "layers": [{"name": "M1", "gds": [10, 0], "min_area": 0.5,
+                                             "end_of_line": {"spacing": 0.4, "width": 0.25, "within": 0.05}}]})
+    assert d.layers[0].min_area == 0.5 and d.layers[0].end_of_line == EndOfLine(0.4, 0.25, 0.05)
+    nm = er.load_design({**base, "units": "nm", "die": [0, 0, 10000, 10000], "grid": {"pitch": 1000},
+                         "rules": {"wire_width": 400, "spacing": 400},
+                         "nets": [{"name": "a", "pins": [{"at": [1500, 1500]}, {"at": [5500, 5500]}]}],
+                         "layers": [{"name": "M1", "gds": [10, 0], "min_area": 500000,
+                                     "end_of_line": {"spacing": 400, "width": 250}}]})
+    assert nm.layers[0].min_area == pytest.approx(0.5)
+    assert nm.layers[0].end_of_line == EndOfLine(0.4, 0.25, 0.0)
+    for bad, where in (({"min_area": -1}, "layers[0].min_area"), ({"end_of_line": {"spacing": 0.4}},
+                                                                    "layers[0].end_of_line.width")):
+        with pytest.raises(er.DesignError) as exc:
+            er.load_design({**base, "layers": [{"name": "M1", "gds": [10, 0], **bad}]})
+        assert str(exc.value).startswith(where)
+
+
+REAL = Path("/work/shared/designs-real")
+if not REAL.is_dir():
+    REAL = ROOT.parent / "shared" / "designs-real"
+
+
+@pytest.mark.skipif(not (REAL / "ispd18_test1").is_dir(), reason="needs ../shared/designs-real")
+def test_lef_area_and_endofline_are_read():
+    from era_route.lefdef import parse_lef_tech
+    f = REAL / "ispd18_test1" / "ispd18_test1.input.lef"
+    layers = {ly.name: ly for ly in parse_lef_tech([(str(f), f.read_text())]).layers}
+    assert layers["Metal1"].min_area == 0.02 and layers["Metal1"].end_of_line == (0.09, 0.09, 0.025)
+    assert layers["Metal2"].end_of_line == (0.1, 0.1, 0.035)
+    assert layers["Metal1"].spacing == 0.06  # the EOL rule is not the layer's minimum spacing
+    f = REAL / "gcd_sky130" / "sky130hs.tlef"
+    layers = {ly.name: ly for ly in parse_lef_tech([(str(f), f.read_text())]).layers}
+    assert layers["met3"].min_area == 0.24 and layers["met3"].end_of_line is None
+
+
+def test_cli_engine(tmp_path):
+    from typer.testing import CliRunner
+
+    from era_route.cli import app
+    nets, boxes, paths, cuts, _ = SEEDED["end_of_line"]
+    d = design(nets)
+    gds = layout(tmp_path / "e.gds", d, boxes, paths, cuts)
+    # the design as JSON for the command line
+    import json
+    spec = {"name": "top", "die": [0, 0, 20, 20], "grid": {"pitch": 0.5, "origin": [0, 0]},
+            "rules": {"wire_width": W, "spacing": S},
+            "layers": [{"name": "M1", "gds": [10, 0], "min_area": 0.5,
+                        "end_of_line": {"spacing": 0.4, "width": 0.25, "within": 0.05}},
+                       {"name": "M2", "gds": [20, 0]}],
+            "vias": [{"name": "V12", "gds": [15, 0], "size": 0.3, "cut_spacing": 0.3}],
+            "nets": [{"name": n, "pins": [{"rect": list(r), "layer": l} for l, r in p]} for n, p in nets.items()]}
+    (tmp_path / "e.json").write_text(json.dumps(spec))
+    runner = CliRunner()
+    for engine in ("native", "klayout", "both"):
+        res = runner.invoke(app, ["check", str(tmp_path / "e.json"), str(gds), "--engine", engine])
+        assert res.exit_code == 3, res.output
+        assert "end-of-line" in res.output
+    res = runner.invoke(app, ["check", str(tmp_path / "e.json"), str(gds), "--engine", "drc"])
+    assert res.exit_code == 2 and "--engine" in res.output
