@@ -370,6 +370,8 @@ def check_command(
         None, "--rdb", help="Write the violations as a KLayout report database here "
                             "[default: ROUTED.lyrdb beside the layout, e.g. out.gds.lyrdb]."),
     no_rdb: bool = typer.Option(False, "--no-rdb", help="Write no report database."),
+    engine: str = typer.Option("native", "--engine", help="native (Shapely), klayout (KLayout's DRC engine, "
+                               "era_route.drc) or both (each report; violations if either finds any)."),
 ) -> None:
     """Check ROUTED against DESIGN for opens, shorts, spacing, width, enclosure, cut spacing,
     off-die copper and unnamed shapes; write the violations for KLayout's marker browser.
@@ -377,14 +379,18 @@ def check_command(
     The checker shares no code with the router: it reads the layout back with KLayout and
     rebuilds the copper with Shapely.
     """
-    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit, cell, rdb, no_rdb))
+    _guard(f"checking {routed}", lambda: _check(design, routed, lef or [], report_file, limit, cell, rdb, no_rdb,
+                                                engine))
 
 
 def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None, limit: int,
-           cell: str | None = None, rdb: Path | None = None, no_rdb: bool = False) -> None:
+           cell: str | None = None, rdb: Path | None = None, no_rdb: bool = False, engine: str = "native") -> None:
     import json
 
     import era_route as er
+
+    if engine not in ("native", "klayout", "both"):
+        _fail(f"--engine: expected native, klayout or both, got {engine!r}")
 
     model = _load(design, lef if design.suffix.lower() == ".def" else None)  # a DEF design: the same LEFs
     if not routed.is_file():
@@ -413,25 +419,34 @@ def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None
             _fail(f"--rdb {rdb_path}: a KLayout report database is named *.lyrdb")
         if rdb_path.is_dir() or not rdb_path.parent.is_dir():
             _fail(f"--rdb {rdb_path}: " + ("is a directory" if rdb_path.is_dir() else "its folder does not exist"))
+    reports = []
     try:
-        if is_def:
-            report = er.check_def(model, routed, lefs, failed_nets=failed)
-        else:
-            report = er.check_gds(model, routed, failed_nets=failed, cell=cell)
+        if engine in ("native", "both"):
+            if is_def:
+                reports.append(("native", er.check_def(model, routed, lefs, failed_nets=failed)))
+            else:
+                reports.append(("native", er.check_gds(model, routed, failed_nets=failed, cell=cell)))
+        if engine in ("klayout", "both"):
+            from era_route.drc import klayout_check
+
+            reports.append(("klayout", klayout_check(model, routed, lefs, failed_nets=failed, cell=cell)))
     except er.CheckError as exc:
         _fail(f"{routed}: {exc}")
     except RuntimeError as exc:  # KLayout's reader: the file is not what its name says
         _fail(f"{routed}: cannot read it: {str(exc).splitlines()[0]}")
-    typer.echo(report.summary(limit=limit))
+    for name, report in reports:
+        typer.echo((f"{name} " if engine == "both" else "") + report.summary(limit=limit))
     if rdb_path is not None:
         from era_route.rdb import write_rdb
 
-        try:
-            write_rdb(report, rdb_path, source=routed.name)
-            typer.echo(f"wrote {rdb_path}")
-        except OSError as exc:
-            typer.echo(f"era-route: warning: --rdb {rdb_path}: cannot write it: {exc.strerror or exc}", err=True)
-    if not report.ok:
+        for name, report in reports:  # with both engines, the KLayout one's beside: ROUTED.klayout.lyrdb
+            path = rdb_path if name == reports[0][0] else rdb_path.with_name(rdb_path.stem + ".klayout.lyrdb")
+            try:
+                write_rdb(report, path, source=routed.name)
+                typer.echo(f"wrote {path}")
+            except OSError as exc:
+                typer.echo(f"era-route: warning: --rdb {path}: cannot write it: {exc.strerror or exc}", err=True)
+    if not all(report.ok for _, report in reports):
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 
