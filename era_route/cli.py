@@ -139,6 +139,12 @@ def route_command(
         10.0, "--ripup-effort", help="Rip-up expands at most this many times the nodes of the first pass "
                                      "(0 = no limit)."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
+    global_route: bool = typer.Option(
+        False, "--global-route", help="Route every net on GCells first and search each net in its corridor "
+                                      "first; writes the guides as <name>.guide (ISPD 2018 format)."),
+    guide: Optional[Path] = typer.Option(
+        None, "--guide", help="Route guides of another tool (ISPD 2018 / OpenROAD format): search each net "
+                              "in its guide first."),
     formats: str = typer.Option("gds,def,json,svg", "--formats",
                                 help="Comma-separated: gds (with its KLayout .lyp), def, json, svg, png "
                                      "(the die drawn by KLayout)."),
@@ -161,8 +167,12 @@ def route_command(
         _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
     if not (ripup_effort >= 0) or ripup_effort == float("inf"):
         _fail(f"--ripup-effort must be a number >= 0, got {ripup_effort}")
+    if guide is not None and global_route:
+        _fail("--guide and --global-route exclude each other (a guide file is a global route)")
+    if guide is not None and not guide.is_file():
+        _fail(f"--guide {guide}: no such file")
     route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup,
-                      ripup_effort=ripup_effort or None)
+                      ripup_effort=ripup_effort or None, guides="global" if global_route else guide)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
                                                lef, layers, route_opts, wiring))
 
@@ -236,6 +246,13 @@ def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorith
                   phases: _Phases) -> None:
     import era_route as er
 
+    if isinstance((route_opts or {}).get("guides"), Path):
+        from era_route.guides import read_guides
+
+        try:
+            route_opts = dict(route_opts, guides=read_guides(route_opts["guides"], model))
+        except er.DesignError as exc:  # names the file and line
+            _fail(str(exc) if str(exc).startswith("--guide") else f"--guide {exc}")
     out_dir = out if out is not None else Path.cwd() / f"{model.name}_routed"
     try:
         er.check_grid_size(model, max_nodes)

@@ -98,6 +98,9 @@ class RoutingResult:
     seed: int | None = None  # the seed of order "random"
     cleanup: bool = True  # whether the clean-up pass shortened the paths (route()'s default)
     ripup: RipupSummary = field(default_factory=RipupSummary)
+    guides: dict | None = None  # the global route's guides (net -> [(layer, x1, y1, x2, y2)], DEF units)
+    # with guides: (connections found in their corridor, connections searched beyond it)
+    corridor_searches: tuple[int, int] | None = None
 
     @property
     def failed(self) -> list[NetResult]:

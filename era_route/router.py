@@ -182,6 +182,47 @@ class _Fence:
             self.blocked[s] = old
 
 
+def _all_layers(boxes: list, layers: int) -> list:
+    """A corridor's boxes on every layer: the global route says where a net runs, the
+    detailed search chooses the layers (45-degree moves and vias change what fits)."""
+    planar = sorted({b[1:] for b in boxes})
+    return [(lay, *b) for lay in range(layers) for b in planar]
+
+
+class _Corridor:
+    """Blocks, for the duration of a `with`, every node of the corridor's bounding box that
+    lies outside its boxes (layer, r0, c0, r1, c1), and fences the bounding box: a search
+    inside then stays in the corridor. `ok` is False (and nothing changes) when one of the
+    `needed` nodes lies outside the corridor."""
+
+    def __init__(self, blocked: np.ndarray, boxes: list, needed: np.ndarray) -> None:
+        b = np.array(boxes, dtype=np.int64)
+        self.blocked = blocked
+        self.r0, self.c0 = int(b[:, 1].min()), int(b[:, 2].min())
+        self.r1, self.c1 = int(b[:, 3].max()), int(b[:, 4].max())
+        L = blocked.shape[0]
+        self.mask = np.zeros((L, self.r1 - self.r0, self.c1 - self.c0), dtype=bool)
+        for lay, r0, c0, r1, c1 in boxes:
+            self.mask[lay, r0 - self.r0:r1 - self.r0, c0 - self.c0:c1 - self.c0] = True
+        r, c = needed[:, 1] - self.r0, needed[:, 2] - self.c0
+        inside = (r >= 0) & (r < self.mask.shape[1]) & (c >= 0) & (c < self.mask.shape[2])
+        self.ok = bool(inside.all()) and bool(self.mask[needed[:, 0], r, c].all())
+        self.fence = _Fence(blocked, self.r0, self.r1, self.c0, self.c1)
+
+    def __enter__(self) -> "_Corridor":
+        if self.ok:
+            view = self.blocked[:, self.r0:self.r1, self.c0:self.c1]
+            self.saved = view.copy()
+            view |= ~self.mask
+            self.fence.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.ok:
+            self.fence.__exit__(*exc)
+            self.blocked[:, self.r0:self.r1, self.c0:self.c1] = self.saved
+
+
 class Router:
     """Routes one design; `route()` is the public entry point."""
 
@@ -201,6 +242,9 @@ class Router:
         self.bounded = bounded
         self.window_searches = [0] * (len(WINDOW_MARGINS) + 1)  # searches that ended in each window
         self.walled_in = 0  # searches that failed because the goal is walled in (see _find)
+        self.corridors: list[list] | None = None  # per net, its corridor's node boxes (global route)
+        self._corridor: list | None = None  # the routing net's, while it routes
+        self.corridor_searches = [0, 0]  # connections found in their corridor, and not
         self.timings: dict[str, float] = {}
 
         t0 = time.perf_counter()
@@ -288,6 +332,31 @@ class Router:
             self._halo_forb[i] = np.union1d(self._halo_forb[i], uf)
         else:
             self._halo_forb.append(uf)
+
+    def use_guides(self, guides: "str | dict") -> dict | None:
+        """Give every net a corridor (see `_find`): from this design's own global route
+        (`guides="global"`; returns its guides, ISPD 2018 form) or from guides read from a
+        file (returns None). A net without guides gets no corridor."""
+        from . import groute
+        from .guides import guide_boxes, route_guides
+
+        margin = max(groute.track_nodes(self.tech, self.grid.pitch)) if self.tech.layers else 1
+        if guides == "global":
+            t0 = time.perf_counter()
+            # capacities from the grid as every net sees it: obstacles and all the pins' reservations
+            gr = groute.route_design(self.design, self.searcher.blocked, self.searcher.forbidden, grid=self.grid,
+                                     pins=[[site.nodes for site in sites] for sites in self.sites],
+                                     via_cost=self.design.rules.via_cost)
+            self.corridors = [_all_layers(gr.corridor(i, margin), len(self.tech.layers))
+                              for i in range(len(self.design.nets))]
+            self.timings["global_route"] = time.perf_counter() - t0
+            self.global_stats = gr.stats
+            return route_guides(gr, self.design)
+        if not isinstance(guides, dict):
+            raise ValueError(f"guides must be 'global' or a dict of guides, got {guides!r}")
+        self.corridors = [_all_layers(guide_boxes(self.design, self.grid, guides.get(net.name, []), margin),
+                                      len(self.tech.layers)) or None for net in self.design.nets]
+        return None
 
     def _walled_in_sites(self) -> list[tuple[int, int]]:
         """(net, pin) of the pin sites whose entry nodes are all walled in: no move out of
@@ -458,9 +527,11 @@ class Router:
             return res
 
         self._release(i, True)
+        self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
             paths, expanded, reason = self._grow_tree(net, sites)
         finally:
+            self._corridor = None
             self._release(i, False)
         res.expanded = expanded
         self.total_expanded += expanded
@@ -658,6 +729,15 @@ class Router:
         that is walled in is recognised at the cost of its pocket (`_walled_in`)."""
         L, R, C = self.shape
         expanded = 0
+        if self._corridor and searcher is self.searcher:  # the net's global-route corridor first
+            with _Corridor(searcher.blocked, self._corridor, np.vstack([tree, goal[None]])) as fence:
+                if fence.ok:
+                    path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+                    expanded += path.expanded
+                    if path.found:
+                        self.corridor_searches[0] += 1
+                        return path, expanded
+            self.corridor_searches[1] += 1
         if self.bounded:
             lo = np.minimum(tree[:, 1:].min(axis=0), goal[1:])
             hi = np.maximum(tree[:, 1:].max(axis=0), goal[1:]) + 1
@@ -745,7 +825,8 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
           max_nodes: int | None = None, seed: int | None = None, ripup: bool = True,
           ripup_passes: int = 3, ripup_time_s: float | None = None, ripup_effort: float | None = RIPUP_EFFORT,
           cleanup: bool = True, bounded: bool = True,
-          phase: Callable[[str, int, int], None] | None = None) -> RoutingResult:
+          phase: Callable[[str, int, int], None] | None = None,
+          guides: "str | dict | None" = None) -> RoutingResult:
     """Route every net of `design`; failed nets are reported (with the reason: no path at
     all, or the routed nets in the way), not raised.
 
@@ -763,6 +844,11 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     its failed nets, the final diagnosis).
     A grid of more than `max_nodes` nodes (default: what fits in the available memory) is
     refused with `ResourceLimitError` before anything is allocated.
+    guides: None (no global route), "global" (route every net on GCells first,
+    `era_route.groute`, and search each net in its corridor first; the result's `guides`
+    then holds them in the ISPD 2018 form), or guides as `era_route.guides.read_guides`
+    returns them (another tool's global route), used the same way. A connection not found
+    in its corridor is searched as without guides.
     """
     if isinstance(ripup_passes, bool) or not isinstance(ripup_passes, (int, np.integer)) or ripup_passes < 0:
         raise ValueError(f"ripup_passes must be an int >= 0, got {ripup_passes!r}")
@@ -784,6 +870,11 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         phase("rasterising", 0, 0)
     router = Router(design, algorithm=algorithm, order=order, corner_cutting=corner_cutting, seed=seed,
                     cleanup=cleanup, bounded=bounded)
+    written_guides = None
+    if guides is not None:
+        if phase is not None:
+            phase("global route" if guides == "global" else "reading guides", 0, 0)
+        written_guides = router.use_guides(guides)
     t0 = time.perf_counter()
     total = len(router.order_idx)
     for n, i in enumerate(router.order_idx):
@@ -812,4 +903,5 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     return RoutingResult(design=design, nets=[router.results[i] for i in router.order_idx],
                          algorithm=algorithm, order=order, timings=dict(router.timings),
                          seed=(0 if seed is None else int(seed)) if order == "random" else None,
-                         cleanup=router.cleanup, ripup=stats)
+                         cleanup=router.cleanup, ripup=stats, guides=written_guides,
+                         corridor_searches=tuple(router.corridor_searches) if guides is not None else None)

@@ -3,7 +3,7 @@
 `write_all(result, out_dir)` writes `<name>.gds` + `<name>.lyp` (KLayout layer properties),
 `<name>.def` + `<name>.lef`, `<name>.report.json` + `<name>.timings.json`, `<name>.svg` and,
 when asked (`png`, or with `svg` for a design of more than `PNG_AUTO_NETS` nets), `<name>.png`
-drawn by KLayout (name = design name, characters other than letters, digits, '_', '-', '.'
+drawn by KLayout, and with the DEF the global route's `<name>.guide` when one ran (name = design name, characters other than letters, digits, '_', '-', '.'
 replaced by '_') and returns them by format.
 """
 
@@ -90,4 +90,8 @@ def write_all(
             written["svg"] = write_svg(result, out / f"{name}.svg")
         elif fmt == "png":
             written["png"] = write_png(result, out / f"{name}.png")
+    if result.guides is not None and "def" in wanted:  # the global route, as route guides (ISPD 2018)
+        from ..guides import write_guides
+
+        written["guide"] = write_guides(out / f"{name}.guide", result.design, result.guides)
     return written

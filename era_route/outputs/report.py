@@ -105,6 +105,10 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
         },
         "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
     }
+    if result.corridor_searches is not None:  # routed with guides
+        out["guides"] = {"from": "global route" if result.guides is not None else "file",
+                         "found_in_corridor": result.corridor_searches[0],
+                         "searched_beyond": result.corridor_searches[1]}
     if timings:
         out["timings"] = {k: _f(v) for k, v in result.timings.items()}
     out["nets"] = nets
