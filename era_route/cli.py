@@ -85,7 +85,8 @@ def _guard(what: str, body: Callable[[], None]) -> None:
               "(please report it with the design)", EXIT_INTERNAL)
 
 
-def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None, wiring: str | None = None):
+def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None, wiring: str | None = None,
+          wrong_way_cost: int | None = None):
     import era_route as er
 
     if design.suffix.lower() == ".def" or lef:  # a placed LEF/DEF design (docs/lefdef.md)
@@ -96,7 +97,8 @@ def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None
         chosen = None if layers is None else (int(layers) if layers.strip().isdigit()
                                               else [x.strip() for x in layers.split(",") if x.strip()])
         try:
-            model = er.load_def(design, lef, layers=chosen, **({"wiring": wiring} if wiring else {}))
+            model = er.load_def(design, lef, layers=chosen, wrong_way_cost=wrong_way_cost,
+                                **({"wiring": wiring} if wiring else {}))
         except er.DesignError as exc:
             _fail(f"{design}: {exc}")
         except OSError as exc:
@@ -108,6 +110,8 @@ def _load(design: Path, lef: list[Path] | None = None, layers: str | None = None
         _fail("--layers is for a DEF design (DESIGN.def with --lef)")
     if wiring is not None:
         _fail("--wiring is for a DEF design (DESIGN.def with --lef)")
+    if wrong_way_cost is not None:
+        _fail("--wrong-way-cost is for a DEF design (a design file sets layers[i].wrong_way_cost)")
     try:
         return er.load_design(design)
     except er.DesignError as exc:
@@ -161,6 +165,9 @@ def route_command(
     wiring: Optional[str] = typer.Option(
         None, "--wiring", help="For DESIGN.def: octilinear (45-degree moves on every layer) or manhattan "
                                "(each layer its LEF preferred direction only) [default: octilinear]."),
+    wrong_way_cost: Optional[int] = typer.Option(
+        None, "--wrong-way-cost", help="For DESIGN.def: a move across a layer's LEF direction costs this many "
+                                       "times its length (with --wiring manhattan: allowed, not banned)."),
 ) -> None:
     """Route DESIGN and write GDS, DEF/LEF, a report and a picture into the output directory."""
     if ripup_passes < 0:
@@ -174,12 +181,12 @@ def route_command(
     route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup,
                       ripup_effort=ripup_effort or None, guides="global" if global_route else guide)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
-                                               lef, layers, route_opts, wiring))
+                                               lef, layers, route_opts, wiring, wrong_way_cost))
 
 
 def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: str, check: bool,
            max_nodes: int | None, quiet: bool, lef: list[Path] | None = None, layers: str | None = None,
-           route_opts: dict | None = None, wiring: str | None = None) -> None:
+           route_opts: dict | None = None, wiring: str | None = None, wrong_way_cost: int | None = None) -> None:
     import time
 
     import era_route as er
@@ -199,7 +206,7 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
     with _Phases(quiet) as phases:
         phases("importing" if design.suffix.lower() == ".def" else "loading", 0, 0)
         t0 = time.perf_counter()
-        model = _load(design, lef, layers, wiring)
+        model = _load(design, lef, layers, wiring, wrong_way_cost)
         t_load = time.perf_counter() - t0
         _route_loaded(model, design, out, t_load, algorithm, wanted, order, check, max_nodes, quiet, route_opts,
                       phases)

@@ -35,6 +35,8 @@ from .layout import LayoutFile
 from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin,
                     Rules, SpacingTable, ViaDef, ViaShape)
 
+MAX_WRONG_WAY_COST = 1000  # the weighted search's largest move multiplier
+
 __all__ = ["load_design", "FORMAT_VERSION", "DEFAULT_VIA_COST", "DEFAULT_LAYERS"]
 
 FORMAT_VERSION = 1
@@ -463,7 +465,7 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str], s: An
         path = f"layers[{i}]"
         d = _obj(item, path, ("name", "gds"),
                  ("directions", "width", "spacing", "direction", "spacing_table", "min_area",
-                  "end_of_line"), "a layer")
+                  "end_of_line", "wrong_way_cost"), "a layer")
         lname = _name(d["name"], f"{path}.name", "the layer name")
         if lname in seen:
             raise DesignError(f"{path}.name", f"duplicate layer name {lname!r} (also {seen[lname]})")
@@ -495,8 +497,18 @@ def _layers(value: Any, given: bool, gds_used: dict[tuple[int, int], str], s: An
         min_area = (s(s(_positive(d["min_area"], f"{path}.min_area", "the minimum area")))
                     if "min_area" in d else None)
         eol = _end_of_line(d["end_of_line"], f"{path}.end_of_line", s) if "end_of_line" in d else None
+        wrong = None
+        if "wrong_way_cost" in d:
+            wrong = d["wrong_way_cost"]
+            if isinstance(wrong, bool) or not isinstance(wrong, int) or not 1 <= wrong <= MAX_WRONG_WAY_COST:
+                raise DesignError(f"{path}.wrong_way_cost", f"expected an integer in 1..{MAX_WRONG_WAY_COST} "
+                                  f"(times the length of a move across the preferred direction), got {_describe(wrong)}")
+            if direction is None:
+                raise DesignError(f"{path}.wrong_way_cost", "needs the layer's preferred 'direction' "
+                                  "(\"horizontal\" or \"vertical\")")
         out.append(Layer(name=lname, gds=gds, directions=directions, width=width, spacing=spacing,
-                         direction=direction, spacing_table=table, min_area=min_area, end_of_line=eol))
+                         direction=direction, spacing_table=table, min_area=min_area, end_of_line=eol,
+                         wrong_way_cost=wrong))
     return tuple(out)
 
 

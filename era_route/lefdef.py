@@ -582,7 +582,7 @@ _key = unescape
 def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike], *,
              layers: int | Sequence[str] | None = None, pitch: float | None = None,
              via_cost: float = DEFAULT_VIA_COST, max_nodes: int = DEFAULT_MAX_NODES,
-             wiring: str = DEFAULT_WIRING) -> ImportedDesign:
+             wiring: str = DEFAULT_WIRING, wrong_way_cost: int | None = None) -> ImportedDesign:
     """Import a placed DEF with its LEF files (technology first, then cells).
 
     Every routing layer gets its own LEF WIDTH, minimum SPACING, SPACINGTABLE and DIRECTION;
@@ -597,6 +597,8 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
     (w + s) / 2; doubled until the grid has at most `max_nodes` nodes).
     wiring: "octilinear" (default: all eight moves on every layer) or "manhattan" (each
     layer its LEF preferred direction only, wrong-way banned).
+    wrong_way_cost: a move across a layer's LEF DIRECTION costs this many times its length
+    (`Layer.wrong_way_cost`; with "manhattan", such moves are then allowed, costed, not banned).
     Net names are kept as the DEF spells them (escapes included; `unescape` gives KLayout's
     reading). Raises `DesignError` for input that cannot be imported; everything imported only
     approximately is listed in `design.warnings`.
@@ -772,12 +774,17 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
             raise DesignError("--lef", f"routing layer {ly.name} has no SPACING (or SPACINGTABLE)")
     if wiring not in WIRING_MODES:
         raise DesignError("--wiring", f"expected one of {', '.join(WIRING_MODES)}, got {wiring!r}")
+    if wrong_way_cost is not None and (isinstance(wrong_way_cost, bool) or not isinstance(wrong_way_cost, int)
+                                       or not 1 <= wrong_way_cost <= 1000):
+        raise DesignError("--wrong-way-cost", f"expected an integer in 1..1000, got {wrong_way_cost!r}")
 
     model_layers = []
     for k, ly in enumerate(chosen):
         direction = {"HORIZONTAL": "horizontal", "VERTICAL": "vertical"}.get(ly.direction)
         if wiring == "octilinear":
             moves = "all"
+        elif wrong_way_cost is not None:  # manhattan, the wrong way costed
+            moves = "manhattan"
         else:  # manhattan: the preferred direction only (wrong-way banned); no DIRECTION: H and V
             moves = direction or "manhattan"
         table = None
@@ -787,7 +794,8 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         eol = EndOfLine(*ly.end_of_line) if ly.end_of_line is not None else None
         model_layers.append(Layer(name=ly.name, gds=(10 * (k + 1), 0), directions=moves, width=ly.width,
                                   spacing=ly.spacing, direction=direction, spacing_table=table,
-                                  min_area=ly.min_area or None, end_of_line=eol))
+                                  min_area=ly.min_area or None, end_of_line=eol,
+                                  wrong_way_cost=wrong_way_cost if direction is not None else None))
     w = max(ly.width for ly in chosen)  # Rules: the defaults, the widest (read through era_route.tech)
     s = max(ly.spacing for ly in chosen)
 

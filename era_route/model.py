@@ -70,6 +70,9 @@ class Layer:
     spacing_table: SpacingTable | None = None  # width-dependent spacing, if the design gives one
     min_area: float | None = None  # LEF AREA (um^2): every piece of merged copper at least this
     end_of_line: EndOfLine | None = None  # LEF SPACING ... ENDOFLINE ... WITHIN ...
+    # with a preferred `direction`: a move across it costs this many times its length (the
+    # router then searches with weighted A*); None: every allowed move costs its length
+    wrong_way_cost: int | None = None
 
 
 @dataclass(frozen=True)

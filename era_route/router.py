@@ -52,7 +52,7 @@ from . import ripup as ripup_mod
 from .result import NetResult, RipupSummary, RoutingResult
 from .wires import fill_geometry
 from .resources import check_grid_size
-from .search import ALGORITHMS, Searcher, warmup
+from .search import ALGORITHMS, MoveCosts, Searcher, warmup
 
 ORDERS = ("hpwl", "-hpwl", "name", "file", "pins", "constrained", "random")
 WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins"
@@ -69,6 +69,20 @@ RIPUP_EFFORT = 10.0
 RIPUP_FLOOR = 1000
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 SQRT2 = math.sqrt(2.0)
+
+
+def move_costs(tech: Tech) -> MoveCosts | None:
+    """The weighted search's move multipliers where some layer has a `wrong_way_cost` (a
+    move across its preferred direction costs that many times its length; every other move
+    its length, a via the design's via cost), else None (unit costs: ERA*)."""
+    if not any(ly.wrong_way_cost for ly in tech.layers):
+        return None
+    planar = []
+    for ly in tech.layers:
+        w = ly.wrong_way_cost or 1
+        planar.append((1, w, 1) if ly.direction == "horizontal" else (w, 1, 1) if ly.direction == "vertical"
+                      else (1, 1, 1))
+    return MoveCosts(tuple(planar))
 
 
 def _hpwl(net: Net) -> float:
@@ -258,6 +272,9 @@ class Router:
         L, R, C = self.grid.shape
         self.shape = (L, R, C)
         self.tech = Tech.of(design)
+        self.costs = move_costs(self.tech)
+        if self.costs is not None:  # a layer prices its wrong way: exact weighted A*, no clean-up
+            self.cleanup = False
         self.stencils = Stencils.of(self.tech, self.grid.pitch)
         self.searcher = Searcher(self.hard_blocked.copy(), corner_cutting=corner_cutting,
                                  via_cost=design.rules.via_cost,
@@ -732,7 +749,7 @@ class Router:
         if self._corridor and searcher is self.searcher:  # the net's global-route corridor first
             with _Corridor(searcher.blocked, self._corridor, np.vstack([tree, goal[None]])) as fence:
                 if fence.ok:
-                    path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+                    path = self._search(searcher, tree, goal)
                     expanded += path.expanded
                     if path.found:
                         self.corridor_searches[0] += 1
@@ -750,7 +767,7 @@ class Router:
                 if r0 == 0 and c0 == 0 and r1 == R and c1 == C:
                     break
                 with _Fence(searcher.blocked, r0, r1, c0, c1):
-                    path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+                    path = self._search(searcher, tree, goal)
                 expanded += path.expanded
                 if path.found:
                     self.window_searches[w] += 1
@@ -769,9 +786,17 @@ class Router:
                 if back.found:  # the same way, walked from the tree
                     self.window_searches[-1] += 1
                     return dataclasses.replace(back, cells=back.cells[::-1].copy()), expanded
-        path = searcher.find(tree, goal, algorithm=self.algorithm, cleanup=self.cleanup)
+        path = self._search(searcher, tree, goal)
         self.window_searches[-1] += 1
         return path, expanded + path.expanded
+
+    def _search(self, searcher: Searcher, start, goal, cap: int = 0, cleanup: bool | None = None):
+        """One query with the router's algorithm and clean-up, or, where a layer prices its
+        wrong way, the exact weighted A* with those costs."""
+        if self.costs is not None:
+            return searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs)
+        return searcher.find(start, goal, algorithm=self.algorithm, max_expansions=cap,
+                             cleanup=self.cleanup if cleanup is None else cleanup)
 
     def _from_goal(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray, cap: int, cleanup: bool):
         """A search from the goal to the tree's node nearest to it, of at most `cap`
@@ -781,7 +806,7 @@ class Router:
         is walled in so costs its pocket, where the windows and the whole grid would be
         searched in vain."""
         near = tree[int(np.argmin(np.abs(tree[:, 1:] - goal[1:]).max(axis=1)))]
-        back = searcher.find(goal, near, algorithm=self.algorithm, max_expansions=cap, cleanup=cleanup)
+        back = self._search(searcher, goal, near, cap, cleanup)
         if back.status == "unreachable":
             if searcher.discovered(tree).any():  # it met another tree node: no proof
                 return dataclasses.replace(back, status="limit")

@@ -42,6 +42,7 @@ class LayerTech:
     table: SpacingTable | None
     min_area: float | None = None  # checked, not yet honoured by the router
     end_of_line: EndOfLine | None = None  # checked, not yet honoured by the router
+    wrong_way_cost: int | None = None  # a move across `direction` costs this many times its length
 
     @property
     def half(self) -> float:
@@ -197,7 +198,7 @@ def _build(design: Design) -> Tech:
                     widest = max(widest, rect_width(vias[j].metal(i)))
             s = max(s, ly.spacing_table.spacing(widest))
         layers.append(LayerTech(i, ly.name, tuple(ly.gds), w, s, ly.directions, ly.direction,
-                                ly.spacing_table, ly.min_area, ly.end_of_line))
+                                ly.spacing_table, ly.min_area, ly.end_of_line, ly.wrong_way_cost))
     return Tech(tuple(layers), tuple(vias), float(r.via_cost))
 
 

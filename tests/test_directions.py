@@ -236,3 +236,51 @@ def test_macro_example_obeys_its_rules(tmp_path):
     assert [layer.directions for layer in des.layers] == ["all", "vertical", "horizontal"]
     assert pieces["M2"] and pieces["M3"]  # the restricted layers are used
     assert any(dx and dy for dx, dy in pieces["M1"])  # and M1 keeps its diagonals
+
+
+def _jog(wrong_way_cost):
+    """M1 horizontal, M2 vertical; the two pins of `n` on M1 one row apart, and M2 above
+    them blocked: the net needs one wrong-way step on M1 (a via pair is impossible)."""
+    m1 = {"name": "M1", "gds": [10, 0], "direction": "horizontal"}
+    m2 = {"name": "M2", "gds": [20, 0], "direction": "vertical"}
+    if wrong_way_cost is None:
+        m1["directions"], m2["directions"] = "horizontal", "vertical"
+    else:
+        m1["directions"] = m2["directions"] = "manhattan"
+        m1["wrong_way_cost"] = m2["wrong_way_cost"] = wrong_way_cost
+    return er.load_design({
+        "name": "jog", "die": [0, 0, 20, 12], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.3, "spacing": 0.3, "via_cost": 2.0},
+        "layers": [m1, m2], "vias": [{"name": "V1", "gds": [15, 0], "size": 0.3}],
+        "obstacles": [{"rect": [0, 0, 20, 12], "layer": "M2"}],
+        "nets": [{"name": "n", "pins": [{"at": [3.5, 5.5], "layer": "M1"}, {"at": [15.5, 6.5], "layer": "M1"}]}],
+    })
+
+
+def test_wrong_way_cost_allows_a_priced_jog(tmp_path):
+    banned = er.route(_jog(None)).nets[0]
+    assert banned.status == "failed" and "no path" in banned.reason
+    d = _jog(3)
+    res = er.route(d)
+    n = res.nets[0]
+    assert n.status == "routed" and n.vias == [] and res.cleanup is False
+    pieces = [(b[0] - a[0], b[1] - a[1]) for w in n.wires for a, b in zip(w.points, w.points[1:])]
+    assert sorted(abs(dx) + abs(dy) for dx, dy in pieces) == [1.0, 12.0]  # one jog across, the rest along
+    assert all(dx == 0 or dy == 0 for dx, dy in pieces)  # manhattan
+    # the weighted cost: 12 along, 1 across at 3
+    router_costs = er.router.move_costs(er.tech.Tech.of(d))
+    assert router_costs.planar == ((1, 3, 1), (3, 1, 1))
+    files = er.write_all(res, tmp_path, ["gds", "def"])
+    assert er.check_gds(d, files["gds"]).ok and er.check_def(d, files["def"], [files["lef"]]).ok
+
+
+def test_wrong_way_cost_is_validated():
+    raw = {"name": "w", "die": [0, 0, 10, 10], "grid": {"pitch": 1.0}, "rules": {"wire_width": 0.3, "spacing": 0.3},
+           "layers": [{"name": "M1", "gds": [10, 0], "wrong_way_cost": 3}],
+           "nets": [{"name": "n", "pins": [{"at": [1.5, 1.5]}, {"at": [8.5, 8.5]}]}]}
+    with pytest.raises(DesignError, match=r"^layers\[0\]\.wrong_way_cost: needs the layer's preferred 'direction'"):
+        er.load_design(raw)
+    for bad in (0, 2.5, True, 1001):
+        raw["layers"][0].update(direction="horizontal", wrong_way_cost=bad)
+        with pytest.raises(DesignError, match=r"^layers\[0\]\.wrong_way_cost: expected an integer in 1\.\.1000"):
+            er.load_design(raw)
