@@ -44,6 +44,7 @@ from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
+from .minarea import min_area_stubs
 from .pins import PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_site
 from .raster import Stencils, rasterise
 from .tech import Tech
@@ -547,6 +548,8 @@ class Router:
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
             paths, expanded, reason = self._grow_tree(net, sites)
+            if reason is None:  # pieces below their layer's minimum area grown by stubs
+                paths = paths + min_area_stubs(self, sites, paths)
         finally:
             self._corridor = None
             self._release(i, False)

@@ -1,0 +1,127 @@
+"""Minimum area (LEF `AREA`): a routed net's copper on a layer that has a minimum area is
+grown, where a piece of it is too small, by a stub of wire on the grid.
+
+The pieces that fall short are the via stacks (a via from below and one above at the same
+node: the layer holds only the two via pads) and short jogs between two vias. For each
+such piece, a straight stub of grid nodes is run out of one of its nodes, along the
+layer's preferred direction first, then the other ways, over nodes and moves the net may
+use (the router's grid, with the net's own pins released), until the piece reaches the
+area. The stub is one more path of the net: the router commits it, stamps its halo and
+writes it like any wire, so it keeps every spacing rule by construction. A piece that no
+stub can grow is left as it is (the checker then reports it).
+
+Areas are reckoned as the DEF draws the copper (wire segments with flat ends, via metal
+rectangles): the smaller reading, since the GDS ends a wire with half its width more.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, box
+
+from .grid import DIRS
+from .tech import shifted
+
+if TYPE_CHECKING:
+    from .pins import PinSite
+    from .router import Router
+
+MAX_STUB = 64  # nodes: the longest stub tried
+_MARGIN = 1.0 + 1e-6  # a piece must clear the area by a hair (the writers round to the nanometre)
+
+
+def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], layer: int):
+    """(polygon, node cells on `layer`) of each connected piece of the net's copper on `layer`."""
+    tech, g = router.tech, router.grid
+    w = tech.layers[layer].width
+    geoms, cells = [], []
+    for site in sites:  # pin copper on this layer joins the pieces it touches
+        from .pins import site_copper
+
+        for gm, centreline, lay in site_copper(router.design, site):
+            if lay == layer:
+                geoms.append(gm.buffer(w / 2.0, cap_style="flat") if centreline else gm)
+                cells.append(np.zeros((0, 3), dtype=np.int64))
+    for path in paths:
+        on = np.flatnonzero(path[:, 0] == layer)
+        if not len(on):
+            continue
+        splits = np.flatnonzero(np.diff(on) != 1) + 1
+        for run in np.split(on, splits):
+            rc = path[run]
+            xs, ys = g.xy(rc[:, 1], rc[:, 2])
+            parts = []
+            if len(rc) >= 2:
+                parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="flat",
+                                                                          join_style="mitre"))
+            for k, idx in enumerate(run):  # via metal where the path changes layer at this node
+                for nb in (idx - 1, idx + 1):
+                    if 0 <= nb < len(path) and path[nb, 0] != layer:
+                        lo = min(layer, int(path[nb, 0]))
+                        rect = tech.via(lo).metal(layer)
+                        parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
+            if parts:
+                geoms.append(shapely.union_all(parts))
+                cells.append(rc)
+    if not geoms:
+        return []
+    merged = shapely.union_all(geoms)
+    parts = list(merged.geoms) if hasattr(merged, "geoms") else [merged]
+    out = []
+    tree = shapely.STRtree(geoms)
+    for part in parts:
+        hit = tree.query(part, predicate="intersects")
+        own = [cells[k] for k in hit if len(cells[k])]
+        out.append((part, np.concatenate(own) if own else np.zeros((0, 3), dtype=np.int64)))
+    return out
+
+
+def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndarray]) -> list[np.ndarray]:
+    """Stubs (grid paths) that bring every piece of a net's copper up to its layer's minimum
+    area, where the grid leaves room; call with the net's pins released on the router's grid."""
+    tech = router.tech
+    layers = {int(lay) for p in paths for lay in np.unique(p[:, 0])}
+    need = [lay for lay in sorted(layers) if tech.layers[lay].min_area]
+    if not need or not any(len(np.unique(p[:, 0])) > 1 for p in paths):
+        return []  # no via: every piece touches a pin or is a wire of its own length
+    stubs: list[np.ndarray] = []
+    for lay in need:
+        lt = tech.layers[lay]
+        area = lt.min_area * _MARGIN
+        step_area = lt.width * router.grid.pitch
+        for part, cells in _pieces(router, sites, paths + stubs, lay):
+            if part.area >= area or not len(cells):
+                continue
+            k_need = int(np.ceil((area - part.area) / step_area))
+            if k_need > MAX_STUB:
+                continue
+            stub = _stub(router, cells, lay, k_need)
+            if stub is not None:
+                stubs.append(stub)
+    return stubs
+
+
+def _stub(router: "Router", cells: np.ndarray, lay: int, k: int) -> np.ndarray | None:
+    """A straight run of k moves out of one of `cells`, on free nodes and allowed moves;
+    along the layer's preferred direction first, then across it. None if there is none."""
+    blocked, forbidden = router.searcher.blocked, router.searcher.forbidden
+    _, R, C = router.shape
+    direction = router.tech.layers[lay].direction
+    order = [0, 4, 2, 6] if direction != "vertical" else [2, 6, 0, 4]  # planar moves: E, W / N, S
+    for move in order:
+        dr, dc = int(DIRS[move, 0]), int(DIRS[move, 1])
+        for r, c in sorted({(int(a), int(b)) for a, b in cells[:, 1:]}):
+            run = [(lay, r, c)]
+            for _ in range(k):
+                _, r0, c0 = run[-1]
+                r1, c1 = r0 + dr, c0 + dc
+                if not (0 <= r1 < R and 0 <= c1 < C) or blocked[lay, r1, c1] \
+                        or (int(forbidden[lay, r0, c0]) >> move) & 1:
+                    break
+                run.append((lay, r1, c1))
+            if len(run) == k + 1:
+                return np.array(run, dtype=np.int64)
+    return None
