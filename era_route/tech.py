@@ -40,7 +40,7 @@ class LayerTech:
     directions: str
     direction: str | None
     table: SpacingTable | None
-    min_area: float | None = None  # checked, not yet honoured by the router
+    min_area: float | None = None  # checked; the router grows short pieces (era_route.minarea)
     end_of_line: EndOfLine | None = None  # checked, not yet honoured by the router
     wrong_way_cost: int | None = None  # a move across `direction` costs this many times its length
 
