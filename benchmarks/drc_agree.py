@@ -1,9 +1,11 @@
 """Route N fuzzed designs and check each layout (GDS and DEF) with both engines.
 
-    python benchmarks/drc_agree.py [--n 200] [--seed 0]
+    python benchmarks/drc_agree.py [--n 200] [--seed 0] [--mutate]
 
 Prints one line per design that the native checker (era_route.check) and the KLayout engine
-(era_route.drc) disagree on, and a total; exit 1 if any disagree. Not part of pass/fail.
+(era_route.drc) disagree on, and a total; exit 1 if any disagree. With --mutate, each routed
+GDS is also checked with two of its shapes moved off the grid or deleted (tests/agree.py
+`mutate_gds`): seeded violations of every kind. Not part of pass/fail.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 import era_route as er  # noqa: E402
-from agree import differences  # noqa: E402
+from agree import differences, mutate_gds  # noqa: E402
 from designgen import random_design  # noqa: E402
 from era_route.drc import klayout_check  # noqa: E402
 
@@ -25,9 +27,11 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mutate", action="store_true", help="also check each GDS with two shapes moved or deleted")
     args = ap.parse_args()
     bad = 0
     dirty = 0
+    mutated_dirty = 0
     for k in range(args.seed, args.seed + args.n):
         d = er.load_design(random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2))
         result = er.route(d)
@@ -40,10 +44,17 @@ def main() -> int:
                 ours = klayout_check(d, files[kind.lower()], [files["lef"]], failed_nets=failed)
                 dirty += (not native.ok) + (not ours.ok)
                 rows += [f"{kind} {x}" for x in differences(native, ours)]
+            if args.mutate:
+                mutate_gds(files["gds"], Path(tmp) / "mutated.gds", k)
+                native = er.check_gds(d, Path(tmp) / "mutated.gds", failed_nets=failed)
+                ours = klayout_check(d, Path(tmp) / "mutated.gds", failed_nets=failed)
+                mutated_dirty += not native.ok
+                rows += [f"mutated GDS {x}" for x in differences(native, ours)]
         if rows:
             bad += 1
             print(f"seed {k}: " + "; ".join(rows))
-    print(f"{args.n} designs, {bad} with disagreements, {dirty} reports with violations")
+    print(f"{args.n} designs, {bad} with disagreements, {dirty} reports with violations"
+          + (f"; {mutated_dirty} of {args.n} mutated layouts with violations" if args.mutate else ""))
     return 1 if bad else 0
 
 

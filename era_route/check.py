@@ -54,7 +54,7 @@ Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own
    that a wire or via may end in its own net's pin where that pin lies across the die edge
    (its spine or centre, where off the die, inside the pin).
 
-`era_route.rdb.write_rdb` writes a report as a KLayout report database; docs/check.md lists
+`era_route.rdb.write_rdb` writes a report as a KLayout report database; docs/checking.md lists
 the rules checked and not checked.
 """
 
@@ -256,6 +256,14 @@ class CheckReport:
             out.append(("cut_spacing", f"cut spacing {v.net_a} / {v.net_b} ({v.via}): {v.distance:.4f} um < "
                         f"{v.required:g} um", at(v.location, max(v.required / 2, 0.05)),
                         sorted({v.net_a, v.net_b})))
+        for v in self.min_area:
+            out.append(("min_area", f"min-area {v.net} on {v.layer}: {v.area:.4f} um^2 < {v.required:g} um^2",
+                        at(v.location), [v.net]))
+        for v in self.end_of_line:
+            nets = [v.net] + ([] if v.other.startswith("<obstacle") else [v.other])
+            out.append(("end_of_line", f"end-of-line {v.net} / {v.other} on {v.layer}: {v.distance:.4f} um < "
+                        f"{v.required:g} um in front of the line end", at(v.location, max(v.required / 2, 0.05)),
+                        nets))
         for u in self.unknown:
             out.append(("unknown", f"{u.kind} on {u.layer} without a net property", [u.bbox], []))
         for m in self.malformed:

@@ -143,6 +143,9 @@ def route_command(
                                 help="Comma-separated: gds (with its KLayout .lyp), def, json, svg, png "
                                      "(the die drawn by KLayout)."),
     check: bool = typer.Option(False, "--check", help="Verify the written GDS (and DEF) with the independent checker."),
+    check_engine: str = typer.Option(
+        "native", "--check-engine", help="The checker --check runs: native (Shapely), klayout (KLayout's DRC "
+                                         "engine, era_route.drc) or both, as check --engine."),
     max_nodes: Optional[int] = typer.Option(
         None, "--max-nodes", help="Refuse grids with more nodes than this [default: what fits in 80% of "
                                   "the available memory]."),
@@ -164,12 +167,12 @@ def route_command(
     route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup,
                       ripup_effort=ripup_effort or None)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
-                                               lef, layers, route_opts, wiring))
+                                               lef, layers, route_opts, wiring, check_engine))
 
 
 def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: str, check: bool,
            max_nodes: int | None, quiet: bool, lef: list[Path] | None = None, layers: str | None = None,
-           route_opts: dict | None = None, wiring: str | None = None) -> None:
+           route_opts: dict | None = None, wiring: str | None = None, check_engine: str = "native") -> None:
     import time
 
     import era_route as er
@@ -184,6 +187,8 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
         _fail(f"--formats takes a comma-separated list of {', '.join(er.FORMATS)}, got {formats!r}")
     if check and "gds" not in wanted:
         _fail("--check reads the GDS back: add gds to --formats")
+    if check_engine not in ("native", "klayout", "both"):
+        _fail(f"--check-engine: expected native, klayout or both, got {check_engine!r}")
     _positive(max_nodes, "--max-nodes")
 
     with _Phases(quiet) as phases:
@@ -192,7 +197,7 @@ def _route(design: Path, out: Path | None, algorithm: str, order: str, formats: 
         model = _load(design, lef, layers, wiring)
         t_load = time.perf_counter() - t0
         _route_loaded(model, design, out, t_load, algorithm, wanted, order, check, max_nodes, quiet, route_opts,
-                      phases)
+                      phases, check_engine)
 
 
 class _Phases:
@@ -233,7 +238,7 @@ class _Phases:
 
 def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorithm: str, wanted: list[str],
                   order: str, check: bool, max_nodes: int | None, quiet: bool, route_opts: dict | None,
-                  phases: _Phases) -> None:
+                  phases: _Phases, check_engine: str = "native") -> None:
     import era_route as er
 
     out_dir = out if out is not None else Path.cwd() / f"{model.name}_routed"
@@ -251,7 +256,7 @@ def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorith
     created = _writable_dir(out_dir)
     try:
         _route_and_write(model, design, out_dir, t_load, algorithm, order, wanted, check, max_nodes, quiet,
-                         route_opts, phases)
+                         route_opts, phases, check_engine)
     except BaseException:
         _remove_if_empty(created)  # an interrupted or failed run leaves no empty folders behind
         raise
@@ -293,7 +298,7 @@ def _remove_if_empty(folders: list[Path]) -> None:
 
 def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorithm: str, order: str,
                      wanted: list[str], check: bool, max_nodes: int | None, quiet: bool,
-                     route_opts: dict | None, phases: _Phases) -> None:
+                     route_opts: dict | None, phases: _Phases, check_engine: str = "native") -> None:
     import time
 
     from rich.console import Console
@@ -317,16 +322,26 @@ def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorith
     except OSError as exc:
         _fail(f"-o {out_dir}: cannot write there: {exc.strerror or exc}")
 
-    reports = []
-    if check:  # every layout written, each read back on its own
+    reports = []  # (layout kind, engine, report)
+    if check:  # every layout written, each read back on its own, by each engine asked for
         failed_names = [n.name for n in result.failed]
-        phases("checking the GDS", 0, 0)
-        reports = [("GDS", er.check_gds(model, written["gds"], failed_nets=failed_names))]
         imported = getattr(model, "imported", None)  # a LEF/DEF design: its DEF reads with the input LEFs
         lefs = [written["lef"]] if "lef" in written else list(imported.lef_paths) if imported else []
-        if "def" in written and lefs:
-            phases("checking the DEF", 0, 0)
-            reports.append(("DEF", er.check_def(model, written["def"], lefs, failed_nets=failed_names)))
+        kinds = ["GDS"] + (["DEF"] if "def" in written and lefs else [])
+        engines = ["native", "klayout"] if check_engine == "both" else [check_engine]
+        for kind in kinds:
+            for engine in engines:
+                phases(f"checking the {kind}" + (f" ({engine})" if len(engines) > 1 else ""), 0, 0)
+                if engine == "native" and kind == "GDS":
+                    rep = er.check_gds(model, written["gds"], failed_nets=failed_names)
+                elif engine == "native":
+                    rep = er.check_def(model, written["def"], lefs, failed_nets=failed_names)
+                else:
+                    from era_route.drc import klayout_check
+
+                    rep = klayout_check(model, written[kind.lower()], lefs if kind == "DEF" else (),
+                                        failed_nets=failed_names)
+                reports.append((kind, engine, rep))
     phases.__exit__(None, None, None)  # the display ends before the summary prints
 
     if not quiet:
@@ -338,13 +353,16 @@ def _route_and_write(model, design: Path, out_dir: Path, t_load: float, algorith
     if check:
         from era_route.rdb import write_rdb
 
-        for kind, report in reports:
-            typer.echo(f"{kind} " + report.summary())
+        for kind, engine, report in reports:
+            both = check_engine == "both"
+            typer.echo(f"{kind} " + (f"{engine} " if both else "") + report.summary())
             checked = written[kind.lower()]
-            rdb_path = write_rdb(report, checked.with_name(checked.name + ".lyrdb"), source=checked.name)
+            # with both engines, the KLayout one's beside: <stem>.gds.klayout.lyrdb
+            suffix = ".klayout.lyrdb" if both and engine == "klayout" else ".lyrdb"
+            rdb_path = write_rdb(report, checked.with_name(checked.name + suffix), source=checked.name)
             if not quiet:
                 typer.echo(f"wrote {rdb_path}")
-        if not all(report.ok for _, report in reports):
+        if not all(report.ok for _, _, report in reports):
             raise typer.Exit(EXIT_CHECK_FAILED)
     if failed:
         if quiet:

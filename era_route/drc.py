@@ -2,7 +2,8 @@
 
 `era_route.check` rebuilds the copper with Shapely; this module does not use any of its
 geometry. It reads the layout with KLayout (GDS / OASIS, or a DEF through KLayout's
-LEF/DEF reader with a configuration of its own), flattens it, and runs the rules as
+LEF/DEF reader with a configuration of its own), draws it flat into a layout of its own, and
+runs the rules as
 `klayout.db` operations, the ones a KLayout DRC deck (``.drc``, Ruby) is made of:
 ``Region.width_check`` / ``space_check`` / ``separation_check`` with Euclidean metrics,
 booleans with property constraints (net-aware checks: copper carries its net as a user
@@ -13,14 +14,23 @@ interpreter); the same operations are made here from Python instead. What it sha
 `check`: the rules (`era_route.tech`, the design model) and the report types (`CheckReport`
 and its rows), so the CLI prints both the same way.
 
+Reading: a GDS / OASIS is read in its single top cell (or `cell`), each shape with the net
+of its GDS property 1 or of the nearest instance above it that has one (via cells), paths of
+any end style as their exact polygons, any dbu. A DEF is read through KLayout's LEF/DEF
+reader with the NETS routing and the SPECIALNETS routing of the design's signal nets (other
+special nets are the design's obstacles); a via belongs to the net whose routing statement
+places it, read from the DEF text with this module's own parser (`_def_via_owners`), also
+when it stands alone at one point; names that end in a backslash are replaced in a
+temporary copy first (`_def_placeholders`).
+
 Nets come from connectivity, not from the shapes alone: the design's pins are drawn into
 the layout as labelled shapes ("pins labelled by net"), every shape that carries a net name
-(GDS property 1, DEF net) gets a label, and ``LayoutToNetlist`` joins metal, pins and cuts
-(each cut layer to the metal below and above). A connected cluster labelled with two nets is
-a short; a net whose pins fall in two clusters is open; a cluster's copper (including a DEF
-via, which carries no name) is its net's for every other rule.
+gets a label, and ``LayoutToNetlist`` joins metal, pins and cuts (each cut layer to the metal
+below and above). A net whose pins fall in two clusters is open; a cluster labelled with
+several nets holds shorts, the pairs of them whose copper touches there; a cluster's copper
+(including a DEF via the text does not place) is its net's for every other rule.
 
-Rules, each with its layer's own values (``tol`` = 1 dbu = 0.001 um):
+Rules, each with its layer's own values (``tol`` = 0.001 um, at least 1 dbu):
 
 * width: a path no narrower than the layer's width, a box by its shorter side, any polygon
   by KLayout's width check (projection metrics);
@@ -29,7 +39,8 @@ Rules, each with its layer's own values (``tol`` = 1 dbu = 0.001 um):
   obstacles; pairs of design pins alone are not reported (the design's business);
 * via enclosure: each cut inside its net's copper on both of its layers;
 * cut spacing on each cut layer;
-* off-die: routed copper outside the die;
+* off-die: routed copper outside the die, except a piece whose spine (a wire), origin (a
+  via) or self lies, where off the die, in its own net's pin across the die edge;
 * minimum area (``min_area``) and end-of-line spacing (``end_of_line``), as `check` defines
   them (pieces of merged same-net copper; line ends are short edges turning outward by
   90 degrees or more at both corners).
@@ -38,8 +49,9 @@ Rules, each with its layer's own values (``tol`` = 1 dbu = 0.001 um):
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, NamedTuple, Sequence
 
 import klayout.db as db
 
@@ -54,6 +66,8 @@ __all__ = ["klayout_check_gds", "klayout_check_def", "klayout_check"]
 _PC = db.PropertyConstraint
 _EUCLID = db.Metrics.Euclidian
 _EOL_TURN = 89.99  # degrees
+TOL = 0.001  # um: the checks' tolerance (the GDS grid); at least 1 dbu
+AREA_TOL = 1e-6  # um^2
 
 
 def klayout_check(design: Design, path, lef_paths: Sequence = (), failed_nets: Iterable[str] = (),
@@ -65,66 +79,378 @@ def klayout_check(design: Design, path, lef_paths: Sequence = (), failed_nets: I
     return klayout_check_gds(design, path, failed_nets, cell=cell)
 
 
+class _Piece(NamedTuple):
+    """One shape of routed copper (or a cut), flat, in the engine's dbu."""
+
+    poly: db.Polygon
+    net: str | None  # as the layout names it; None: unnamed (a DEF via the text does not place)
+    kind: str  # "wire", "box", "polygon", "via"
+    anchor: db.Edges | db.Point | None = None  # where it is attached (spine, via origin); None: itself
+    via: int = -1  # the via instance it is part of
+    round_path: db.Path | None = None  # a round-ended path: its ends are made exact in the engine
+
+
+class _Read:
+    """What a reader hands the engine: pieces of copper per design layer, cuts per via pair,
+    the names of the via instances, and what it already found (unnamed shapes, width)."""
+
+    def __init__(self, design: Design, dbu: float, def_names: bool) -> None:
+        self.dbu = dbu
+        self.tech = Tech.of(design)
+        self.metal: list[list[_Piece]] = [[] for _ in design.layers]
+        self.cuts: dict[int, list[_Piece]] = {j: [] for j, v in enumerate(self.tech.vias) if v is not None}
+        self.via_names: list[str] = []
+        self.def_names = def_names
+        self.report = CheckReport()
+        self.tol = max(1, int(round(TOL / dbu)))
+
+    def add_metal(self, li: int, piece: _Piece, path_width: int | None = None) -> None:
+        """A piece of copper on design layer `li`, its width checked by the shape it is."""
+        self.metal[li].append(piece)
+        lt = self.tech.layers[li]
+        w = int(round(lt.width / self.dbu))
+        if path_width is not None:
+            got = path_width
+            at = piece.anchor.bbox().p1 if isinstance(piece.anchor, db.Edges) else piece.poly.bbox().center()
+        elif piece.poly.is_box():
+            b = piece.poly.bbox()
+            got, at = min(b.width(), b.height()), b.center()
+        else:
+            worst = None
+            for ep in db.Region(piece.poly).width_check(w - self.tol, False, db.Metrics.Projection).each():
+                if worst is None or ep.distance() < worst.distance():
+                    worst = ep
+            if worst is None:
+                return
+            got, at = worst.distance(), worst.bbox().center()
+        if got < w - self.tol:
+            self.report.width.append(Width(piece.net or "?", lt.name, got * self.dbu, lt.width,
+                                           (at.x * self.dbu, at.y * self.dbu)))
+
+    def unknown(self, layer: str, kind: str, box: db.Box) -> None:
+        d = self.dbu
+        self.report.unknown.append(Unknown(layer, kind, (box.left * d, box.bottom * d, box.right * d, box.top * d)))
+
+
 def klayout_check_gds(design: Design, gds_path, failed_nets: Iterable[str] = (), cell: str | None = None) -> CheckReport:
-    """Read a GDS written with era-route's layer conventions and check it with KLayout."""
+    """Read a routed GDS / OASIS drawn on the design's layers (copper named by GDS property 1
+    on the shape or on an instance above it) and check it with KLayout."""
     layout = db.Layout()
     layout.read(str(gds_path))
-    report = CheckReport()
     top = _top(layout, cell)
-    if top is None:
-        return report
-    tech = Tech.of(design)
-    metal = [[_find(layout, ly.gds)] for ly in tech.layers]
-    cuts = {j: [_find(layout, v.gds)] for j, v in enumerate(tech.vias) if v is not None}
-    return _Engine(design, layout, top, metal, cuts, report, named_cuts=True).run(failed_nets)
+    rd = _Read(design, layout.dbu, def_names=False)
+    tech = rd.tech
+    roles: dict[tuple[int, int], tuple[str, int]] = {}
+    for i, lt in enumerate(tech.layers):
+        L, D = lt.gds
+        for role, key in (("metal", (L, D)), ("pin", (L, D + 1)), ("obstacle", (L, D + 2))):
+            roles.setdefault(key, (role, i))
+    for j, v in enumerate(tech.vias):
+        if v is not None:
+            roles.setdefault(tuple(v.gds), ("cut", j))
+    # a box the size of a via's metal on its layer is that via's, attached at the via's origin
+    via_box: dict[tuple[int, tuple[int, int]], tuple[int, int]] = {}
+    for v in tech.vias:
+        if v is None:
+            continue
+        for li, r in ((v.lower, v.bottom), (v.upper, v.top)):
+            b = db.DBox(*r).to_itype(layout.dbu)
+            via_box.setdefault((li, (b.width(), b.height())), (b.left, b.bottom))
+    for lidx in layout.layer_indexes():
+        info = layout.get_info(lidx)
+        role = roles.get((info.layer, info.datatype))
+        if role is None or role[0] == "obstacle":
+            continue
+        kind, k = role
+        it = db.RecursiveShapeIterator(layout, top, lidx)
+        while not it.at_end():
+            shape, trans = it.shape(), it.trans()
+            net = shape.property(1)
+            for el in reversed(it.path()):  # a via cell's shapes take the net of its instance
+                if net is not None:
+                    break
+                net = el.inst().property(1)
+            it.next()
+            if shape.is_text() or not (shape.is_path() or shape.is_box() or shape.is_polygon()
+                                       or shape.is_simple_polygon()):
+                continue
+            poly = shape.polygon.transformed(trans)
+            net = None if net is None else str(net)
+            if kind == "pin":
+                if net is None:
+                    rd.unknown(f"{tech.layers[k].name} pins", "pin", poly.bbox())
+                continue
+            if kind == "cut":
+                if net is None:
+                    rd.unknown(f"via {tech.via(k).name}", "via", poly.bbox())
+                rd.cuts[k].append(_Piece(poly, net, "cut"))
+                continue
+            if net is None:
+                rd.unknown(tech.layers[k].name, _kind(shape), poly.bbox())
+            if shape.is_path():
+                path = shape.path.transformed(trans)
+                rd.add_metal(k, _Piece(poly, net, "wire", _spine(path), round_path=path if path.round else None),
+                             path_width=path.width)
+            elif shape.is_box() and trans.is_ortho():
+                b = poly.bbox()
+                off = via_box.get((k, (b.width(), b.height())))
+                origin = None if off is None else db.Point(b.left - off[0], b.bottom - off[1])
+                rd.add_metal(k, _Piece(poly, net, "box", origin))
+            else:
+                rd.add_metal(k, _Piece(poly, net, "polygon"))
+    engine = _Engine(design, rd)
+    engine.report.cell = top.name
+    return engine.run(failed_nets)
+
+
+def _spine(path: db.Path) -> db.Edges | db.Point:
+    pts = list(path.each_point())
+    if len({(p.x, p.y) for p in pts}) < 2:
+        return pts[0]
+    return db.Edges([db.Edge(a, b) for a, b in zip(pts, pts[1:]) if a != b])
 
 
 def klayout_check_def(design: Design, def_path, lef_paths: Sequence, failed_nets: Iterable[str] = ()) -> CheckReport:
-    """Read a routed DEF with its LEF through KLayout's LEF/DEF reader and check it."""
+    """Read a routed DEF with its LEF through KLayout's LEF/DEF reader and check it.
+
+    Copper: the NETS routing, and the SPECIALNETS routing of the design's signal nets (the
+    special wiring of other nets, power, is the design's obstacles). A via belongs to the net
+    whose routing statement places it, read from the DEF text by this module's own parser
+    (also a via alone at one point); one the text does not place takes the net of the copper
+    it connects to. Names that end in a backslash, which KLayout's reader cannot take, are
+    replaced in a temporary copy and mapped back."""
+    import tempfile
+
+    with open(def_path, encoding="utf-8", errors="surrogateescape", newline="") as fh:
+        text = fh.read()
+    text, back = _def_placeholders(text)
+    units, owners, special = _def_via_owners(text)
     opt = db.LoadLayoutOptions()
     cfg = opt.lefdef_config
     cfg.read_lef_with_def = False
     cfg.lef_files = [str(Path(f).resolve()) for f in lef_paths]
     cfg.macro_resolution_mode = 1
-    for flag in ("produce_special_routing", "produce_pins", "produce_lef_pins", "produce_obstructions",
-                 "produce_blockages", "produce_labels", "produce_lef_labels", "produce_fills",
-                 "produce_regions", "produce_placement_blockages", "produce_cell_outlines"):
+    cfg.dbu = 1.0 / units
+    for flag in ("produce_lef_pins", "produce_obstructions", "produce_blockages", "produce_lef_labels",
+                 "produce_fills", "produce_regions", "produce_placement_blockages"):
         if hasattr(cfg, flag):
             setattr(cfg, flag, False)
-    cfg.produce_routing = True
-    cfg.produce_via_geometry = True
+    cfg.produce_pins = cfg.produce_labels = True  # on layers of their own (not read), else KLayout warns
+    cfg.produce_routing = cfg.produce_special_routing = cfg.produce_via_geometry = True
     prefix = cfg.via_cellname_prefix
     opt.lefdef_config = cfg
     layout = db.Layout()
-    layout.read(str(def_path), opt)
-    report = CheckReport()
+    if back:
+        with tempfile.TemporaryDirectory(prefix="era-route-drc-") as tmp:
+            copy = Path(tmp) / "routed.def"
+            copy.write_text(text, encoding="utf-8", errors="surrogateescape")
+            layout.read(str(copy), opt)
+    else:
+        layout.read(str(def_path), opt)
     top = layout.top_cell()
     if top is None or not top.name:
         raise RuntimeError("no DESIGN statement in it: not a DEF file")
-    names = [ly.name for ly in design.layers]
-    metal: list[list[int]] = [[] for _ in names]
-    by_name: dict[str, list[int]] = {}
-    for lidx in layout.layer_indexes():
-        by_name.setdefault(layout.get_info(lidx).name, []).append(lidx)
-    for i, n in enumerate(names):
-        metal[i] = by_name.get(n, [])
-    metal_of = {lidx: i for i, ls in enumerate(metal) for lidx in ls}
-    cuts: dict[int, list[int]] = {}
-    for cell in layout.each_cell():  # a via cell: metal on two adjacent layers, its cuts on others
+    if layout.dbu > 0.001 + 1e-12 and round(layout.dbu * 1000) == layout.dbu * 1000:
+        factor = int(round(layout.dbu * 1000))  # to 1 nm, where the checks' tolerance is
+        layout.scale_and_snap(top, 1, factor, 1)
+        layout.dbu = 0.001
+    rd = _Read(design, layout.dbu, def_names=True)
+    tech = rd.tech
+    lookup = _def_lookup(design)
+
+    def design_name(raw: str) -> str | None:
+        raw = back.get(raw, raw)
+        return lookup.get(raw, lookup.get(_plain(raw)))
+
+    def net_of(raw: str) -> str:
+        raw = back.get(raw, raw)
+        return design_name(raw) or raw
+
+    power = {n for n in (back.get(s, s) for s in special) if design_name(n) is None}
+    top_name = back.get(top.name, top.name)
+    if _plain(top_name) != _plain(design.name):
+        rd.report.malformed.append(Malformed("DESIGN", f"is {top_name!r}, the design is {design.name!r}"))
+    layer_ix = {lt.name: i for i, lt in enumerate(tech.layers)}
+    metal_of = {lidx: layer_ix[layout.get_info(lidx).name] for lidx in layout.layer_indexes()
+                if layout.get_info(lidx).name in layer_ix}
+    for lidx, li in metal_of.items():
+        for shape in top.shapes(lidx).each():
+            if shape.is_text() or not (shape.is_path() or shape.is_box() or shape.is_polygon()
+                                       or shape.is_simple_polygon()):
+                continue
+            prop = shape.property(1)
+            poly = shape.polygon
+            if prop is None:
+                rd.unknown(tech.layers[li].name, _kind(shape), poly.bbox())
+                continue
+            if back.get(str(prop), str(prop)) in power:
+                continue
+            if poly.area() == 0:  # a zero-length special wire without extension: no copper
+                continue
+            net = net_of(str(prop))
+            if shape.is_path():
+                rd.add_metal(li, _Piece(poly, net, "wire", _spine(shape.path)), path_width=shape.path_width)
+            else:
+                rd.add_metal(li, _Piece(poly, net, "polygon"))
+    owner_left = {k: list(v) for k, v in owners.items()}
+    for inst in top.each_inst():
+        cell = inst.cell
         if not cell.name.startswith(prefix):
             continue
-        used = [lidx for lidx in layout.layer_indexes() if not cell.shapes(lidx).is_empty()]
-        lays = sorted({metal_of[x] for x in used if x in metal_of})
-        if len(lays) == 2 and lays[1] == lays[0] + 1:
-            for x in used:
-                if x not in metal_of and x not in cuts.setdefault(lays[0], []):
-                    cuts[lays[0]].append(x)
-    return _Engine(design, layout, top, metal, cuts, report, named_cuts=False, def_names=True).run(failed_nets)
+        vname = cell.name[len(prefix):]
+        metal, cuts = [], []
+        for lidx in layout.layer_indexes():
+            for shape in cell.shapes(lidx).each():
+                if shape.is_text() or not (shape.is_box() or shape.is_polygon() or shape.is_simple_polygon()
+                                           or shape.is_path()):
+                    continue
+                (metal if lidx in metal_of else cuts).append((metal_of.get(lidx), shape.polygon))
+        lays = sorted({li for li, _ in metal})
+        pair = lays[0] if len(lays) == 2 and lays[1] == lays[0] + 1 and lays[0] in rd.cuts else None
+        for trans in _placements(inst):
+            x, y = trans.disp.x * layout.dbu, trans.disp.y * layout.dbu
+            got = owner_left.get((vname, int(round(x * units)), int(round(y * units))))
+            raw = got.pop(0) if got else None
+            if raw is not None and back.get(raw, raw) in power:
+                continue  # a power net's via: part of the design's obstacles
+            net = None if raw is None else net_of(raw)
+            vid = len(rd.via_names)
+            rd.via_names.append(vname)
+            origin = db.Point(trans.disp.x, trans.disp.y)
+            for li, poly in metal:
+                rd.add_metal(li, _Piece(poly.transformed(trans), net, "via", origin, vid))
+            if pair is not None:
+                for _, poly in cuts:
+                    rd.cuts[pair].append(_Piece(poly.transformed(trans), net, "via", origin, vid))
+    engine = _Engine(design, rd)
+    engine.report.cell = top_name
+    return engine.run(failed_nets)
 
 
-def _find(layout: db.Layout, gds: tuple[int, int]) -> int:
-    found = layout.find_layer(gds[0], gds[1])
-    return -1 if found is None else found
+def _placements(inst) -> list:
+    """Every placement of an instance (each element of an array), as ICplxTrans."""
+    t = inst.cplx_trans
+    if not inst.is_regular_array():
+        return [t]
+    return [db.ICplxTrans(inst.a * i + inst.b * k) * t for i in range(max(inst.na, 1)) for k in range(max(inst.nb, 1))]
+
+
+def _def_lookup(design: Design) -> dict[str, str]:
+    """DEF spellings of the design's net names -> the names (DEF cannot spell every name,
+    and may or may not escape '[', ']', '/' ... with a backslash)."""
+    out: dict[str, str] = {}
+    for n in sorted(n.name for n in design.nets):
+        out.setdefault(n, n)
+    for n in sorted(n.name for n in design.nets):
+        out.setdefault(_plain(n), n)
+    return out
+
+
+def _def_placeholders(text: str) -> tuple[str, dict[str, str]]:
+    """Replace every token that ends in an odd number of backslashes (qflow's escaped Verilog
+    names, ``\\foo.bar$buf0\\``: KLayout's reader takes the backslash as escaping the white
+    space after it) by a fresh name: (new text, {fresh name: token})."""
+    tokens = text.split()
+    bad = sorted({t for t in tokens if (len(t) - len(t.rstrip("\\"))) % 2 == 1})
+    if not bad:
+        return text, {}
+    stem, k = "era_drc_name_", 0
+    while stem in text:
+        stem, k = f"era_drc{k}_name_", k + 1
+    fresh = {t: f"{stem}{i}" for i, t in enumerate(bad)}
+    parts = re.split(r"(\s+)", text)
+    return "".join(fresh.get(p, p) for p in parts), {v: t for t, v in fresh.items()}
+
+
+_ROUTING = {"ROUTED", "FIXED", "COVER", "NOSHIELD"}
+_ORIENTS = {"N", "S", "E", "W", "FN", "FS", "FE", "FW"}
+
+
+def _def_section(text: str, name: str) -> list[list[str]]:
+    """The statements (token lists, without ';') of a DEF section, comments dropped."""
+    m = re.search(rf"(?ms)^[ \t]*{name}[ \t]+\d+[ \t]*;(.*?)^[ \t]*END[ \t]+{name}\b", text)
+    if m is None:
+        return []
+    out, cur = [], []
+    for line in m.group(1).splitlines():
+        for tok in line.split():
+            if tok.startswith("#"):
+                break
+            end = tok.endswith(";")
+            tok = tok[:-1] if end else tok
+            if tok:
+                cur.append(tok)
+            if end:
+                if cur:
+                    out.append(cur)
+                cur = []
+    if cur:
+        out.append(cur)
+    return out
+
+
+def _def_via_owners(text: str) -> tuple[int, dict[tuple[str, int, int], list[str]], list[str]]:
+    """(DEF units per um, {(via, x, y in DEF units): [net, ...]}, nets of SPECIALNETS): the
+    net of every via a NETS or SPECIALNETS routing statement places, in file order."""
+    m = re.search(r"UNITS\s+DISTANCE\s+MICRONS\s+(\d+)", text)
+    units = int(m.group(1)) if m else 1000
+    owners: dict[tuple[str, int, int], list[str]] = {}
+    special: list[str] = []
+    for section in ("NETS", "SPECIALNETS"):
+        for st in _def_section(text, section):
+            if len(st) < 2 or st[0] != "-":
+                continue
+            net = st[1]
+            if section == "SPECIALNETS":
+                special.append(net)
+            routing, layer_next, pt = False, False, None
+            i = 2
+            while i < len(st):
+                tok = st[i]
+                i += 1
+                if tok == "+":
+                    kw = st[i] if i < len(st) else ""
+                    i += 1
+                    if kw in _ROUTING:
+                        routing, layer_next, pt = True, True, None
+                    elif routing and kw in ("SHAPE", "STYLE", "MASK"):
+                        i += 1
+                    else:
+                        routing = False
+                    continue
+                if not routing:
+                    continue
+                if tok == "NEW":
+                    layer_next, pt = True, None
+                elif layer_next:
+                    layer_next = False
+                elif tok == "(":
+                    j = st.index(")", i) if ")" in st[i:] else len(st)
+                    vals, i = st[i:j], j + 1
+                    if len(vals) >= 2:
+                        x = pt[0] if vals[0] == "*" and pt else _num(vals[0])
+                        y = pt[1] if vals[1] == "*" and pt else _num(vals[1])
+                        if x is not None and y is not None:
+                            pt = (x, y)
+                elif tok in ("MASK", "RECT"):
+                    if tok == "MASK":
+                        i += 1
+                    elif i < len(st) and st[i] == "(":
+                        i = (st.index(")", i) + 1) if ")" in st[i:] else len(st)
+                elif tok in _ORIENTS or tok in ("DO", "BY", "STEP", "VIRTUAL", "TAPER", "TAPERRULE") \
+                        or _num(tok) is not None:
+                    if tok == "TAPERRULE":
+                        i += 1
+                elif pt is not None:
+                    owners.setdefault((tok, pt[0], pt[1]), []).append(net)
+    return units, owners, special
+
+
+def _num(tok: str) -> int | None:
+    try:
+        return int(round(float(tok)))
+    except ValueError:
+        return None
 
 
 def _top(layout: db.Layout, cell: str | None):
@@ -167,30 +493,35 @@ def _pair_key(ep) -> frozenset:
 
 
 class _Engine:
-    """One layout, flattened, with the design's pins drawn in, through every rule."""
+    """One layout's pieces, drawn flat with the design's pins into a layout of its own,
+    through every rule."""
 
-    def __init__(self, design: Design, layout: db.Layout, top, metal: list[list[int]], cuts: dict[int, list[int]],
-                 report: CheckReport, named_cuts: bool, def_names: bool = False) -> None:
+    def __init__(self, design: Design, rd: _Read) -> None:
         self.design = design
-        self.tech = Tech.of(design)
-        self.layout = layout
-        self.top = top
-        self.dbu = layout.dbu
-        self.report = report
-        self.metal_src = metal
-        self.cut_src = cuts
-        self.named_cuts = named_cuts
-        self.def_names = def_names
+        self.tech = rd.tech
+        self.rd = rd
+        # the engine works on a 10x finer grid where coordinates allow: the round ends of
+        # paths and point pins are then drawn within 0.1 dbu of the true circles (KLayout's
+        # own path polygons overshoot them by ~0.5 % of the radius)
+        extent = max([abs(v) for v in design.die] + [abs(v) * rd.dbu for pcs in [*rd.metal, *rd.cuts.values()]
+                                                      for pc in pcs for v in _box_coords(pc.poly.bbox())])
+        self.scale = 10 if extent / (rd.dbu / 10) < 1e9 else 1
+        self.dbu = rd.dbu / self.scale
+        self.tol = max(1, int(round(TOL / self.dbu)))
+        rd.metal = [[_scaled(pc, self.scale) for pc in pcs] for pcs in rd.metal]
+        rd.cuts = {j: [_scaled(pc, self.scale) for pc in pcs] for j, pcs in rd.cuts.items()}
+        self.report = rd.report
+        self.def_names = rd.def_names
+        self.layout = db.Layout()
+        self.layout.dbu = self.dbu
+        self.top = self.layout.create_cell("ERA_DRC")
         self.net_names = [n.name for n in design.nets]
         self.net_ix = {n: i for i, n in enumerate(self.net_names)}
         self.lookup = dict(self.net_ix)
-        if def_names:
-            for n in sorted(self.net_ix):
-                self.lookup.setdefault(_plain(n), self.net_ix[n])
         self.unknown_nets: set[str] = set()
         #: (kind, nets, layer) -> marker boxes (um) of every violating spot, not just the worst
         self.markers: dict[tuple, list[tuple[float, float, float, float]]] = {}
-        report.markers = self.markers  # type: ignore[attr-defined]
+        self.report.markers = self.markers  # type: ignore[attr-defined]
 
     def d(self, um: float) -> int:
         return int(round(um / self.dbu))
@@ -200,8 +531,6 @@ class _Engine:
 
     def net_id(self, name: str) -> int:
         i = self.lookup.get(name)
-        if i is None and self.def_names:
-            i = self.lookup.get(_plain(name))
         if i is None:
             if name not in self.unknown_nets:
                 self.unknown_nets.add(name)
@@ -213,20 +542,29 @@ class _Engine:
 
     # ------------------------------------------------------------------ reading
     def run(self, failed_nets: Iterable[str]) -> CheckReport:
-        ly, top, tech = self.layout, self.top, self.tech
-        top.flatten(-1, True)
+        ly, tech = self.layout, self.tech
         n = len(tech.layers)
         self.M = [ly.layer() for _ in range(n)]  # routed copper of each design layer
         self.PN = [ly.layer() for _ in range(n)]  # the design's pins
         self.T = [ly.layer() for _ in range(n)]  # net labels
-        self.C = {j: ly.layer() for j in self.cut_src}
-        self.TC = {j: ly.layer() for j in self.cut_src}
+        self.C = {j: ly.layer() for j in self.rd.cuts}
+        self.TC = {j: ly.layer() for j in self.rd.cuts}
         self.labels: list[tuple[str, int]] = []  # label text -> ("w", net) or ("p", pin)
-        self._read_metal()
-        self._read_cuts()
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                self.top.shapes(self.M[li]).insert(pc.poly)
+                if pc.net is not None:
+                    self._label(self.T[li], _inner(pc.poly), "w", self.net_id(pc.net))
+        for j, pieces in self.rd.cuts.items():
+            for pc in pieces:
+                self.top.shapes(self.C[j]).insert(pc.poly)
+                if pc.net is not None:
+                    self._label(self.TC[j], _inner(pc.poly), "w", self.net_id(pc.net))
         self._draw_pins()
         self._extract()
         self._regions()
+        self._shorts()
+        self._stray_vias()
         for li in range(n):
             self._spacing(li)
             self._off_die(li)
@@ -237,73 +575,13 @@ class _Engine:
         for j in self.C:
             self._cuts(j)
         self._opens(set(failed_nets))
-        self.report.stats.update(nets=len(self.design.nets), clusters=len(self.clusters))
+        self.report.stats.update(nets=len(self.design.nets), pieces=sum(len(p) for p in self.rd.metal),
+                                 clusters=len(self.clusters))
         return self.report
 
     def _label(self, layer: int, where: db.Point, kind: str, ref: int) -> None:
         self.top.shapes(layer).insert(db.Text(f"{kind}{len(self.labels)}", db.Trans(where)))
         self.labels.append((kind, ref))
-
-    def _read_metal(self) -> None:
-        top = self.top
-        for li, srcs in enumerate(self.metal_src):
-            lname = self.tech.layers[li].name
-            w = self.d(self.tech.layers[li].width)
-            for src in srcs:
-                if src < 0:
-                    continue
-                for shape in top.shapes(src).each():
-                    if shape.is_text() or not (shape.is_path() or shape.is_box() or shape.is_polygon()
-                                               or shape.is_simple_polygon()):
-                        continue
-                    poly = shape.polygon
-                    top.shapes(self.M[li]).insert(poly)
-                    prop = shape.property(1)
-                    self._width(shape, poly, li, w, prop)
-                    if prop is None:
-                        if not self.def_names:
-                            self.report.unknown.append(Unknown(lname, _kind(shape), self._bbox(poly.bbox())))
-                        continue
-                    self._label(self.T[li], _inner(poly), "w", self.net_id(str(prop)))
-
-    def _width(self, shape, poly: db.Polygon, li: int, w: int, prop) -> None:
-        net = "?" if prop is None else str(prop)
-        if shape.is_path():
-            got, at = shape.path_width, next(iter(shape.path.each_point()))
-        elif shape.is_box():
-            b = shape.box
-            got, at = min(b.width(), b.height()), b.center()
-        else:
-            worst = None
-            for ep in db.Region(poly).width_check(w - 1, False, db.Metrics.Projection).each():
-                if worst is None or ep.distance() < worst.distance():
-                    worst = ep
-            if worst is None:
-                return
-            got, at = worst.distance(), worst.bbox().center()
-        if got < w - 1:
-            self.report.width.append(Width(net, self.tech.layers[li].name, self.um(got), self.tech.layers[li].width,
-                                           (self.um(at.x), self.um(at.y))))
-
-    def _read_cuts(self) -> None:
-        for j, srcs in self.cut_src.items():
-            vname = self.tech.via(j).name
-            for src in srcs:
-                if src < 0:
-                    continue
-                for shape in self.top.shapes(src).each():
-                    if shape.is_text() or not (shape.is_box() or shape.is_polygon() or shape.is_simple_polygon()
-                                               or shape.is_path()):
-                        continue
-                    poly = shape.polygon
-                    self.top.shapes(self.C[j]).insert(poly)
-                    if not self.named_cuts:
-                        continue
-                    prop = shape.property(1)
-                    if prop is None:
-                        self.report.unknown.append(Unknown(f"via {vname}", "via", self._bbox(poly.bbox())))
-                        continue
-                    self._label(self.TC[j], _inner(poly), "w", self.net_id(str(prop)))
 
     def _draw_pins(self) -> None:
         self.pins: list[tuple[int, str, int]] = []  # (net, description, layer) per pin
@@ -325,7 +603,7 @@ class _Engine:
                 else:
                     r = self.tech.layers[li].width / 2.0
                     x, y = pin.at
-                    polys = [(li, db.DPolygon.ellipse(db.DBox(x - r, y - r, x + r, y + r), 64).to_itype(self.dbu))]
+                    polys = [(li, _disc(db.DPoint(x, y) * (1 / self.dbu), r / self.dbu))]
                 for pl, poly in polys:
                     self.top.shapes(self.PN[pl]).insert(poly)
                     self._label(self.T[pl], _inner(poly), "p", pid)
@@ -350,16 +628,19 @@ class _Engine:
             l2n.connect(c[j])
             l2n.connect(c[j], tc[j])
             l2n.connect(m[j], c[j])
+            l2n.connect(pn[j], c[j])  # a via may land on a pin's own copper
             if j + 1 < n:
                 l2n.connect(c[j], m[j + 1])
+                l2n.connect(c[j], pn[j + 1])
         l2n.extract_netlist()
         self.l2n, self.lm, self.lc = l2n, m, c
         circuit = l2n.netlist().circuit_by_name(top.name)
         self.clusters = []  # (net object, names (net ids), pins)
         fresh = len(self.net_names) + 1
         self.cluster_id: list[int] = []
+        self.cluster_of: dict[int, int] = {}  # LayoutToNetlist net's cluster_id -> cluster
         self.pin_cluster: dict[int, int] = {}
-        shorts: dict[tuple[str, str], Short] = {}
+        self.multi: list[tuple[set[int], list[Short]]] = []  # clusters of several nets
         self.shorted: set[int] = set()  # nets in a short: the short says it, other rules skip them
         for net in (circuit.each_net() if circuit is not None else []):
             ids: set[int] = set()
@@ -379,6 +660,7 @@ class _Engine:
                     ids.add(ref)
                     where.setdefault(ref, (f"via {self.tech.via(j).name}", t.position()))
             k = len(self.clusters)
+            self.cluster_of[net.cluster_id] = k
             for p in pins:
                 self.pin_cluster[p] = k
             if len(ids) == 1:
@@ -387,17 +669,18 @@ class _Engine:
                 cid = fresh
                 fresh += 1
                 names = sorted(self.net_names[x] for x in ids)
+                every = []  # each pair, where nothing touches (the cluster joins them all the same)
                 for a in range(len(names)):
                     for b in range(a + 1, len(names)):
                         lname, pt = where[self.net_ix.get(names[b], self.lookup.get(names[b], -1))]
-                        shorts.setdefault((names[a], names[b]), Short(names[a], names[b], lname,
-                                                                      (self.um(pt.x), self.um(pt.y))))
+                        every.append(Short(names[a], names[b], lname, (self.um(pt.x), self.um(pt.y))))
+                if ids:
+                    self.multi.append((set(ids), every))
             if len(ids) > 1:
                 self.shorted |= ids
             self.clusters.append((net, ids, pins))
             self.cluster_id.append(cid)
         self.n_ids = fresh
-        self.report.shorts.extend(shorts[k] for k in sorted(shorts))
 
     def _regions(self) -> None:
         """Per layer: routed copper R and all copper A (with the pins), property 1 = net id."""
@@ -405,22 +688,28 @@ class _Engine:
         self.R = [db.Region() for _ in range(n)]
         self.P = [db.Region() for _ in range(n)]
         self.CR = {j: db.Region() for j in self.C}
+        own: dict[tuple[str, int, int], db.Region] = {}  # ("m" | "c", layer, net id) -> named pieces
+        for key, groups in (("m", enumerate(self.rd.metal)), ("c", self.rd.cuts.items())):
+            for i, pieces in groups:
+                for pc in pieces:
+                    own.setdefault((key, i, self.net_id(pc.net) if pc.net is not None else -1),
+                                   db.Region()).insert(pc.poly)
         for k, (net, ids, _) in enumerate(self.clusters):
             cid = self.cluster_id[k]
-            for i in range(n):
-                for poly in self.l2n.shapes_of_net(net, self.lm[i], True).each():
-                    self.R[i].insert(db.PolygonWithProperties(poly, {1: cid}))
-            for j in self.C:
-                for poly in self.l2n.shapes_of_net(net, self.lc[j], True).each():
-                    self.CR[j].insert(db.PolygonWithProperties(poly, {1: cid}))
-            if not ids and self.def_names:  # copper that touches no net (a stray via)
-                box = None
-                for i in range(n):
-                    b = self.l2n.shapes_of_net(net, self.lm[i], True).bbox()
-                    if not b.empty():
-                        box = b if box is None else box + b
-                if box is not None and not self._in_obstacles(net):
-                    self.report.unknown.append(Unknown("via", "via", self._bbox(box)))
+            for key, layers, out, src in (("m", range(n), self.R, self.lm), ("c", sorted(self.C), self.CR, self.lc)):
+                for i in layers:
+                    mine = self.l2n.shapes_of_net(net, src[i], True)
+                    if len(ids) < 2:
+                        for poly in mine.each():
+                            out[i].insert(db.PolygonWithProperties(poly, {1: cid}))
+                        continue
+                    # a short: each named piece keeps its own net (the other rules still apply
+                    # to it), unnamed copper the cluster's (no net: skipped)
+                    for nid in sorted(ids) + [-1]:
+                        got = own.get((key, i, nid))
+                        if got is not None:
+                            for poly in got.interacting(mine).each():
+                                out[i].insert(db.PolygonWithProperties(poly, {1: nid if nid >= 0 else cid}))
         # pins by design net (a pin belongs to its net whatever it touches)
         names = {ly.name: i for i, ly in enumerate(self.design.layers)}
         for ni, net in enumerate(self.design.nets):
@@ -446,12 +735,141 @@ class _Engine:
                 for li in layers:
                     self.O[li].insert(db.PolygonWithProperties(poly, {1: k}))
 
-    def _in_obstacles(self, net) -> bool:
-        for i in range(len(self.M)):
-            reg = self.l2n.shapes_of_net(net, self.lm[i], True)
-            if not reg.is_empty() and not (reg - self._obstacle_region(i)).is_empty():
+    def _shorts(self) -> None:
+        """In each connected cluster of several nets, the pairs of nets whose copper touches
+        there: on a layer (not two design pins alone), or a cut of one net reaching into the
+        other's metal. Copper without a name (a DEF via its text does not place) is the
+        lowest-numbered net it touches, and shorts the others it touches."""
+        found: dict[tuple[str, str], Short] = {}
+        if not self.multi:
+            return
+        nets = set().union(*(ids for ids, _ in self.multi))
+        t = self.tol
+        wired: dict[tuple[int, int], db.Region] = {}
+        pins: dict[tuple[int, int], db.Region] = {}
+        cuts: dict[tuple[int, int], db.Region] = {}
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                if pc.net is not None and self.net_id(pc.net) in nets:
+                    wired.setdefault((li, self.net_id(pc.net)), db.Region()).insert(pc.poly)
+        for j, pieces in self.rd.cuts.items():
+            for pc in pieces:
+                if pc.net is not None and self.net_id(pc.net) in nets:
+                    cuts.setdefault((j, self.net_id(pc.net)), db.Region()).insert(pc.poly.sized(-t))
+        names = {ly.name: i for i, ly in enumerate(self.design.layers)}
+        for ni in sorted(x for x in nets if x < len(self.design.nets)):
+            for pin in self.design.nets[ni].pins:
+                if pin.layer in names:
+                    for pl, poly in self._pin_polys(pin, names[pin.layer], names):
+                        pins.setdefault((pl, ni), db.Region()).insert(poly)
+
+        def copper(li: int, ni: int) -> db.Region:
+            return wired.get((li, ni), db.Region()) + pins.get((li, ni), db.Region())
+
+        def add(a: int, b: int, li: int, ra: db.Region, rb: db.Region) -> bool:
+            meet = ra.sized(t) & rb.sized(t)
+            if meet.is_empty():
                 return False
-        return True
+            x, y = sorted((self.net_names[a], self.net_names[b]))
+            c = meet.bbox().center()
+            found.setdefault((x, y), Short(x, y, self.tech.layers[li].name, (self.um(c.x), self.um(c.y))))
+            return True
+
+        n = len(self.M)
+        for ids, every in self.multi:
+            s = sorted(ids)
+            hit = False
+            for li in range(n):
+                for x, a in enumerate(s):
+                    for b in s[x + 1:]:
+                        wa, wb = wired.get((li, a)), wired.get((li, b))
+                        if wa is not None and not wa.interacting(copper(li, b)).is_empty():
+                            hit |= add(a, b, li, wa, copper(li, b))
+                        elif wb is not None and not wb.interacting(copper(li, a)).is_empty():
+                            hit |= add(a, b, li, copper(li, a), wb)
+            for j in self.C:
+                for a in s:
+                    ca = cuts.get((j, a))
+                    if ca is None:
+                        continue
+                    for b in s:
+                        for li in (j, j + 1):
+                            if b != a and li < n and not ca.interacting(copper(li, b)).is_empty():
+                                hit |= add(a, b, li, ca, copper(li, b))
+            hit |= self._unnamed_shorts(set(s), copper, add)
+            if not hit:
+                for sh in every:
+                    found.setdefault((sh.net_a, sh.net_b), sh)
+        self.report.shorts.extend(found[k] for k in sorted(found))
+
+    def _unnamed_shorts(self, nets: set[int], copper, add) -> bool:
+        """Unnamed vias (touching each other: one stack) among `nets`: the lowest net they
+        touch against each other net they touch."""
+        per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                if pc.via >= 0 and pc.net is None:
+                    per_via.setdefault(pc.via, []).append((li, pc.poly))
+        if not per_via:
+            return False
+        vids = sorted(per_via)
+        touched: dict[int, dict[int, int]] = {}  # via -> {net: layer}
+        for v in vids:
+            for li, poly in per_via[v]:
+                for ni in sorted(nets):
+                    if ni not in touched.get(v, {}) and not copper(li, ni).interacting(db.Region(poly)).is_empty():
+                        touched.setdefault(v, {})[ni] = li
+        group = {v: v for v in vids}
+
+        def find(v: int) -> int:
+            while group[v] != v:
+                group[v] = group[group[v]]
+                v = group[v]
+            return v
+
+        for x, v in enumerate(vids):
+            for w in vids[x + 1:]:
+                if any(la == lb and not db.Region(pa).interacting(db.Region(pb)).is_empty()
+                       for la, pa in per_via[v] for lb, pb in per_via[w]):
+                    group[find(w)] = find(v)
+        stacks: dict[int, dict[int, int]] = {}
+        for v in vids:
+            for ni, li in touched.get(v, {}).items():
+                stacks.setdefault(find(v), {}).setdefault(ni, li)
+        hit = False
+        for got in stacks.values():
+            if len(got) < 2:
+                continue
+            a = min(got)
+            for b in sorted(got):
+                if b != a:
+                    li = got[b]
+                    hit |= add(a, b, li, copper(li, a) if not copper(li, a).is_empty() else copper(li, b), copper(li, b))
+        return hit
+
+    def _stray_vias(self) -> None:
+        """A DEF via the text does not place, in copper that touches no net: unnamed (unless
+        it lies in the design's obstacles: a special net's via)."""
+        per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                if pc.via >= 0 and pc.net is None:
+                    per_via.setdefault(pc.via, []).append((li, pc.poly))
+        unnamed = {self.cluster_id[k] for k, (_, ids, _) in enumerate(self.clusters) if not ids}
+        if not per_via or not unnamed:
+            return
+        obst = [self._obstacle_region(i).sized(self.tol) for i in range(len(self.M))]
+        for vid in sorted(per_via):
+            parts = per_via[vid]
+            li, poly = parts[0]
+            if self._cluster_at(li, poly) not in unnamed:
+                continue
+            if all((db.Region(p) - obst[k]).is_empty() for k, p in parts):
+                continue
+            box = db.Box()
+            for _, p in parts:
+                box += p.bbox()
+            self.report.unknown.append(Unknown(f"via {self.rd.via_names[vid]}", "via", self._bbox(box)))
 
     def _obstacle_region(self, i: int) -> db.Region:
         names = {ly.name: k for k, ly in enumerate(self.design.layers)}
@@ -471,13 +889,11 @@ class _Engine:
             return [(li, db.DPolygon(db.DBox(*pin.rect)).to_itype(self.dbu))]
         r = self.tech.layers[li].width / 2.0
         x, y = pin.at
-        return [(li, db.DPolygon.ellipse(db.DBox(x - r, y - r, x + r, y + r), 64).to_itype(self.dbu))]
+        return [(li, _disc(db.DPoint(x, y) * (1 / self.dbu), r / self.dbu))]
 
     # ------------------------------------------------------------------ rules
     def _name(self, nid: int) -> str | None:
-        """The net of a property; None for copper of a short (reported as the short)."""
-        if nid in self.shorted:
-            return None
+        """The net of a property; None for unnamed copper in a short."""
         return self.net_names[nid] if 0 <= nid < len(self.net_names) else None
 
     def _spacing(self, li: int) -> None:
@@ -504,9 +920,9 @@ class _Engine:
                 worst[(a, b)] = (dist, req, (round(self.um(c.x), 6), round(self.um(c.y), 6)))
 
         for wi, s in rows:
-            d = self.d(s) - 1
+            d = self.d(s) - self.tol
             if wi > 0:
-                h = self.d(wi / 2.0) - 1
+                h = self.d(wi / 2.0) - self.tol
                 wide = A.sized(-h).sized(h) & A  # the copper at least wi wide (an opening)
                 fw = wide.separation_check(A, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
                                            db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
@@ -528,7 +944,7 @@ class _Engine:
             if O.is_empty():
                 continue
             if wi > 0:
-                h = self.d(wi / 2.0) - 1
+                h = self.d(wi / 2.0) - self.tol
                 wide_r = R.sized(-h).sized(h) & R
                 wide_o = O.sized(-h).sized(h) & O
                 cands = [(wide_r, O), (R, wide_o)]
@@ -543,12 +959,16 @@ class _Engine:
                     a = self._name(na)
                     if a is not None:
                         note(a, self.obst_names[ok], self.um(ep.distance()), s, ep)
-                if wi == 0:  # copper on an obstacle
+                if wi == 0:  # copper on an obstacle (`interacting` drops properties: test each)
                     for piece in x.and_(y, _PC.NoPropertyConstraint).each():
                         a = self._name(_prop(piece))
-                        for ob in y.interacting(db.Region(piece)).each():
-                            if a is not None:
-                                c = piece.bbox().center()
+                        if a is None:
+                            continue
+                        pb = piece.bbox()
+                        for ob in y.each():
+                            if ob.bbox().overlaps(pb) and not db.Region(db.Polygon(ob)).interacting(
+                                    db.Region(db.Polygon(piece))).is_empty():
+                                c = pb.center()
                                 note(a, self.obst_names[_prop(ob)], 0.0, s, db.EdgePair(db.Edge(c, c), db.Edge(c, c)))
         shorted = {(s.net_a, s.net_b) for s in self.report.shorts if s.layer == lt.name}
         for (a, b) in sorted(worst):
@@ -583,24 +1003,67 @@ class _Engine:
         return not e.interacting(routed).is_empty()
 
     def _off_die(self, li: int) -> None:
-        x0, y0, x1, y1 = self.design.die
-        die = db.Region(db.DBox(x0, y0, x1, y1).to_itype(self.dbu).enlarged(1, 1))
-        out = self.R[li].not_(die, _PC.NoPropertyConstraint)
-        boxes: dict[str, db.Box] = {}
-        for poly in out.each():
-            name = self._name(_prop(poly))
-            if name is None:
+        """Routed copper outside the die, one row per piece; a piece whose anchor (a wire's
+        spine, a via's origin, else the piece itself) is, where off the die, inside its own
+        net's pin that lies across the die edge is not off the die."""
+        t = self.tol
+        x0, y0, x1, y1 = (self.d(v) for v in self.design.die)
+        rows = []
+        for pc in self.rd.metal[li]:
+            b = pc.poly.bbox()
+            if b.left >= x0 - t and b.bottom >= y0 - t and b.right <= x1 + t and b.top <= y1 + t:
                 continue
-            full = [p for p in self.R[li].interacting(db.Region(poly)).each() if _prop(p) == _prop(poly)]
-            bb = db.Region([db.Polygon(p) for p in full]).bbox()
-            boxes[name] = boxes[name] + bb if name in boxes else bb
-        for name in sorted(boxes):
-            self.report.off_die.append(OffDie(name, self.tech.layers[li].name, self._bbox(boxes[name])))
+            name = self._piece_net(li, pc)
+            if name is None or self._excused(name, pc, db.Box(x0 + t, y0 + t, x1 - t, y1 - t)):
+                continue
+            rows.append(OffDie(name, self.tech.layers[li].name, self._bbox(b)))
+        self.report.off_die.extend(sorted(set(rows)))
+
+    def _piece_net(self, li: int, pc: _Piece) -> str | None:
+        if pc.net is not None:
+            return self.net_names[self.net_id(pc.net)]
+        cid = self._cluster_at(li, pc.poly)
+        return None if cid is None else self._name(cid)
+
+    def _cluster_at(self, li: int, poly: db.Polygon) -> int | None:
+        """The cluster id of the copper a piece on layer `li` is part of."""
+        net = self.l2n.probe_net(self.lm[li], _inner(poly))
+        k = None if net is None else self.cluster_of.get(net.cluster_id)
+        return None if k is None else self.cluster_id[k]
+
+    def _excused(self, name: str, pc: _Piece, inner: db.Box) -> bool:
+        if not hasattr(self, "edge_pins"):
+            self.edge_pins: dict[int, db.Region] = {}
+            t = self.tol
+            x0, y0, x1, y1 = (self.d(v) for v in self.design.die)
+            names = {ly.name: i for i, ly in enumerate(self.design.layers)}
+            for ni, net in enumerate(self.design.nets):
+                for pin in net.pins:
+                    li = names.get(pin.layer)
+                    if li is None:
+                        continue
+                    for _, poly in self._pin_polys(pin, li, names):
+                        b = poly.bbox()
+                        if b.left < x0 - t or b.bottom < y0 - t or b.right > x1 + t or b.top > y1 + t:
+                            self.edge_pins.setdefault(ni, db.Region()).insert(poly)
+            for ni in self.edge_pins:
+                self.edge_pins[ni] = self.edge_pins[ni].sized(t)
+        pins = self.edge_pins.get(self.net_ix.get(name, -1))
+        if pins is None:
+            return False
+        a = pc.anchor
+        if isinstance(a, db.Point):
+            return not inner.contains(a) and any(p.inside(a) for p in pins.each())
+        if isinstance(a, db.Edges):
+            out = a.outside_part(db.Region(inner))
+            return not out.is_empty() and out.outside_part(pins).is_empty()
+        out = db.Region(pc.poly) - db.Region(inner)
+        return not out.is_empty() and (out - pins).is_empty()
 
     def _cuts(self, j: int) -> None:
         v = self.tech.via(j)
         cuts = self.CR[j]
-        shrunk = cuts.sized(-1)
+        shrunk = cuts.sized(-self.tol)
         for side, li in (("bottom", v.lower), ("top", v.upper)):
             if li >= len(self.A):
                 continue
@@ -618,7 +1081,7 @@ class _Engine:
                 self.report.enclosure.append(Enclosure(name, v.name, self.tech.layers[li].name, loc))
         if v.cut_spacing <= 0:
             return
-        d = self.d(v.cut_spacing) - 1
+        d = self.d(v.cut_spacing) - self.tol
         ep = cuts.space_check(d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
                               db.Region.NoRectFilter, False, _PC.NoPropertyConstraint)
         worst: dict[tuple[str, str], CutSpacing] = {}
@@ -642,7 +1105,7 @@ class _Engine:
         routed.remove_properties()
         merged = self.A[li].merged()
         for poly in merged.each():
-            if poly.area() >= need - 1.0:
+            if poly.area() >= need - AREA_TOL / (self.dbu * self.dbu):
                 continue
             if db.Region(poly).interacting(routed).is_empty():
                 continue
@@ -656,7 +1119,7 @@ class _Engine:
     def _eol(self, li: int) -> None:
         lt = self.tech.layers[li]
         rule = lt.end_of_line
-        w, depth, within = self.d(rule.width), self.d(rule.spacing) - 1, self.d(rule.within)
+        w, depth, within = self.d(rule.width), self.d(rule.spacing) - self.tol, self.d(rule.within)
         routed = self.R[li].dup()
         routed.remove_properties()
         fronts: list[tuple[int, bool, db.Edge, db.Polygon]] = []
@@ -695,7 +1158,8 @@ class _Engine:
                 k = (a, b)
                 if k not in worst or self.um(dist) < worst[k].distance:
                     worst[k] = EndOfLine(a, b, lt.name, round(self.um(dist), 6), float(rule.spacing), loc)
-        self.report.end_of_line.extend(worst[k] for k in sorted(worst))
+        shorted = {frozenset((s.net_a, s.net_b)) for s in self.report.shorts}  # the short says it
+        self.report.end_of_line.extend(worst[k] for k in sorted(worst) if frozenset(k) not in shorted)
 
     def _opens(self, failed: set[str]) -> None:
         for ni, net in enumerate(self.design.nets):
@@ -716,6 +1180,40 @@ class _Engine:
 
     def _bbox(self, b: db.Box) -> tuple[float, float, float, float]:
         return (self.um(b.left), self.um(b.bottom), self.um(b.right), self.um(b.top))
+
+
+def _box_coords(b: db.Box) -> tuple[int, int, int, int]:
+    return (b.left, b.bottom, b.right, b.top)
+
+
+def _disc(c: db.DPoint, r: float, n: int = 256) -> db.Polygon:
+    """A disc of radius `r` (dbu) about `c`: `n` vertices on the circle, rounded to the grid."""
+    return db.Polygon([db.Point(round(c.x + r * math.cos(2 * math.pi * k / n)),
+                                round(c.y + r * math.sin(2 * math.pi * k / n))) for k in range(n)])
+
+
+def _scaled(pc: _Piece, f: int) -> _Piece:
+    """A piece on a grid `f` times finer; a round-ended path as its flat-ended polygon (KLayout's
+    joins) and a disc at each end."""
+    if f == 1 and pc.round_path is None:
+        return pc
+    t = db.ICplxTrans(float(f))
+    poly = pc.poly.transformed(t)
+    if pc.round_path is not None:
+        pts = [db.DPoint(p.x * f, p.y * f) for p in pc.round_path.each_point()]
+        r = pc.round_path.width * f / 2.0
+        parts = [_disc(pts[0], r), _disc(pts[-1], r)]
+        if len({(p.x, p.y) for p in pts}) > 1:
+            parts.append(db.DPath(pts, 2 * r, 0, 0, False).polygon().to_itype(1.0))
+        merged = list(db.Region(parts).merged().each())
+        if len(merged) == 1:
+            poly = merged[0]
+    a = pc.anchor
+    if isinstance(a, db.Edges):
+        a = a.transformed(t)
+    elif isinstance(a, db.Point):
+        a = db.Point(a.x * f, a.y * f)
+    return pc._replace(poly=poly, anchor=a, round_path=None)
 
 
 def _kind(shape) -> str:

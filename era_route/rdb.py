@@ -26,6 +26,8 @@ CATEGORY_TEXT = {
     "width": "copper narrower than its layer's width",
     "enclosure": "via cut not covered by its net's metal on one of its layers",
     "cut_spacing": "cuts of one via layer closer than its cut spacing",
+    "min_area": "a piece of one net's merged copper on one layer smaller than the layer's AREA",
+    "end_of_line": "foreign copper or an obstacle in front of a line end closer than the layer's end-of-line spacing",
     "unknown": "shapes without a net name (GDS property 1)",
     "malformed": "the layout breaks the conventions the checker reads it by",
 }

@@ -54,3 +54,32 @@ def differences(native: CheckReport, klayout: CheckReport, near: float = 1.0) ->
             if not (close or inside):
                 out.append(f"{k}: native at {p}, klayout at {lb[k]}")
     return out
+
+
+def mutate_gds(src, dst, seed: int, edits: int = 2) -> list[str]:
+    """Write `src` to `dst` with `edits` random edits of named shapes (moved by up to 1.5 um
+    each way, off the grid, or deleted): seeded violations of every kind. Returns what it did."""
+    import random
+
+    import klayout.db as db
+
+    ly = db.Layout()
+    ly.read(str(src))
+    top = ly.top_cell()
+    rng = random.Random(seed)
+    done = []
+    for _ in range(edits):
+        shapes = [(li, s) for li in ly.layer_indexes() for s in top.shapes(li).each()
+                  if s.property(1) is not None and not s.is_text()]
+        if not shapes:
+            break
+        li, s = rng.choice(shapes)
+        if rng.random() < 0.6:
+            dx, dy = (rng.choice([-1, 1]) * rng.uniform(0, 1.5) for _ in range(2))
+            done.append(f"moved {s} by ({dx:.3f}, {dy:.3f})")
+            s.transform(db.DTrans(db.DVector(dx, dy)))
+        else:
+            done.append(f"deleted {s}")
+            s.delete()
+    ly.write(str(dst))
+    return done

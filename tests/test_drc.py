@@ -13,7 +13,7 @@ import pytest
 
 import era_route as er
 from agree import differences, keys
-from era_route.check import check_gds
+from era_route.check import KINDS, check_gds
 from era_route.drc import klayout_check, klayout_check_gds
 from era_route.model import Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
 
@@ -153,6 +153,28 @@ def test_engines_agree_on_fuzzed(tmp_path, seed):
     assert _route_and_compare(d, tmp_path) == []
 
 
+#: seeds whose mutated layouts once split the engines (a spacing the KLayout engine skipped in a
+#: shorted net, a via landing on a pin alone, an obstacle named wrong, a round path end drawn
+#: 0.5 % too big), and two more
+MUTATED_SEEDS = [6, 18, 48, 183, 200, 201]
+
+
+@pytest.mark.parametrize("seed", MUTATED_SEEDS)
+def test_engines_agree_on_mutated_fuzzed(tmp_path, seed):
+    """A fuzzed design routed, then two of its shapes moved off the grid or deleted: shorts,
+    spacing, opens, enclosure ... both engines must find the same."""
+    from agree import mutate_gds
+    from designgen import random_design
+    d = er.load_design(random_design(seed=seed, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2))
+    result = er.route(d)
+    failed = [n.name for n in result.failed]
+    files = er.write_all(result, tmp_path, formats=("gds",))
+    edits = mutate_gds(files["gds"], tmp_path / "m.gds", seed)
+    native = check_gds(d, tmp_path / "m.gds", failed_nets=failed)
+    ours = klayout_check_gds(d, tmp_path / "m.gds", failed_nets=failed)
+    assert differences(native, ours) == [], (edits, native.summary(), ours.summary())
+
+
 WATCHDOG = Path("/work/shared/designs-real/watchdog")
 if not WATCHDOG.is_dir():
     WATCHDOG = ROOT.parent / "shared" / "designs-real" / "watchdog"
@@ -175,6 +197,133 @@ def test_engines_agree_on_qrouter_watchdog(tmp_path):
     native = er.check_def(d, routed, lef)
     ours = klayout_check(d, routed, lef)
     assert differences(native, ours) == [], (native.summary(), ours.summary())
+
+
+# --------------------------------------------------------------------------- other tools' layouts
+
+
+def _watchdog():
+    from test_check_any import WD
+    if not (WD / "Watchdog_unroute.def").is_file():
+        pytest.skip("../shared/designs-real/watchdog is absent")
+    return WD, er.load_def(WD / "Watchdog_unroute.def", [WD / "osu018_stdcells.lef"])
+
+
+def test_engines_agree_on_committed_qrouter_watchdog():
+    """tests/data/qrouter/Watchdog_qr.def: the same four off-die pieces of `timeout`, and
+    nothing else, from both engines (the verdict test_check_any.py explains)."""
+    from test_check_any import QR_DEF, WATCHDOG_OFF_DIE, off_die_rows
+    wd, d = _watchdog()
+    lef = [wd / "osu018_stdcells.lef"]
+    native, ours = er.check_def(d, QR_DEF, lef), klayout_check(d, QR_DEF, lef)
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+    assert off_die_rows(ours) == WATCHDOG_OFF_DIE, ours.summary()
+    assert [k for k in KINDS if k != "off_die" and getattr(ours, k)] == [], ours.summary()
+    assert ours.stats["pieces"] == native.stats["pieces"] == 423
+
+
+#: edits of qrouter's DEF (test_check_any.py's cases) -> what both engines must then report
+WATCHDOG_VARIANTS = {
+    # a via of _9_ alone on _1_'s metal1 wire (its metal2 on counter.tff0.out's): two shorts,
+    # not a third between _1_ and counter.tff0.out, which touch only through _9_'s via
+    "lone_via": (("+ ROUTED metal1 ( 3120 700 ) ( 2880 * ) ;",
+                  "+ ROUTED metal1 ( 3120 700 ) ( 2880 * )\n  NEW metal1 ( 3680 600 ) M2_M1 ;"),
+                 {frozenset({"_1_", "_9_"}), frozenset({"_9_", "counter.tff0.out"})}, 4),
+    # _0_'s SPECIALNETS stub moved onto _7_'s metal1 wire
+    "special_stub": (("+ ROUTED metal1 40 ( 2465 1200 ) ( 2510 * ) ;", "+ ROUTED metal1 40 ( 1500 1300 ) ( 1620 * ) ;"),
+                     {frozenset({"_0_", "_7_"})}, 4),
+    # timeout's via moved within its pin across the die edge (excused), and out of it (not)
+    "edge_via_in_pin": (("+ ROUTED metal2 ( 4480 500 ) M3_M2", "+ ROUTED metal2 ( 4480 510 ) M3_M2"), set(), 4),
+    "edge_via_off_pin": (("+ ROUTED metal2 ( 4480 500 ) M3_M2", "+ ROUTED metal2 ( 4480 420 ) M3_M2"), set(), 6),
+}
+
+
+@pytest.mark.parametrize("case", sorted(WATCHDOG_VARIANTS))
+def test_engines_agree_on_edited_qrouter_watchdog(tmp_path, case):
+    from test_check_any import QR_DEF
+    wd, d = _watchdog()
+    (old, new), shorts, n_off = WATCHDOG_VARIANTS[case]
+    text = QR_DEF.read_text()
+    assert old in text
+    routed = tmp_path / "qr.def"
+    routed.write_text(text.replace(old, new))
+    lef = [wd / "osu018_stdcells.lef"]
+    native, ours = er.check_def(d, routed, lef), klayout_check(d, routed, lef)
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+    assert keys(ours)["shorts"] == shorts, ours.summary()
+    assert len(ours.off_die) == n_off, ours.summary()
+
+
+def test_engines_agree_on_backslash_names_in_qrouter_watchdog(tmp_path):
+    """qflow's `\\name\\` spelling in the design and the routed DEF (KLayout's reader cannot take
+    it: each engine renames it in a copy of its own)."""
+    from test_check_any import QR_DEF
+    wd, _ = _watchdog()
+    bs = "\\counter.clear_bF$buf0\\"
+    src = tmp_path / "unrouted.def"
+    src.write_text((wd / "Watchdog_unroute.def").read_text().replace("counter.clear", bs))
+    lef = [wd / "osu018_stdcells.lef"]
+    d = er.load_def(src, lef)
+    routed = tmp_path / "qr.def"
+    routed.write_text(QR_DEF.read_text().replace("counter.clear", bs))
+    native, ours = er.check_def(d, routed, lef), klayout_check(d, routed, lef)
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+    assert len(ours.violations()) == 4 and not ours.opens, ours.summary()
+
+
+def test_def_parsers_agree_on_qrouter_vias():
+    """drc.py reads the vias' nets from the DEF text with a parser of its own: it finds what
+    check.py's finds, lone vias (`NEW metal2 ( 1600 800 ) M3_M2`) included."""
+    from test_check_any import QR_DEF
+
+    from era_route.check import _def_vias
+    from era_route.drc import _def_via_owners
+    text = QR_DEF.read_text()
+    units, owners, special = _def_via_owners(text)
+    n_units, n_owners, n_special = _def_vias(text)
+    assert (units, owners, set(special)) == (n_units, n_owners, n_special)
+    assert owners[("M3_M2", 1600, 800)] == ["counter.clear"] and sum(map(len, owners.values())) == 179
+
+
+@pytest.mark.parametrize("variant", ["clean", "short", "two_tops"])
+def test_engines_agree_on_another_tools_gds(tmp_path, variant):
+    """Flat- and square-ended paths, a round path, boxes, a polygon, via cells named on their
+    instances, dbu 0.5 nm, top cell TOP (test_check_any.py's layout)."""
+    from test_check_any import other_tool_gds, two_layer_design
+    d = two_layer_design()
+    gds = other_tool_gds(tmp_path / "other.gds", short=variant == "short", extra_top=variant == "two_tops")
+    cell = "TOP" if variant == "two_tops" else None
+    if cell:
+        with pytest.raises(er.CheckError, match="2 top cells"):
+            klayout_check_gds(d, gds)
+    native, ours = check_gds(d, gds, cell=cell), klayout_check_gds(d, gds, cell=cell)
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+    assert ours.ok == (variant != "short") and ours.cell == "TOP", ours.summary()
+    if variant == "short":
+        assert keys(ours)["shorts"] == {frozenset({"a", "b"})} and len(ours.violations()) == 1
+
+
+@pytest.mark.parametrize("variant", ["as_written", "one_line", "short"])
+def test_engines_agree_on_backslash_names(tmp_path, variant):
+    """era-route's DEF of nets named `\\foo.bar_bF$buf0\\`; joined onto one line as qflow writes
+    it (KLayout's reader refuses that); and with a short between two such nets."""
+    import re
+
+    from test_check_any import BS_NAMES, bs_design
+    d = bs_design()
+    files = er.write_all(er.route(d), tmp_path, ["def"])
+    text = files["def"].read_text()
+    if variant == "one_line":
+        text = re.sub(r"\\\n\s+\+ ROUTED", r"\\ + ROUTED", text)
+    if variant == "short":
+        text = text.replace("+ ROUTED M1 ( 2500 8500 0 ) ( 7500 3500 0 )",
+                            "+ ROUTED M1 ( 2500 2500 0 ) ( 2500 8500 0 ) ( 7500 3500 0 )")
+    routed = tmp_path / "routed.def"
+    routed.write_text(text)
+    native, ours = er.check_def(d, routed, [files["lef"]]), klayout_check(d, routed, [files["lef"]])
+    assert differences(native, ours) == [], (native.summary(), ours.summary())
+    assert ours.stats["pieces"] > 0 and not ours.malformed, ours.summary()
+    assert [(s.net_a, s.net_b) for s in ours.shorts] == ([BS_NAMES] if variant == "short" else []), ours.summary()
 
 
 # --------------------------------------------------------------------------- the rules in the model
@@ -242,3 +391,34 @@ def test_cli_engine(tmp_path):
         assert "end-of-line" in res.output
     res = runner.invoke(app, ["check", str(tmp_path / "e.json"), str(gds), "--engine", "drc"])
     assert res.exit_code == 2 and "--engine" in res.output
+
+
+def test_route_check_engine(tmp_path):
+    """`route --check --check-engine`: the engines as `check --engine` runs them, each
+    layout's report database beside it (the KLayout engine's as .klayout.lyrdb with both)."""
+    import klayout.rdb as rdb
+    from typer.testing import CliRunner
+
+    from era_route.cli import app
+    tiny = ROOT / "designs" / "tiny.json"
+    name = er.load_design(tiny).name
+    runner = CliRunner()
+    out = tmp_path / "both"
+    res = runner.invoke(app, [str(tiny), "-o", str(out), "-q", "--formats", "gds,def", "--check",
+                              "--check-engine", "both"])
+    assert res.exit_code == 0, res.output
+    for kind in ("GDS", "DEF"):
+        for engine in ("native", "klayout"):
+            assert f"{kind} {engine} check: OK" in res.output, res.output
+            suffix = ".klayout.lyrdb" if engine == "klayout" else ".lyrdb"
+            database = rdb.ReportDatabase("")
+            database.load(str(out / f"{name}.{kind.lower()}{suffix}"))
+            assert database.num_items() == 0
+    out = tmp_path / "klayout"
+    res = runner.invoke(app, [str(tiny), "-o", str(out), "-q", "--formats", "gds", "--check", "--check-engine", "klayout"])
+    assert res.exit_code == 0 and "GDS check: OK" in res.output, res.output
+    assert (out / f"{name}.gds.lyrdb").is_file() and not list(out.glob("*.klayout.lyrdb"))
+    out = tmp_path / "bad"
+    res = runner.invoke(app, [str(tiny), "-o", str(out), "--check", "--check-engine", "drc"])
+    assert res.exit_code == 2 and "--check-engine" in res.output and len(res.output.strip().splitlines()) == 1
+    assert not out.exists()
