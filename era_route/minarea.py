@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from .router import Router
 
 MAX_STUB = 64  # nodes: the longest stub tried
-_MARGIN = 1.0 + 1e-6  # a piece must clear the area by a hair (the writers round to the nanometre)
+_MARGIN = 1.01  # a piece must clear the area by 1 % (the writers round every coordinate to the DEF grid)
 
 
 def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], layer: int):
@@ -95,12 +95,17 @@ def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndar
         for part, cells in _pieces(router, sites, paths + stubs, lay):
             if part.area >= area or not len(cells):
                 continue
-            k_need = int(np.ceil((area - part.area) / step_area))
-            if k_need > MAX_STUB:
-                continue
-            stub = _stub(router, cells, lay, k_need)
-            if stub is not None:
-                stubs.append(stub)
+            k = int(np.ceil((area - part.area) / step_area))
+            while k <= MAX_STUB:  # the stub overlaps the via pads: lengthen it until the piece is big enough
+                stub = _stub(router, cells, lay, k)
+                if stub is None:
+                    break
+                xs, ys = router.grid.xy(stub[:, 1], stub[:, 2])
+                wire = LineString(np.column_stack([xs, ys])).buffer(lt.width / 2.0, cap_style="flat")
+                if part.union(wire).area >= area:
+                    stubs.append(stub)
+                    break
+                k += 1
     return stubs
 
 
