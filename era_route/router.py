@@ -368,7 +368,6 @@ class Router:
             self.corridors = [_all_layers(gr.corridor(i, margin), len(self.tech.layers))
                               for i in range(len(self.design.nets))]
             self.timings["global_route"] = time.perf_counter() - t0
-            self.global_stats = gr.stats
             return route_guides(gr, self.design)
         if not isinstance(guides, dict):
             raise ValueError(f"guides must be 'global' or a dict of guides, got {guides!r}")
