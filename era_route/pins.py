@@ -15,9 +15,9 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, box
 
-from .grid import DOWN, UP, GridGeometry
+from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Pin
-from .raster import near, rects_near, via_sites
+from .raster import local_items, near, near_rects, rects_near, via_sites
 from .tech import Tech, rect_width, shifted
 
 
@@ -62,23 +62,43 @@ class StubClearance:
         self.geoms: list[list] = [[] for _ in names]
         self.clr: list[list[float]] = [[] for _ in names]
         self.owner: list[list[int]] = [[] for _ in names]  # -1: an obstacle
-        for o in design.obstacles:
-            ow = rect_width(o.polygon.bounds)
-            for li in (range(len(names)) if o.layer is None else [names.index(o.layer)]):
-                self._add(li, o.polygon, tech.clear_centre(li, ow), -1)
+        index = {n: i for i, n in reversed(list(enumerate(names)))}  # (names.index: the first)
+        clear_centre: dict[tuple[int, float], float] = {}
+
+        def clr_of(li: int, width: float) -> float:
+            c = clear_centre.get((li, width))
+            if c is None:
+                c = clear_centre[(li, width)] = tech.clear_centre(li, width)
+            return c
+
+        polys = [o.polygon for o in design.obstacles]
+        widths = shapely.bounds(np.array(polys, dtype=object)).reshape(-1, 4) if polys else np.zeros((0, 4))
+        widths = np.minimum(widths[:, 2] - widths[:, 0], widths[:, 3] - widths[:, 1]).tolist()  # = rect_width
+        for o, ow in zip(design.obstacles, widths):
+            for li in (range(len(names)) if o.layer is None else [index[o.layer]]):
+                self._add(li, o.polygon, clr_of(li, ow), -1)
+        pins: list[tuple] = []  # (layer, rect or None, point or None, clearance, net): boxes made at once
         for i, net in enumerate(design.nets):
             for pin in net.pins:
-                li = names.index(pin.layer)
+                li = index[pin.layer]
                 for ln, r in pin.shapes:  # a pin of several shapes: all of them (main included)
-                    lj = names.index(ln)
-                    self._add(lj, box(*r), tech.clear_centre(lj, rect_width(r)), i)
+                    lj = index[ln]
+                    pins.append((lj, r, None, clr_of(lj, rect_width(r)), i))
                 if pin.shapes:
                     continue
                 if pin.rect is not None:
-                    self._add(li, box(*pin.rect), tech.clear_centre(li, rect_width(pin.rect)), i)
+                    pins.append((li, pin.rect, None, clr_of(li, rect_width(pin.rect)), i))
                 else:
-                    self._add(li, Point(*pin.at), tech.centre_to_centre(li), i)
+                    pins.append((li, None, Point(*pin.at), tech.centre_to_centre(li), i))
+        rects = [r for _, r, _, _, _ in pins if r is not None]
+        boxes = iter(shapely.box(*np.array(rects, dtype=float).reshape(-1, 4).T).tolist())
+        for li, r, pt, c, i in pins:
+            self._add(li, next(boxes) if r is not None else pt, c, i)
         self.trees = [shapely.STRtree(g) for g in self.geoms]
+        # the same as arrays, for `clear` to test all the candidates near a stub at once
+        self._geoms = [np.array(g, dtype=object) for g in self.geoms]
+        self._clr = [np.array(c, dtype=float) for c in self.clr]
+        self._owner = [np.array(o, dtype=np.int64) for o in self.owner]
         self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
         self.half = [tech.layers[li].half for li in range(len(names))]
         self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
@@ -105,10 +125,10 @@ class StubClearance:
         `stub` is a copper polygon (an access via's metal) instead."""
         h = self.half[layer]
         less = h if metal else 0.0  # a polygon is its copper: half a width closer than a centreline
-        for k in self.trees[layer].query(stub, predicate="dwithin", distance=self.reach):
-            if self.owner[layer][k] != net and \
-                    shapely.distance(stub, self.geoms[layer][k]) < self.clr[layer][k] - less - self.TOL:
-                return False
+        ks = self.trees[layer].query(stub, predicate="dwithin", distance=self.reach)
+        ks = ks[self._owner[layer][ks] != net]
+        if len(ks) and (shapely.distance(stub, self._geoms[layer][ks]) < self._clr[layer][ks] - less - self.TOL).any():
+            return False
         return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - h * (metal + poly) - self.TOL
                    for key in self._cells(layer, stub, self.reach)
                    for other, owner, poly in self.stubs.get(key, ()))
@@ -121,6 +141,14 @@ class StubClearance:
         """Whether an access via's cut keeps the cut spacing from the access vias chosen."""
         return spacing <= 0 or all(p != pair or shapely.distance(cut, other) >= spacing - self.TOL
                                    for p, other, _ in self.cuts)
+
+
+def _window_nodes(grid: GridGeometry, rect) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the nodes of `grid.index_window(*rect)`, row by row."""
+    r0, r1, c0, c1 = grid.index_window(*rect)
+    nr, nc = max(r1 - r0, 0), max(c1 - c0, 0)
+    return (np.repeat(np.arange(r0, r0 + nr, dtype=np.int64), nc),
+            np.tile(np.arange(c0, c0 + nc, dtype=np.int64), nr))
 
 
 def _any_clear(nodes: np.ndarray, grid: GridGeometry, foreign: "StubClearance", net: int) -> bool:
@@ -143,24 +171,22 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
     chosen)."""
     d, g = design, grid
     layer = d.layer_index(pin.layer)
+    _, R, C = hard_blocked.shape
     if pin.shapes:  # several shapes, maybe on several layers: the free nodes inside any
         found = []
         for ln, r in pin.shapes:
             li = d.layer_index(ln)
-            r0, r1, c0, c1 = g.index_window(*r)
-            rr, cc = np.mgrid[r0:r1, c0:c1]
-            rr, cc = rr.ravel(), cc.ravel()
+            rr, cc = _window_nodes(g, r)
             free = ~hard_blocked[li, rr, cc]
-            found.append(np.stack([np.full(free.sum(), li), rr[free], cc[free]], axis=1))
-        nodes = np.unique(np.concatenate(found).astype(np.int64), axis=0)
+            found.append((li * R + rr[free]) * C + cc[free])
+        code = np.unique(np.concatenate(found).astype(np.int64))  # sorted by (layer, row, col)
+        nodes = np.stack([code // (R * C), code // C % R, code % C], axis=1)
         if _any_clear(nodes, grid, foreign, net):
             return PinSite(pin, layer, nodes, None)
     elif pin.rect is not None:
-        r0, r1, c0, c1 = g.index_window(*pin.rect)
-        rr, cc = np.mgrid[r0:r1, c0:c1]
-        rr, cc = rr.ravel(), cc.ravel()
+        rr, cc = _window_nodes(g, pin.rect)
         free = ~hard_blocked[layer, rr, cc]
-        nodes = np.stack([np.full(free.sum(), layer), rr[free], cc[free]], axis=1).astype(np.int64)
+        nodes = np.stack([np.full(free.sum(), layer, dtype=np.int64), rr[free], cc[free]], axis=1)
         if _any_clear(nodes, grid, foreign, net):
             return PinSite(pin, layer, nodes, None)
     x, y = pin.centre
@@ -287,43 +313,117 @@ def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]
     return out
 
 
-def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite]):
+def _rect_copper(design: Design, site: PinSite) -> tuple[list[tuple[int, tuple]], list[tuple[object, bool, int]]]:
+    """`site_copper` split into (layer, rectangle) of the pin's own shapes, which
+    `pin_reservations` hands to the batch without building their polygons, and the rest."""
+    pin = site.pin
+    if pin.shapes:
+        rects = [(design.layer_index(ln), r) for ln, r in pin.shapes]
+    elif pin.rect is not None:
+        rects = [(design.layer_index(pin.layer), pin.rect)]
+    else:
+        return [], site_copper(design, site)
+    if site.via is None and site.stub is None:
+        return rects, []
+    return rects, site_copper(design, site)[len(rects):]
+
+
+def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite], fast: bool = True):
     """(flat node indices, flat move-start indices, move bits k) of everything too close to
     the copper of one net's pins (`sites`) for another net's wires or vias: nodes and
     planar moves by the wire rules of the pin's layer, via sites by the via metal on it
-    (and, around an access via, by the cut spacing)."""
+    (and, around an access via, by the cut spacing). With `fast`, the rectangles (nearly
+    all pin copper) go through `raster.near_rects` together, in the frame `near` uses:
+    the same indices (`fast=False`: every piece through `near`, the reference)."""
+    return pin_reservations(design, grid, [sites], fast)[0]
+
+
+def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite]], fast: bool = True) -> list:
+    """`pin_reservation` of every net of `nets` (a list of each net's sites), computed
+    together: one kernel call per (layer, clearance, spacing) for all their rectangles."""
     tech = Tech.of(design)
     metal_sites = via_sites(tech)
     _, R, C = grid.shape
     RC = R * C
-    nodes, mflat, mbits = [], [], []
-    for site in sites:
-        geoms = site_copper(design, site)
-        near_cut = access_cut_sites(tech, grid, site)
-        if near_cut is not None:
-            lay, vr, vc = near_cut
-            f = vr * C + vc
-            mflat += [lay * RC + f, (lay + 1) * RC + f]
-            mbits += [np.full(len(f), UP), np.full(len(f), DOWN)]
-        for gm, cl, lay in geoms:
-            vias = metal_sites[lay]  # vias with metal on this layer
-            if cl:  # a centreline (stub, point pin): keeps a wire's clearances
-                clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
-            else:  # copper (a pin shape) as wide as its shorter side
-                width = rect_width(gm.bounds)
-                clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
-            got = near(gm, grid, clr, [(rect, metal) for _, rect in vias], octagon=tech.layers[lay].half)
-            rr, cc = got.nodes
-            nodes.append(lay * RC + rr * C + cc)
-            mr, mc, mk = got.moves
-            mflat.append(lay * RC + mr * C + mc)
-            mbits.append(mk)
-            for (j, _), (vr, vc) in zip(vias, got.squares):
-                v = vr * C + vc
-                mflat += [j * RC + v, (j + 1) * RC + v]
-                mbits += [np.full(len(v), UP), np.full(len(v), DOWN)]
-    node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, np.int64)
-    if not mflat:
-        return node_idx, np.zeros(0, np.int64), np.zeros(0, np.int64)
-    return node_idx, np.concatenate(mflat).astype(np.int64), np.concatenate(mbits).astype(np.int64)
+    N = len(nets)
+    nodes: list[list] = [[] for _ in range(N)]
+    mflat: list[list] = [[] for _ in range(N)]
+    mbits: list[list] = [[] for _ in range(N)]
 
+    def add_sites(n, j, v):
+        mflat[n].extend([j * RC + v, (j + 1) * RC + v])
+        mbits[n].extend([np.full(len(v), UP), np.full(len(v), DOWN)])
+
+    groups: dict[tuple, tuple[list, list]] = {}
+    for n, sites in enumerate(nets):
+        for site in sites:
+            near_cut = access_cut_sites(tech, grid, site)
+            if near_cut is not None:
+                lay, vr, vc = near_cut
+                add_sites(n, lay, vr * C + vc)
+            if fast:
+                rects, others = _rect_copper(design, site)
+            else:
+                rects, others = [], site_copper(design, site)
+            for lay, r in rects:
+                if not (r[2] > r[0] and r[3] > r[1]):  # (not a rectangle: through `near`)
+                    others.append((box(*r), False, lay))
+                    continue
+                width = rect_width(r)
+                g = groups.setdefault((lay, tech.clear_centre(lay, width), tech.spacing(lay, width)), ([], []))
+                g[0].append(r)
+                g[1].append(n)
+            for gm, cl, lay in others:
+                vias = metal_sites[lay]  # vias with metal on this layer
+                if cl:  # a centreline (stub, point pin): keeps a wire's clearances
+                    clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
+                else:  # copper (a pin shape) as wide as its shorter side
+                    width = rect_width(gm.bounds)
+                    clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
+                got = near(gm, grid, clr, [(rect, metal) for _, rect in vias], octagon=tech.layers[lay].half)
+                rr, cc = got.nodes
+                nodes[n].append(lay * RC + rr * C + cc)
+                mr, mc, mk = got.moves
+                mflat[n].append(lay * RC + mr * C + mc)
+                mbits[n].append(mk)
+                for (j, _), (vr, vc) in zip(vias, got.squares):
+                    add_sites(n, j, vr * C + vc)
+    for (lay, clr, metal), (rects, owner) in groups.items():
+        owner = np.array(owner, dtype=np.int64)
+        items = local_items(np.array(rects, dtype=float), np.full(len(rects), lay), grid)
+        got_n, got_m, got_s = near_rects(items, grid, clr, [(j, rect, metal) for j, rect in metal_sites[lay]],
+                                         octagon=tech.layers[lay].half)
+        flat = got_n[:, 1] * RC + got_n[:, 2] * C + got_n[:, 3]
+        for n, part in _by_net(owner[got_n[:, 0]], flat):
+            nodes[n].append(part)
+        _, ml, mr, mc, mk = got_m.T
+        er, ec = mr + DIRS[mk, 0], mc + DIRS[mk, 1]
+        code = np.concatenate([(ml * RC + mr * C + mc) * 16 + mk, (ml * RC + er * C + ec) * 16 + mk + 4])
+        for n, part in _by_net(np.concatenate([owner[got_m[:, 0]]] * 2), code):
+            mflat[n].append(part // 16)
+            mbits[n].append(part % 16)
+        code = got_s[:, 1] * RC + got_s[:, 2] * C + got_s[:, 3]
+        for n, part in _by_net(owner[got_s[:, 0]], code):
+            j, v = part // RC, part % RC
+            for jj in np.unique(j).tolist():
+                add_sites(n, jj, v[j == jj])
+    out = []
+    for n in range(N):
+        node_idx = np.unique(np.concatenate(nodes[n])) if nodes[n] else np.zeros(0, np.int64)
+        if not mflat[n]:
+            out.append((node_idx, np.zeros(0, np.int64), np.zeros(0, np.int64)))
+        else:
+            out.append((node_idx, np.concatenate(mflat[n]).astype(np.int64),
+                        np.concatenate(mbits[n]).astype(np.int64)))
+    return out
+
+
+def _by_net(net: np.ndarray, values: np.ndarray):
+    """(net, its values) for each net present, nets ascending."""
+    if not len(net):
+        return
+    order = np.argsort(net, kind="stable")
+    net, values = net[order], values[order]
+    cut = np.nonzero(np.diff(net))[0] + 1
+    for part_net, part in zip(net[np.concatenate([[0], cut])].tolist(), np.split(values, cut)):
+        yield part_net, part

@@ -26,6 +26,10 @@ corners ``w/2 / cos 22.5deg`` out; `end_octagons`). Routed 45-degree pieces carr
 octagons in their stencils too. Orthogonal pieces end flat in the DEF (extension 0), inside
 the round ends, so they need nothing more.
 
+Axis-aligned rectangles, nearly every shape of a real design, are rasterised many at a time
+(`near_rects`, kernels in `rectk.py`) with the same closed form, in the same frames and with
+the same arithmetic as the per-shape rectangle path, so the arrays are the same bits.
+
 Routed copper is itself "centreline buffered by w/2" (or via metal), so against a routed
 centreline the clearances become ``w + s`` (node / move) and ``s + w/2`` (via metal);
 against routed via metal they are ``s + w/2`` (node / move) and ``s`` (via metal).
@@ -453,6 +457,157 @@ def near(geom, grid: GridGeometry, clearance: float, squares: Sequence[tuple] = 
 
 
 # --------------------------------------------------------------------------------------
+# many axis-aligned rectangles at once (the kernels of rectk.py)
+# --------------------------------------------------------------------------------------
+
+
+def rect_mask(geoms) -> np.ndarray:
+    """`rect_of(g) is not None` for every geometry of an array, vectorised."""
+    geoms = np.asarray(geoms, dtype=object)
+    n = len(geoms)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    ok = (shapely.get_type_id(geoms) == 3) & (shapely.get_num_interior_rings(geoms) == 0)
+    b = shapely.bounds(geoms)
+    w, h = b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]
+    with np.errstate(invalid="ignore"):
+        ok &= (w > 0) & (h > 0)
+    xy, idx = shapely.get_coordinates(geoms, return_index=True)
+    bi = b[idx]
+    on_edge = (xy[:, 0] == bi[:, 0]) | (xy[:, 0] == bi[:, 2]) | (xy[:, 1] == bi[:, 1]) | (xy[:, 1] == bi[:, 3])
+    ok &= np.bincount(idx[~on_edge], minlength=n) == 0
+    with np.errstate(invalid="ignore"):
+        ok &= ~(np.abs(shapely.area(geoms) - w * h) > 1e-12 * w * h)
+    return ok
+
+
+class RectItems(NamedTuple):
+    """Axis-aligned rectangles for the rectk kernels, each in a frame of its own: item i is
+    `rects[i]` (x0, y0, x1, y1) in the coordinates of a frame whose node (0, 0) is at
+    `frame[i]` and is grid node `base[i]` (row, col); it touches grid rows
+    clip[i, 0]:clip[i, 1] and cols clip[i, 2]:clip[i, 3] only, on layer `lay[i]`."""
+
+    rects: np.ndarray
+    frame: np.ndarray
+    base: np.ndarray
+    clip: np.ndarray
+    lay: np.ndarray
+
+    @staticmethod
+    def cat(parts: Sequence["RectItems"]) -> "RectItems":
+        if not parts:
+            return RectItems(np.zeros((0, 4)), np.zeros((0, 2)), np.zeros((0, 2), np.int64),
+                             np.zeros((0, 4), np.int64), np.zeros(0, np.int64))
+        return RectItems(*(np.ascontiguousarray(np.concatenate(a)) for a in zip(*parts)))
+
+
+def local_items(bounds: np.ndarray, lay: np.ndarray, grid: GridGeometry) -> RectItems:
+    """Rectangles (n, 4) in grid coordinates, each in the frame of the grid cell holding its
+    lower-left corner (the frame `near` computes a shape in), clipped to the grid."""
+    bounds = np.asarray(bounds, dtype=float).reshape(-1, 4)
+    p = grid.pitch
+    ox, oy = grid.origin
+    c0 = np.floor((bounds[:, 0] - ox) / p).astype(np.int64)
+    r0 = np.floor((bounds[:, 1] - oy) / p).astype(np.int64)
+    sx, sy = ox + c0 * p, oy + r0 * p
+    rects = np.stack([bounds[:, 0] - sx, bounds[:, 1] - sy, bounds[:, 2] - sx, bounds[:, 3] - sy], axis=1)
+    n = len(bounds)
+    clip = np.tile(np.array([0, grid.rows, 0, grid.cols], dtype=np.int64), (n, 1))
+    return RectItems(rects, np.zeros((n, 2)), np.stack([r0, c0], axis=1), clip,
+                     np.asarray(lay, dtype=np.int64).reshape(n))
+
+
+def tile_items(bounds: np.ndarray, lay: np.ndarray, margins: np.ndarray, grid: GridGeometry) -> RectItems:
+    """Rectangles (n, 4) in grid coordinates cut into the tiles `_tiles` gives for each
+    (node window of the rectangle + its margin), each tile its own frame."""
+    p = grid.pitch
+    ox, oy = grid.origin
+    rows: list[tuple] = []
+    for (x0, y0, x1, y1), ly, m in zip(np.asarray(bounds, dtype=float).reshape(-1, 4).tolist(),
+                                      np.asarray(lay).tolist(), np.asarray(margins).tolist()):
+        r0, r1, c0, c1 = _window(grid, (x0, y0, x1, y1), m)
+        for tr in range(r0, r1, _TILE):
+            for tc in range(c0, c1, _TILE):
+                rows.append((x0, y0, x1, y1, ox + tc * p, oy + tr * p, tr, tc,
+                             tr, min(tr + _TILE + 1, r1), tc, min(tc + _TILE + 1, c1), ly))
+    if not rows:
+        return RectItems.cat([])
+    a = np.array(rows, dtype=object)
+    f = a[:, :6].astype(float)
+    i = a[:, 6:].astype(np.int64)
+    return RectItems(f[:, :4], f[:, 4:6], i[:, :2], i[:, 2:6], i[:, 6])
+
+
+_NO_SITES = (np.zeros((0, 4)), np.zeros(0), np.zeros(0, dtype=np.int64))
+
+
+def _octagon_hits(cand: np.ndarray, items: RectItems, pitch: float, clearance: float, half: float) -> np.ndarray:
+    """Which candidate 45-degree moves (rectk._rects rows) an end octagon bans: the same
+    GEOS distance as `_octagon_ends`, one call for all of them."""
+    if not len(cand):
+        return np.zeros(0, dtype=bool)
+    i, r, c, k = cand[:, 0], cand[:, 1], cand[:, 2], cand[:, 3]
+    er, ec = r + DIRS[k, 0], c + DIRS[k, 1]
+    s, e = cand[:, 4] == 1, cand[:, 5] == 1
+    u = np.concatenate([np.stack([i[s], r[s], c[s]], axis=1), np.stack([i[e], er[e], ec[e]], axis=1)])
+    x = items.frame[u[:, 0], 0] + u[:, 2] * pitch
+    y = items.frame[u[:, 0], 1] + u[:, 1] * pitch
+    boxes = shapely.box(*items.rects[u[:, 0]].T)
+    ok = shapely.distance(boxes, end_octagons(x, y, half)) < clearance - half - TOL
+    hit = np.zeros(len(cand), dtype=bool)
+    ns = int(s.sum())
+    hit[np.nonzero(s)[0]] |= ok[:ns]
+    hit[np.nonzero(e)[0]] |= ok[ns:]
+    return hit
+
+
+def near_rects(items: RectItems, grid: GridGeometry, clearance: float, sites: Sequence[tuple] = (),
+               octagon: float = 0.0, out: tuple | None = None):
+    """The rules of `near` for many rectangles at once (rectk.py): nodes and planar moves at
+    < clearance - TOL (45-degree moves also by their end octagons of flats `octagon`), and
+    for each (pair, site rectangle, site clearance) in `sites` the via sites of that pair
+    whose rectangle is at < site clearance - TOL.
+
+    With `out` = (blocked, forbidden, via_bad) ((L, R, C) bool, uint16 and (pairs, R, C)
+    bool) it sets them in place (moves on both ends) and returns None; without, it returns
+    (nodes (n, 4) item/layer/row/col, moves (m, 5) item/layer/row/col/k with k = 0..3 in one
+    direction, via sites (s, 4) item/pair/row/col), with repeats."""
+    from . import rectk
+
+    if sites:
+        st = (np.array([r for _, r, _ in sites], dtype=float).reshape(-1, 4),
+              np.array([c for *_, c in sites], dtype=float), np.array([j for j, *_ in sites], dtype=np.int64))
+    else:
+        st = _NO_SITES
+    dense = out is not None
+    if dense:
+        blocked, forbidden, via_bad = out
+    else:
+        blocked, forbidden, via_bad = _DUMMY_OUT
+    reach = clearance - TOL + octagon * (OCTAGON_GROWTH - 1.0)
+    nn, nm, ns, nc, on, om, osites, cand = rectk._rects(
+        items.rects, items.frame, items.base, items.clip, items.lay, float(grid.pitch), float(clearance),
+        float(octagon), float(reach), *st, dense, blocked, forbidden, via_bad,
+        np.empty((0 if dense else 256, 4), dtype=np.int64), np.empty((0 if dense else 256, 5), dtype=np.int64),
+        np.empty((0 if dense else 256, 4), dtype=np.int64))
+    cand = cand[:nc]
+    cand = cand[_octagon_hits(cand, items, grid.pitch, clearance, octagon)]
+    lay = items.lay[cand[:, 0]]
+    mr, mc = cand[:, 1] + items.base[cand[:, 0], 0], cand[:, 2] + items.base[cand[:, 0], 1]
+    if dense:
+        k = cand[:, 3]
+        np.bitwise_or.at(forbidden, (lay, mr, mc), (np.uint16(1) << k.astype(np.uint16)).astype(np.uint16))
+        np.bitwise_or.at(forbidden, (lay, mr + DIRS[k, 0], mc + DIRS[k, 1]),
+                         (np.uint16(1) << (k + 4).astype(np.uint16)).astype(np.uint16))
+        return None
+    moves = np.concatenate([om[:nm], np.stack([cand[:, 0], lay, mr, mc, cand[:, 3]], axis=1)])
+    return on[:nn], moves, osites[:ns]
+
+
+_DUMMY_OUT = (np.zeros((1, 1, 1), dtype=bool), np.zeros((1, 1, 1), dtype=np.uint16), np.zeros((1, 1, 1), dtype=bool))
+
+
+# --------------------------------------------------------------------------------------
 # rasterising a design
 # --------------------------------------------------------------------------------------
 
@@ -535,7 +690,51 @@ def _tiles(grid: GridGeometry, bounds, margin: float):
             yield tr, tc, GridGeometry(grid.layers, rows, cols, p, (ox + tc * p, oy + tr * p))
 
 
-def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool = True) -> Raster:
+def _rasterise_rects(design: Design, grid: GridGeometry, tech: Tech, obstacles: list, cache: bool,
+                     out: tuple) -> None:
+    """Rasterise rectangle obstacles into out = (blocked, forbidden, via_bad) with the
+    kernels, one call per (layer, clearance, spacing): as `rasterise`'s per-shape loop."""
+    if not obstacles:
+        return
+    L = len(tech.layers)
+    p = grid.pitch
+    sites = via_sites(tech)
+    b = shapely.bounds(np.array([ob.polygon for ob in obstacles], dtype=object))
+    width = np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
+    names = [ob.layer for ob in obstacles]
+    index = {n: -1 if n is None else design.layer_index(n) for n in set(names)}
+    one = np.array([index[n] for n in names], dtype=np.int64)
+    every = np.nonzero(one < 0)[0]  # obstacles on every layer
+    obi = np.concatenate([np.nonzero(one >= 0)[0], np.repeat(every, L)])
+    lay = np.concatenate([one[one >= 0], np.tile(np.arange(L, dtype=np.int64), len(every))])
+    # one kernel call per (layer, clearance, spacing): a spacing table makes it depend on the width
+    groups: dict[tuple, list[np.ndarray]] = {}
+    for l in np.unique(lay).tolist():
+        on = np.nonzero(lay == l)[0]
+        widths, inv = np.unique(width[obi[on]], return_inverse=True)
+        inv = inv.reshape(-1)
+        for u, w in enumerate(widths.tolist()):
+            key = (l, tech.clear_centre(l, w), tech.spacing(l, w))
+            groups.setdefault(key, []).append(on[inv == u])
+    X0, Y0, X1, Y1 = design.die
+    for (l, wire_clr, metal), parts in sorted(groups.items()):
+        sel = np.sort(np.concatenate(parts))
+        gb = b[obi[sel]]
+        want = [(j, rect, metal) for j, rect in sites[l]]
+        reach = max([wire_clr] + [metal + _extent(r) for _, r, _ in want]) + 2.0 * p
+        gx0, gy0, gx1, gy1 = gb.T
+        window = ((gx1 - gx0 + 2.0 * reach) / p) * ((gy1 - gy0 + 2.0 * reach) / p)
+        local = (window <= _RASTER_CACHE_WINDOW) & (X0 - reach <= gx0) & (Y0 - reach <= gy0) \
+            & (gx1 <= X1 + reach) & (gy1 <= Y1 + reach)
+        local &= cache
+        lays = np.full(len(sel), l, dtype=np.int64)
+        items = RectItems.cat([local_items(gb[local], lays[local], grid),
+                               tile_items(gb[~local], lays[~local], np.full((~local).sum(), reach), grid)])
+        near_rects(items, grid, wire_clr, want, octagon=tech.layers[l].half, out=out)
+
+
+def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool = True,
+              fast: bool = True) -> Raster:
     """Blocked nodes and forbidden moves/vias from the design's obstacles and die, by the
     rules of each layer (`era_route.tech`; w, s are the layer's width and its spacing to a
     shape as wide as the obstacle, the shorter side of its bounding box):
@@ -553,6 +752,12 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
     With `cache` (the default) shapes near the die go through `near`, so equal shapes at
     equal offsets to the grid are computed once; `cache=False` computes every shape on the
     grid (the same result; the baseline of benchmarks/bench_layout.py).
+
+    With `fast` (the default) the axis-aligned rectangles (`rect_mask`), nearly every shape
+    of a real design, are rasterised all at once by the kernels of `rectk.py`, grouped by
+    layer and rules, each in the frame the per-shape path would compute it in (its own
+    grid cell, or its tiles), with the same arithmetic: the same arrays, bit for bit.
+    `fast=False` sends every shape through the per-shape path (the reference).
     """
     if grid is None:
         grid = GridGeometry.of(design)
@@ -564,9 +769,17 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
         return Raster(grid, blocked, forbidden)
 
     node_bad, via_bad = _die_masks(design, grid, tech)
+    via_bad = np.stack(via_bad) if via_bad else np.zeros((0, R, C), dtype=bool)
     for lay in range(L):
         blocked[lay] |= node_bad[lay]
     sites = via_sites(tech)
+
+    obstacles = list(design.obstacles)
+    if fast and obstacles:  # axis-aligned rectangles: all at once (rectk.py)
+        is_rect = rect_mask([ob.polygon for ob in obstacles])
+        _rasterise_rects(design, grid, tech, [ob for ob, k in zip(obstacles, is_rect) if k], cache,
+                         (blocked, forbidden, via_bad))
+        obstacles = [ob for ob, k in zip(obstacles, is_rect) if not k]
 
     # Small shapes near the die go through `near` with a cache of this call's own, so the
     # many copies of one cell in a layout (obstacles_from) cost one computation. Large
@@ -575,7 +788,7 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
     # Cache memory: at most _RASTER_CACHE entries of <= _RASTER_CACHE_WINDOW nodes (~200 B each).
     X0, Y0, X1, Y1 = design.die
     patterns: dict = {}
-    for ob in design.obstacles:
+    for ob in obstacles:
         geom = ob.polygon
         gx0, gy0, gx1, gy1 = geom.bounds
         ob_width = min(gx1 - gx0, gy1 - gy0)

@@ -44,7 +44,8 @@ from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .pins import PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_site
+from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
+                   pin_site)
 from .raster import Stencils, rasterise
 from .tech import Tech
 from . import diagnose
@@ -290,8 +291,9 @@ class Router:
                                             for p in net.pins] for i, net in enumerate(design.nets)]
         self._halo_nodes: list[np.ndarray] = []
         self._halo_forb: list[np.ndarray] = []
+        reserved = pin_reservations(design, self.grid, self.sites)  # all nets' at once: the same
         for i, sites in enumerate(self.sites):
-            self._reserve(i, sites)
+            self._reserve(i, sites, reserved[i])
         for i, k in self._walled_in_sites():  # pins whose nodes no wire can leave: a via on the pin
             got = access_via(design, self.grid, self.hard_blocked, foreign, i, design.nets[i].pins[k])
             if got is not None:
@@ -313,9 +315,10 @@ class Router:
         self.order_idx = net_order(design, order, seed=seed, free=free)
         self.timings["rasterise"] = time.perf_counter() - t0
 
-    def _reserve(self, i: int, sites: list[PinSite]) -> None:
-        """Block, for every net but i, what is too close to net i's pin copper."""
-        node_idx, flat, kbits = pin_reservation(self.design, self.grid, sites)
+    def _reserve(self, i: int, sites: list[PinSite], reserved: tuple | None = None) -> None:
+        """Block, for every net but i, what is too close to net i's pin copper (`reserved`:
+        its `pin_reservation`, if already computed)."""
+        node_idx, flat, kbits = reserved if reserved is not None else pin_reservation(self.design, self.grid, sites)
         own = self._owner.reshape(-1)
         cur = own[node_idx]
         own[node_idx] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
