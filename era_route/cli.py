@@ -278,6 +278,8 @@ def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorith
     # ignored") or misreported by CPython, and from here on the CLI must see every one
     er.route, er.write_all, er.check_gds  # noqa: B018 (lazy attributes: importing is the point)
     importlib.import_module("rich.progress")  # the progress bar's dataclasses, likewise
+    _warm_kernels()  # and load (or compile) every kernel a route runs: a Ctrl-C inside Numba's
+    # compiler or cache loader can be lost there as well
     created = _writable_dir(out_dir)
     try:
         _route_and_write(model, design, out_dir, t_load, algorithm, order, wanted, check, max_nodes, quiet,
@@ -285,6 +287,22 @@ def _route_loaded(model, design: Path, out: Path | None, t_load: float, algorith
     except BaseException:
         _remove_if_empty(created)  # an interrupted or failed run leaves no empty folders behind
         raise
+
+
+_WARM_DESIGN = {
+    "name": "warm", "die": [0, 0, 12, 12], "grid": {"pitch": 1.0}, "rules": {"wire_width": 0.3, "spacing": 0.3},
+    "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+    "obstacles": [{"rect": [5.0, 0.0, 6.0, 9.0], "layer": "M1"}],
+    "nets": [{"name": "a", "pins": [{"at": [2.5, 2.5]}, {"at": [9.5, 3.5], "layer": "M2"}, {"rect": [8.2, 8.2, 9.8, 9.8]}]}],
+}
+
+
+def _warm_kernels() -> None:
+    """Route a tiny design in memory: every kernel of the search, rasterisation, halos and
+    clean-up is loaded from Numba's cache (or compiled) before the output folder exists."""
+    import era_route as er
+
+    er.route(er.load_design(_WARM_DESIGN), ripup=False)
 
 
 def _writable_dir(out_dir: Path) -> list[Path]:
