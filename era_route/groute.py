@@ -158,7 +158,26 @@ def def_gcells(design: Design, grid: GridGeometry) -> GCellGrid | None:
     x0, y0, x1, y1 = design.die
     xs = sorted({x for x in found["X"] if x0 + 1e-9 < x < x1 - 1e-9})
     ys = sorted({y for y in found["Y"] if y0 + 1e-9 < y < y1 - 1e-9})
-    return gcells_from_lines(grid, [x0, *xs, x1], [y0, *ys, y1])
+    return gcells_from_lines(grid, _holding_nodes([x0, *xs, x1], grid.origin[0], grid.pitch, grid.cols),
+                             _holding_nodes([y0, *ys, y1], grid.origin[1], grid.pitch, grid.rows))
+
+
+def _holding_nodes(lines: list[float], first: float, pitch: float, n: int) -> list[float]:
+    """`lines` without the inner lines that would leave a GCell with no node (a DEF
+    GCELLGRID often starts with a sliver narrower than the node pitch): such a cell is
+    merged into its neighbour."""
+    pos = first + np.arange(n) * pitch + 1e-9
+
+    def holds(a: float, b: float) -> bool:
+        return bool(np.any((pos >= a) & (pos < b)))
+
+    kept = [lines[0]]
+    for v in lines[1:-1]:
+        if holds(kept[-1], v):
+            kept.append(v)
+    while len(kept) > 1 and not holds(kept[-1], lines[-1] + 1e-6):
+        kept.pop()  # the last cell, up to the far edge, holds no node: merge it backwards
+    return kept + [lines[-1]]
 
 
 def guide_gcells(design: Design, grid: GridGeometry, guides: dict, units: int) -> GCellGrid:

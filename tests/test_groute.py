@@ -545,5 +545,14 @@ def test_gcell_grid_from_guides_and_from_def_gcellgrid(board2):
     fake = SimpleNamespace(imported=SimpleNamespace(text=text, units=1000), die=design.die)
     g = G.def_gcells(fake, grid)
     assert np.allclose(g.x_lines, np.arange(0, 301, 20)) and np.allclose(g.y_lines, [0, 50, 100, 150, 175, 200])
+    # a GCELLGRID whose first and last cells are slivers holding no node (gcd_sky130's starts
+    # 0.065 um in, under its 0.24 um pitch): they are merged into their neighbours
+    pitch = grid.pitch
+    text = (f"GCELLGRID X 0 DO 2 STEP {round(pitch * 300)} ;\nGCELLGRID X {round(pitch * 300)} DO 10 STEP 20000 ;\n"
+            f"GCELLGRID Y 0 DO 3 STEP 50000 ;\nGCELLGRID Y {200000 - round(pitch * 300)} DO 1 STEP 1 ;\n")
+    g = G.def_gcells(SimpleNamespace(imported=SimpleNamespace(text=text, units=1000), die=design.die), grid)
+    assert all(np.diff(g.col_start) > 0) and all(np.diff(g.row_start) > 0)  # every GCell holds nodes
+    assert g.x_lines[0] == 0 and g.x_lines[-1] == design.die[2] and g.y_lines[-1] == design.die[3]
+    assert not np.any(np.isclose(g.x_lines, pitch * 0.3)) and not np.any(np.isclose(g.y_lines, 200 - pitch * 0.3))
     with pytest.raises(ValueError, match="guides"):
         G.guide_gcells(design, grid, {"x": [(0, 0, 0, 300000, 200000)]}, 1000)
