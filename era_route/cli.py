@@ -302,7 +302,9 @@ def _warm_kernels() -> None:
     clean-up is loaded from Numba's cache (or compiled) before the output folder exists."""
     import era_route as er
 
-    er.route(er.load_design(_WARM_DESIGN), ripup=False)
+    from era_route.router import route  # the router itself, whatever er.route is patched to
+
+    route(er.load_design(_WARM_DESIGN), ripup=False)
 
 
 def _writable_dir(out_dir: Path) -> list[Path]:

@@ -160,8 +160,11 @@ def test_real_sigint_while_routing(tmp_path):
     src.write_text(json.dumps(big_design()))
     out = tmp_path / "out"
     env = dict(os.environ, COLUMNS="100", NO_COLOR="1")
+    # as from a terminal: SIGINT at its default, even when the tests run as a background job
+    # (a shell without job control starts those with SIGINT ignored, and children inherit that)
     proc = subprocess.Popen([sys.executable, "-m", "era_route", str(src), "-o", str(out), "-q"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)  # the output folder appears once the design is loaded and checked
