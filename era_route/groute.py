@@ -136,8 +136,8 @@ def uniform_gcells(design: Design, grid: GridGeometry, size: int | None = None, 
     x0, y0, x1, y1 = design.die
     ox, oy = grid.origin
     p = grid.pitch
-    return gcells_from_lines(grid, _lines(x0, x1, ox + (size - 0.5) * p, size * p),
-                             _lines(y0, y1, oy + (size - 0.5) * p, size * p))
+    return gcells_from_lines(grid, _holding_nodes(_lines(x0, x1, ox + (size - 0.5) * p, size * p), ox, p, grid.cols),
+                             _holding_nodes(_lines(y0, y1, oy + (size - 0.5) * p, size * p), oy, p, grid.rows))
 
 
 _GCELLGRID = re.compile(r"\bGCELLGRID\s+([XYxy])\s+(-?\d+(?:\.\d*)?)\s+DO\s+(\d+)\s+STEP\s+(\d+(?:\.\d*)?)\s*;")
@@ -164,8 +164,9 @@ def def_gcells(design: Design, grid: GridGeometry) -> GCellGrid | None:
 
 def _holding_nodes(lines: list[float], first: float, pitch: float, n: int) -> list[float]:
     """`lines` without the inner lines that would leave a GCell with no node (a DEF
-    GCELLGRID often starts with a sliver narrower than the node pitch): such a cell is
-    merged into its neighbour."""
+    GCELLGRID, or a uniform grid whose nodes start half a pitch or more inside the die, can
+    begin with a sliver narrower than the node pitch): such a cell is merged into its
+    neighbour."""
     pos = first + np.arange(n) * pitch + 1e-9
 
     def holds(a: float, b: float) -> bool:
@@ -197,8 +198,10 @@ def guide_gcells(design: Design, grid: GridGeometry, guides: dict, units: int) -
     if gx == 0 or gy == 0:
         raise ValueError("guides: no rectangle edge inside the die to take the GCell size from")
     die = design.die
-    return gcells_from_lines(grid, _lines(die[0], die[2], die[0] + gx / units, gx / units),
-                             _lines(die[1], die[3], die[1] + gy / units, gy / units))
+    return gcells_from_lines(grid, _holding_nodes(_lines(die[0], die[2], die[0] + gx / units, gx / units),
+                                                  grid.origin[0], grid.pitch, grid.cols),
+                             _holding_nodes(_lines(die[1], die[3], die[1] + gy / units, gy / units),
+                                            grid.origin[1], grid.pitch, grid.rows))
 
 
 def default_gcells(design: Design, grid: GridGeometry, *, tracks: int = DEFAULT_TRACKS) -> GCellGrid:

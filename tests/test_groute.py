@@ -554,5 +554,14 @@ def test_gcell_grid_from_guides_and_from_def_gcellgrid(board2):
     assert all(np.diff(g.col_start) > 0) and all(np.diff(g.row_start) > 0)  # every GCell holds nodes
     assert g.x_lines[0] == 0 and g.x_lines[-1] == design.die[2] and g.y_lines[-1] == design.die[3]
     assert not np.any(np.isclose(g.x_lines, pitch * 0.3)) and not np.any(np.isclose(g.y_lines, 200 - pitch * 0.3))
+    # uniform GCells on a grid whose nodes start more than half a pitch inside the die (gcd_sky130:
+    # rows from 0.185 um at a 0.24 um pitch): no sliver below the first node
+    from era_route.grid import GridGeometry
+
+    shifted = GridGeometry(grid.layers, grid.rows - 1, grid.cols - 1, pitch,
+                           (grid.origin[0] + 0.7 * pitch, grid.origin[1] + 0.7 * pitch))
+    u = G.uniform_gcells(design, shifted, size=5)
+    assert all(np.diff(u.col_start) > 0) and all(np.diff(u.row_start) > 0)
+    assert u.x_lines[0] == design.die[0] and u.y_lines[0] == design.die[1]
     with pytest.raises(ValueError, match="guides"):
         G.guide_gcells(design, grid, {"x": [(0, 0, 0, 300000, 200000)]}, 1000)
