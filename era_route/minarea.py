@@ -23,10 +23,10 @@ import shapely
 from shapely.geometry import LineString, box
 
 from .grid import DIRS
+from .pins import PinSite, site_copper
 from .tech import shifted
 
 if TYPE_CHECKING:
-    from .pins import PinSite
     from .router import Router
 
 MAX_STUB = 64  # nodes: the longest stub tried
@@ -39,8 +39,6 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
     w = tech.layers[layer].width
     geoms, cells = [], []
     for site in sites:  # pin copper on this layer joins the pieces it touches
-        from .pins import site_copper
-
         for gm, centreline, lay in site_copper(router.design, site):
             if lay == layer:
                 geoms.append(gm.buffer(w / 2.0, cap_style="flat") if centreline else gm)
