@@ -711,14 +711,9 @@ class _Engine:
                             for poly in got.interacting(mine).each():
                                 out[i].insert(db.PolygonWithProperties(poly, {1: nid if nid >= 0 else cid}))
         # pins by design net (a pin belongs to its net whatever it touches)
+        for ni, pl, poly in self._design_pin_polys():
+            self.P[pl].insert(db.PolygonWithProperties(poly, {1: ni}))
         names = {ly.name: i for i, ly in enumerate(self.design.layers)}
-        for ni, net in enumerate(self.design.nets):
-            for pin in net.pins:
-                li = names.get(pin.layer)
-                if li is None:
-                    continue
-                for pl, poly in self._pin_polys(pin, li, names):
-                    self.P[pl].insert(db.PolygonWithProperties(poly, {1: ni}))
         self.A = [self.R[i] + self.P[i] for i in range(n)]
         self.O = [db.Region() for _ in range(n)]
         self.obst_names: list[str] = []
@@ -881,6 +876,17 @@ class _Engine:
                                .to_itype(self.dbu))
         return reg
 
+    def _design_pin_polys(self):
+        """(net index, layer, polygon) of every shape of every pin of the design."""
+        names = {ly.name: i for i, ly in enumerate(self.design.layers)}
+        for ni, net in enumerate(self.design.nets):
+            for pin in net.pins:
+                li = names.get(pin.layer)
+                if li is None:
+                    continue
+                for pl, poly in self._pin_polys(pin, li, names):
+                    yield ni, pl, poly
+
     def _pin_polys(self, pin, li: int, names: dict[str, int]) -> list[tuple[int, db.Polygon]]:
         if pin.shapes:
             return [(names[sl], db.DPolygon(db.DBox(*sr)).to_itype(self.dbu)) for sl, sr in pin.shapes
@@ -1036,16 +1042,10 @@ class _Engine:
             self.edge_pins: dict[int, db.Region] = {}
             t = self.tol
             x0, y0, x1, y1 = (self.d(v) for v in self.design.die)
-            names = {ly.name: i for i, ly in enumerate(self.design.layers)}
-            for ni, net in enumerate(self.design.nets):
-                for pin in net.pins:
-                    li = names.get(pin.layer)
-                    if li is None:
-                        continue
-                    for _, poly in self._pin_polys(pin, li, names):
-                        b = poly.bbox()
-                        if b.left < x0 - t or b.bottom < y0 - t or b.right > x1 + t or b.top > y1 + t:
-                            self.edge_pins.setdefault(ni, db.Region()).insert(poly)
+            for ni, _, poly in self._design_pin_polys():
+                b = poly.bbox()
+                if b.left < x0 - t or b.bottom < y0 - t or b.right > x1 + t or b.top > y1 + t:
+                    self.edge_pins.setdefault(ni, db.Region()).insert(poly)
             for ni in self.edge_pins:
                 self.edge_pins[ni] = self.edge_pins[ni].sized(t)
         pins = self.edge_pins.get(self.net_ix.get(name, -1))
