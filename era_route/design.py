@@ -32,6 +32,7 @@ from shapely.validation import explain_validity
 
 from .errors import DesignError
 from .layout import LayoutFile
+from .tech import check_vias
 from .model import (LAYER_DIRECTIONS, PREFERRED_DIRECTIONS, Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin,
                     Rules, SpacingTable, ViaDef, ViaShape)
 
@@ -550,15 +551,6 @@ def _spacing_table(value: Any, path: str, s: Any) -> SpacingTable:
             raise DesignError(rp, f"expected {len(lengths)} spacing(s), one per length, got {len(row)}")
         table.append(tuple(s(_non_negative(v, f"{rp}[{j}]", "a spacing")) for j, v in enumerate(row)))
     return SpacingTable(tuple(s(v) for v in lengths), tuple(s(v) for v in widths), tuple(table))
-
-
-def check_vias(layers: Sequence[Layer], vias: Sequence[ViaDef]) -> None:
-    """Raise `DesignError` ("vias: no via joins layers M2 and M3") unless every adjacent pair
-    of layers has a via joining it (a single-layer design needs none)."""
-    names = [layer.name for layer in layers]
-    for lo, up in zip(names, names[1:]):
-        if not any({v.lower, v.upper} == {lo, up} for v in vias):
-            raise DesignError("vias", f"no via joins layers {lo} and {up}")
 
 
 def _vias(

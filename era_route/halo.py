@@ -24,10 +24,12 @@ UP, DOWN = 8, 9
 assert (UP, DOWN) == (grid.UP, grid.DOWN)
 
 # stencil ids in the packed table: per layer l from l * _PER_LAYER (seg_nodes[k], seg_moves[k],
-# seg_vias[side][k], node_nodes, node_moves, node_vias[side]); per via pair j from
-# L * _PER_LAYER + j * _PER_PAIR (per metal t = 0, 1: nodes, moves, vias[side]; then the cuts)
+# seg_vias[side][k], node_nodes, node_moves, node_vias[side], end_nodes[i], end_moves[i],
+# end_vias[side][i]); per via pair j from L * _PER_LAYER + j * _PER_PAIR (per metal t = 0, 1:
+# nodes, moves, vias[side]; then the cuts)
 SEG_NODES, SEG_MOVES, SEG_VIAS, NODE_NODES, NODE_MOVES, NODE_VIAS = 0, 8, 16, 32, 33, 34
-_PER_LAYER = 36
+END_NODES, END_MOVES, END_VIAS = 36, 40, 44
+_PER_LAYER = 52
 _PER_METAL, _CUTS, _PER_PAIR = 4, 8, 9
 
 
@@ -50,6 +52,11 @@ def pack(stencils: Stencils) -> tuple[np.ndarray, np.ndarray]:
         parts += [moves(ls.seg_moves[k]) for k in range(8)]
         parts += [nodes(ls.seg_vias[side][k]) for side in range(2) for k in range(8)]
         parts += [nodes(ls.node_nodes), moves(ls.node_moves), nodes(ls.node_vias[0]), nodes(ls.node_vias[1])]
+        if ls.end_nodes:
+            parts += [nodes(a) for a in ls.end_nodes] + [moves(a) for a in ls.end_moves]
+            parts += [nodes(ls.end_vias[side][i]) for side in range(2) for i in range(4)]
+        else:
+            parts += [empty] * 16
     for j, pair in enumerate(stencils.vias):
         for t in range(2):
             if pair is None:
@@ -127,11 +134,46 @@ def _end(lay, r, c, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
 
 
 @njit(**NUMBA_OPTS)
+def _move(path, s, dr, dc):
+    """The planar move from path[s] to path[s + 1], or -1 for a via."""
+    if path[s, 0] != path[s + 1, 0]:
+        return -1
+    ddr = path[s + 1, 1] - path[s, 1]
+    ddc = path[s + 1, 2] - path[s, 2]
+    for m in range(8):
+        if dr[m] == ddr and dc[m] == ddc:
+            return m
+    return -1
+
+
+@njit(**NUMBA_OPTS)
+def _flat_end(lay, r, c, k, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
+    """The front of the flat end at a node of a wire whose move out of it would be k."""
+    base = lay * _PER_LAYER
+    i = k // 2
+    _block(base + END_NODES + i, lay, r, c, off, start, blocked, blocked2)
+    _forbid(base + END_MOVES + i, lay, r, c, off, start, forb, forb2, dr, dc)
+    if lay >= 1:
+        _vias(base + END_VIAS + i, lay - 1, r, c, off, start, forb, forb2)
+    if lay < L - 1:
+        _vias(base + END_VIAS + 4 + i, lay, r, c, off, start, forb, forb2)
+
+
+@njit(**NUMBA_OPTS)
 def _stamp(path, off, start, blocked, forb, blocked2, forb2, dr, dc):
     L = blocked.shape[0]
     n = path.shape[0]
     if n == 1:
         _end(path[0, 0], path[0, 1], path[0, 2], off, start, forb, forb2, blocked, blocked2, dr, dc, L)
+    if n >= 2:  # the flat ends of an orthogonal first and last piece
+        k = _move(path, 0, dr, dc)
+        if k >= 0 and k % 2 == 0:
+            _flat_end(path[0, 0], path[0, 1], path[0, 2], (k + 4) % 8, off, start, forb, forb2,
+                      blocked, blocked2, dr, dc, L)
+        k = _move(path, n - 2, dr, dc)
+        if k >= 0 and k % 2 == 0:
+            _flat_end(path[n - 1, 0], path[n - 1, 1], path[n - 1, 2], k, off, start, forb, forb2,
+                      blocked, blocked2, dr, dc, L)
     for s in range(n - 1):
         la, ra, ca = path[s, 0], path[s, 1], path[s, 2]
         lb = path[s + 1, 0]

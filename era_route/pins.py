@@ -17,8 +17,8 @@ from shapely.geometry import LineString, Point, box
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Pin
-from .raster import local_items, near, near_rects, rects_near, via_sites
-from .tech import Tech, rect_width, shifted
+from .raster import EOL_SHRINK, keepout_clearance, local_items, near, near_rects, rects_near, via_keepouts
+from .tech import Tech, edge_front, eol_fronts, rect_width, shifted
 
 
 @dataclass
@@ -101,6 +101,7 @@ class StubClearance:
         self._owner = [np.array(o, dtype=np.int64) for o in self.owner]
         self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
         self.half = [tech.layers[li].half for li in range(len(names))]
+        self.eol = [tech.layers[li].end_of_line for li in range(len(names))]
         self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
         # stubs (centrelines) and access-via metal (polygons) chosen so far, hashed by cells
         # of `cell` um so a check looks only nearby
@@ -129,9 +130,27 @@ class StubClearance:
         ks = ks[self._owner[layer][ks] != net]
         if len(ks) and (shapely.distance(stub, self._geoms[layer][ks]) < self._clr[layer][ks] - less - self.TOL).any():
             return False
-        return all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - h * (metal + poly) - self.TOL
+        if not all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - h * (metal + poly) - self.TOL
                    for key in self._cells(layer, stub, self.reach)
-                   for other, owner, poly in self.stubs.get(key, ()))
+                   for other, owner, poly in self.stubs.get(key, ())):
+            return False
+        return not metal or self._fronts_clear(layer, stub, net)
+
+    def _fronts_clear(self, layer: int, metal, net: int) -> bool:
+        """Whether no foreign copper overlaps the end-of-line fronts of a via's metal."""
+        for f in eol_fronts(metal.bounds, self.eol[layer], EOL_SHRINK):
+            f = box(*f)
+            ks = self.trees[layer].query(f, predicate="dwithin", distance=self.reach)
+            for k in ks[self._owner[layer][ks] != net].tolist():
+                g = self._geoms[layer][k]
+                line = g.geom_type in ("Point", "LineString")  # a point pin: a centreline
+                if shapely.distance(f, g) < (self.half[layer] if line else 0.0) + EOL_SHRINK - self.TOL:
+                    return False
+            if not all(owner == net or shapely.distance(f, other) >= (0.0 if poly else self.half[layer])
+                       + EOL_SHRINK - self.TOL
+                       for key in self._cells(layer, f, self.reach) for other, owner, poly in self.stubs.get(key, ())):
+                return False
+        return True
 
     def add_stub(self, layer: int, stub, net: int, metal: bool = False) -> None:
         for key in self._cells(layer, stub, 0.0):
@@ -313,6 +332,79 @@ def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]
     return out
 
 
+def pin_fronts(design: Design, site: PinSite) -> list[tuple[int, tuple[float, float, float, float]]]:
+    """(layer, front) of the end-of-line fronts (`tech.eol_fronts`, shrunk by EOL_SHRINK) of
+    a pin's copper as the router joins it, which no other net may overlap once the net is
+    routed: the line ends of the union of the pin's rectangles on each layer (edges shorter
+    than the rule's width whose two corners both turn outward), the sides of an access via's
+    metal, the flat end of a stub at the pin's point, and for a point pin without a stub the
+    flat end of a wire arriving from any of the four orthogonal directions."""
+    pin = site.pin
+    tech = Tech.of(design)
+
+    def rule(lay):
+        return tech.layers[lay].end_of_line
+
+    out: list[tuple[int, tuple[float, float, float, float]]] = []
+    if pin.shapes:
+        rects = [(design.layer_index(ln), r) for ln, r in pin.shapes]
+    elif pin.rect is not None:
+        rects = [(design.layer_index(pin.layer), pin.rect)]
+    else:
+        rects = []
+    for lay in sorted({lay for lay, _ in rects}):
+        if rule(lay) is None:
+            continue
+        mine = [r for l, r in rects if l == lay]
+        if len(mine) == 1:
+            out += [(lay, f) for f in eol_fronts(mine[0], rule(lay), EOL_SHRINK)]
+            continue
+        for part in shapely.get_parts(shapely.union_all([box(*r) for r in mine])):
+            out += [(lay, f) for f in _polygon_fronts(part, rule(lay), EOL_SHRINK)]
+    if site.via is not None:
+        lay, x, y, alt = site.via
+        v = tech.via(lay, alt)
+        for rect, on in ((v.bottom, lay), (v.top, lay + 1)):
+            out += [(on, f) for f in eol_fronts(shifted(rect, x, y), rule(on), EOL_SHRINK)]
+    lay = site.layer
+    h = tech.layers[lay].half
+    eol = rule(lay)
+    if eol is not None and 2.0 * h < eol.width and not rects and site.via is None:
+        if site.stub is not None:  # the stub ends flat at the pin's point, facing away from the stub
+            (x, y), (nx, ny) = site.stub[0], site.stub[1]
+            ends = [("left" if nx > x else "right", x, y)] if y == ny else [("bottom" if ny > y else "top", x, y)]
+        else:
+            x, y = pin.at
+            ends = [(side, x, y) for side in ("left", "right", "bottom", "top")]
+        for side, x, y in ends:
+            at, lo = (x, y) if side in ("left", "right") else (y, x)
+            out.append((lay, edge_front(side, at, lo - h, lo + h, eol, EOL_SHRINK)))
+    return out
+
+
+def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float, float]]:
+    """`tech.eol_fronts` of the axis-aligned line ends of a rectilinear polygon."""
+    poly = shapely.geometry.polygon.orient(poly.simplify(1e-9), 1.0)  # counter-clockwise: interior on the left
+    out = []
+    for ring in [poly.exterior, *poly.interiors]:
+        pts = np.array(ring.coords)[:-1]
+        n = len(pts)
+        d = np.roll(pts, -1, axis=0) - pts
+        pts = pts.tolist()
+        prev = np.roll(d, 1, axis=0)
+        convex = prev[:, 0] * d[:, 1] - prev[:, 1] * d[:, 0] > 0  # the corner at the start of edge i
+        for i in range(n):
+            (ax, ay), (bx, by) = pts[i], pts[(i + 1) % n]
+            length = abs(bx - ax) + abs(by - ay)
+            if not (0 < length < rule.width and convex[i] and convex[(i + 1) % n]) or (ax != bx and ay != by):
+                continue
+            if ay == by:  # going +x the interior is above: a bottom line end
+                out.append(edge_front("bottom" if ax < bx else "top", ay, min(ax, bx), max(ax, bx), rule, shrink))
+            else:  # going +y the interior is to the left: a right line end
+                out.append(edge_front("right" if ay < by else "left", ax, min(ay, by), max(ay, by), rule, shrink))
+    return out
+
+
 def _rect_copper(design: Design, site: PinSite) -> tuple[list[tuple[int, tuple]], list[tuple[object, bool, int]]]:
     """`site_copper` split into (layer, rectangle) of the pin's own shapes, which
     `pin_reservations` hands to the batch without building their polygons, and the rest."""
@@ -332,7 +424,8 @@ def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite], fa
     """(flat node indices, flat move-start indices, move bits k) of everything too close to
     the copper of one net's pins (`sites`) for another net's wires or vias: nodes and
     planar moves by the wire rules of the pin's layer, via sites by the via metal on it
-    (and, around an access via, by the cut spacing). With `fast`, the rectangles (nearly
+    (and, around an access via, by the cut spacing), and with an end-of-line rule whatever
+    overlaps the pin's fronts (`pin_fronts`) or puts a via front over the pin. With `fast`, the rectangles (nearly
     all pin copper) go through `raster.near_rects` together, in the frame `near` uses:
     the same indices (`fast=False`: every piece through `near`, the reference)."""
     return pin_reservations(design, grid, [sites], fast)[0]
@@ -342,7 +435,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
     """`pin_reservation` of every net of `nets` (a list of each net's sites), computed
     together: one kernel call per (layer, clearance, spacing) for all their rectangles."""
     tech = Tech.of(design)
-    metal_sites = via_sites(tech)
+    metal_sites = via_keepouts(tech)
     _, R, C = grid.shape
     RC = R * C
     N = len(nets)
@@ -373,25 +466,32 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                 g = groups.setdefault((lay, tech.clear_centre(lay, width), tech.spacing(lay, width)), ([], []))
                 g[0].append(r)
                 g[1].append(n)
+            others += [(box(*f), None, lay) for lay, f in pin_fronts(design, site)]
             for gm, cl, lay in others:
                 vias = metal_sites[lay]  # vias with metal on this layer
-                if cl:  # a centreline (stub, point pin): keeps a wire's clearances
-                    clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
-                else:  # copper (a pin shape) as wide as its shorter side
-                    width = rect_width(gm.bounds)
-                    clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
-                got = near(gm, grid, clr, [(rect, metal) for _, rect in vias], octagon=tech.layers[lay].half)
+                if cl is None:  # an end-of-line front of the pin: no foreign copper overlaps it
+                    vias = [v for v in vias if not v[2]]  # (fronts of vias need no test against fronts)
+                    clr, want = tech.layers[lay].half + EOL_SHRINK, [(rect, EOL_SHRINK) for _, rect, _ in vias]
+                else:
+                    if cl:  # a centreline (stub, point pin): keeps a wire's clearances
+                        clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
+                    else:  # copper (a pin shape) as wide as its shorter side
+                        width = rect_width(gm.bounds)
+                        clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
+                    want = [(rect, keepout_clearance(front, metal)) for _, rect, front in vias]
+                got = near(gm, grid, clr, want, octagon=tech.layers[lay].half)
                 rr, cc = got.nodes
                 nodes[n].append(lay * RC + rr * C + cc)
                 mr, mc, mk = got.moves
                 mflat[n].append(lay * RC + mr * C + mc)
                 mbits[n].append(mk)
-                for (j, _), (vr, vc) in zip(vias, got.squares):
+                for (j, _, _), (vr, vc) in zip(vias, got.squares):
                     add_sites(n, j, vr * C + vc)
     for (lay, clr, metal), (rects, owner) in groups.items():
         owner = np.array(owner, dtype=np.int64)
         items = local_items(np.array(rects, dtype=float), np.full(len(rects), lay), grid)
-        got_n, got_m, got_s = near_rects(items, grid, clr, [(j, rect, metal) for j, rect in metal_sites[lay]],
+        got_n, got_m, got_s = near_rects(items, grid, clr, [(j, rect, keepout_clearance(front, metal))
+                                                            for j, rect, front in metal_sites[lay]],
                                          octagon=tech.layers[lay].half)
         flat = got_n[:, 1] * RC + got_n[:, 2] * C + got_n[:, 3]
         for n, part in _by_net(owner[got_n[:, 0]], flat):

@@ -48,9 +48,13 @@ from shapely.geometry import LineString, Point, box as shapely_box
 
 from .grid import DIRS, DOWN, UP, GridGeometry, opposite
 from .model import LAYER_DIRECTIONS, Design
-from .tech import Tech, centre_clearance, centre_to_centre
+from .tech import Tech, centre_clearance, centre_to_centre, edge_front, eol_fronts
 
 TOL = 1e-6
+# End-of-line fronts (`tech.eol_fronts`) are shrunk by EOL_SHRINK and tested at a clearance
+# of EOL_SHRINK (copper) or w/2 + EOL_SHRINK (a centreline): with the "< clearance - TOL"
+# rule of every test below, that flags copper overlapping a front by more than TOL.
+EOL_SHRINK = 2.0 * TOL
 
 _EMPTY2 = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 _EMPTY3 = (np.zeros(0, dtype=np.int64),) * 3
@@ -654,6 +658,24 @@ def via_sites(tech: Tech) -> list[list[tuple[int, tuple[float, float, float, flo
     return [[(j, v.metal(l)) for j, v in tech.vias_on(l)] for l in range(len(tech.layers))]
 
 
+def via_keepouts(tech: Tech) -> list[list[tuple[int, tuple[float, float, float, float], bool]]]:
+    """Per layer l, (pair j, rectangle, is_front) of what a via with metal on l must keep
+    foreign copper and obstacles out of: its metal (at the layer's spacing, is_front False)
+    and then the end-of-line fronts of that metal, shrunk by EOL_SHRINK (overlap only, is_front
+    True). Without an end-of-line rule these are `via_sites`."""
+    out = []
+    for l, sites in enumerate(via_sites(tech)):
+        rule = tech.layers[l].end_of_line
+        out.append([(j, r, False) for j, r in sites]
+                   + [(j, f, True) for j, r in sites for f in eol_fronts(r, rule, EOL_SHRINK)])
+    return out
+
+
+def keepout_clearance(is_front: bool, spacing: float) -> float:
+    """The clearance of a `via_keepouts` rectangle from foreign copper of `spacing`."""
+    return EOL_SHRINK if is_front else spacing
+
+
 #: planar moves (grid.DIRS numbering) each `Layer.directions` value allows
 ALLOWED_MOVES = {
     "all": (0, 1, 2, 3, 4, 5, 6, 7),
@@ -698,7 +720,7 @@ def _rasterise_rects(design: Design, grid: GridGeometry, tech: Tech, obstacles: 
         return
     L = len(tech.layers)
     p = grid.pitch
-    sites = via_sites(tech)
+    sites = via_keepouts(tech)
     b = shapely.bounds(np.array([ob.polygon for ob in obstacles], dtype=object))
     width = np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
     names = [ob.layer for ob in obstacles]
@@ -720,7 +742,7 @@ def _rasterise_rects(design: Design, grid: GridGeometry, tech: Tech, obstacles: 
     for (l, wire_clr, metal), parts in sorted(groups.items()):
         sel = np.sort(np.concatenate(parts))
         gb = b[obi[sel]]
-        want = [(j, rect, metal) for j, rect in sites[l]]
+        want = [(j, rect, keepout_clearance(front, metal)) for j, rect, front in sites[l]]
         reach = max([wire_clr] + [metal + _extent(r) for _, r, _ in want]) + 2.0 * p
         gx0, gy0, gx1, gy1 = gb.T
         window = ((gx1 - gx0 + 2.0 * reach) / p) * ((gy1 - gy0 + 2.0 * reach) / p)
@@ -743,7 +765,8 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
     * planar move forbidden (bit on both ends) if dist(segment, obstacle) < s + w/2 - TOL,
       or, for a 45-degree move, if the end octagon at either node is at < s - TOL;
     * via between layers i, i+1 forbidden if its metal rectangle on layer i (i+1) is at
-      < s - TOL from an obstacle on that layer, or some of its metal leaves the die: bit UP
+      < s - TOL from an obstacle on that layer, or an obstacle overlaps an end-of-line front
+      of that metal (`via_keepouts`), or some of its metal leaves the die: bit UP
       at (i, r, c), bit DOWN at (i+1, r, c). UP on the top layer, DOWN on the bottom one,
       and both bits of a layer pair without a via are always set;
     * the planar moves a layer's `directions` rule disallows (e.g. the diagonals on a
@@ -772,7 +795,7 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
     via_bad = np.stack(via_bad) if via_bad else np.zeros((0, R, C), dtype=bool)
     for lay in range(L):
         blocked[lay] |= node_bad[lay]
-    sites = via_sites(tech)
+    sites = via_keepouts(tech)
 
     obstacles = list(design.obstacles)
     if fast and obstacles:  # axis-aligned rectangles: all at once (rectk.py)
@@ -797,7 +820,7 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
         for lay in (range(L) if ob.layer is None else [design.layer_index(ob.layer)]):
             metal = tech.spacing(lay, ob_width)
             key = (tech.clear_centre(lay, ob_width), tech.layers[lay].half,
-                   tuple((rect, metal) for _, rect in sites[lay]))
+                   tuple((rect, keepout_clearance(front, metal)) for _, rect, front in sites[lay]))
             groups.setdefault(key, []).append(lay)
         for (wire_clr, half, want), lays in groups.items():
             reach = max([wire_clr] + [c + _extent(r) for r, c in want]) + 2.0 * grid.pitch
@@ -818,7 +841,7 @@ def rasterise(design: Design, grid: GridGeometry | None = None, *, cache: bool =
                 for lay in lays:
                     blocked[lay, rr, cc] = True
                     np.bitwise_or.at(forbidden[lay], (mr, mc), bits)
-                    for (j, _), (vr, vc) in zip(sites[lay], squares):
+                    for (j, _, _), (vr, vc) in zip(sites[lay], squares):
                         via_bad[j][vr + r0, vc + c0] = True
 
     for i in range(L - 1):
@@ -851,6 +874,7 @@ def _offsets3(res) -> np.ndarray:
 
 
 _NO_OFFSETS2 = np.zeros((0, 2), dtype=np.int64)
+_NO_OFFSETS3 = np.zeros((0, 3), dtype=np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -865,6 +889,10 @@ class LayerStencils:
       seg_moves[k]        (m, 3) (dr, dc, k'): move from (dr, dc) along k' at < w + s - TOL;
       seg_vias[side][k]   (n, 2): via site whose metal on this layer is at < s + w/2 - TOL.
     For a routed single node (a round wire end): node_nodes, node_moves, node_vias[side].
+    For the end of a path whose last orthogonal move was k (k = 0, 2, 4, 6, as end_*[k // 2]):
+    the DEF draws it flat at the node, a line end where the layer has an end-of-line rule
+    wider than w, so foreign copper keeps out of its front (`tech.eol_fronts`):
+      end_nodes[i], end_moves[i], end_vias[side][i]; empty without such a rule.
     """
 
     seg_nodes: tuple
@@ -873,6 +901,9 @@ class LayerStencils:
     node_nodes: np.ndarray
     node_moves: np.ndarray
     node_vias: tuple
+    end_nodes: tuple = ()
+    end_moves: tuple = ()
+    end_vias: tuple = ((), ())
 
 
 @dataclass(frozen=True, eq=False)
@@ -907,7 +938,7 @@ class Stencils:
     @classmethod
     def of(cls, tech: Tech, pitch: float) -> "Stencils":
         """The stencils of `tech` on a grid of `pitch`."""
-        rules = tuple((ly.width, ly.spacing) for ly in tech.layers)
+        rules = tuple((ly.width, ly.spacing, ly.end_of_line) for ly in tech.layers)
         vias = tuple(None if v is None else (v.bottom, v.top, v.cut, v.cut_spacing) for v in tech.vias)
         return _build_stencils(float(pitch), rules, vias)
 
@@ -917,7 +948,7 @@ class Stencils:
         """Uniform rules: len(via_sizes) + 1 layers of one width and spacing, joined by square
         vias of the given sizes (the stencils of a design that states only `rules`)."""
         w, s = float(wire_width), float(spacing)
-        rules = ((w, s),) * (len(via_sizes) + 1)
+        rules = ((w, s, None),) * (len(via_sizes) + 1)
         vias = tuple((square(v / 2.0), square(v / 2.0), square(v / 2.0), 0.0) for v in map(float, via_sizes))
         return _build_stencils(float(pitch), rules, vias)
 
@@ -933,11 +964,15 @@ def routed_via(size: float) -> "shapely.Polygon":
     return shapely_box(-a, -a, a, a)
 
 
-def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
+def _layer_stencils(g, w: float, s: float, eol, sides) -> LayerStencils:
     wire_wire = centre_to_centre(w, s)  # centreline vs centreline
     wire_via = centre_clearance(w, s)  # centreline vs via metal
     via_via = s
     r = w / 2.0
+    # a via site is banned by its metal's clearance and by copper overlapping its metal's
+    # end-of-line fronts: (rectangle, clearance from a centreline, from copper)
+    keep = [None if site is None else [(site, wire_via, via_via)]
+            + [(f, r + EOL_SHRINK, EOL_SHRINK) for f in eol_fronts(site, eol, EOL_SHRINK)] for site in sides]
     segs = [routed_segment(k, g.pitch) for k in range(8)]
     # a routed 45-degree piece also has its end octagons (copper polygons: clearance s + w/2
     # to a new centreline, s to via metal)
@@ -954,8 +989,15 @@ def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
     def cat3(a, b):
         return tuple(np.concatenate([x, y]) for x, y in zip(a, b))
 
-    def site_offsets(site, f):
-        return _NO_OFFSETS2 if site is None else _offsets2(f(site))
+    def site_offsets(parts, line, copper):
+        """Via sites whose keep-out `parts` a centreline `line` (with its copper `copper`
+        of a 45-degree piece's end octagons, or None) reaches."""
+        if parts is None:
+            return _NO_OFFSETS2
+        got = [rects_near(line, g, rect, c_line, fast=False) for rect, c_line, _ in parts]
+        if copper is not None:
+            got += [rects_near(copper, g, rect, c_cu, fast=False) for rect, _, c_cu in parts]
+        return _offsets2(tuple(np.concatenate(a) for a in zip(*got)))
 
     seg_nodes = tuple(_offsets2(with_octs(k, lambda q: nodes_near(q, g, wire_wire, fast=False),
                                           lambda q: nodes_near(q, g, wire_via, fast=False), cat2))
@@ -963,32 +1005,60 @@ def _layer_stencils(g, w: float, s: float, sides) -> LayerStencils:
     seg_moves = tuple(_offsets3(with_octs(k, lambda q: moves_near(q, g, wire_wire, False, r),
                                           lambda q: moves_near(q, g, wire_via, False, r), cat3))
                       for k in range(8))
-    seg_vias = tuple(tuple(site_offsets(site, lambda a, k=k: with_octs(
-                               k, lambda q: rects_near(q, g, a, wire_via, fast=False),
-                               lambda q: rects_near(q, g, a, via_via, fast=False), cat2))
-                           for k in range(8))
-                     for site in sides)
+    seg_vias = tuple(tuple(site_offsets(parts, segs[k], octs[k]) for k in range(8)) for parts in keep)
     pt = Point(0.0, 0.0)
+    fronts = [end_front(k, w, eol) for k in (0, 2, 4, 6)]
     return LayerStencils(seg_nodes, seg_moves, seg_vias,
                          _offsets2(nodes_near(pt, g, wire_wire, fast=False)),
                          _offsets3(moves_near(pt, g, wire_wire, False, r)),
-                         tuple(site_offsets(site, lambda a: rects_near(pt, g, a, wire_via, fast=False))
+                         tuple(site_offsets(parts, pt, None) for parts in keep),
+                         tuple(_NO_OFFSETS2 if f is None else _offsets2(nodes_near(f, g, r + EOL_SHRINK, fast=False))
+                               for f in fronts),
+                         tuple(_NO_OFFSETS3 if f is None else _offsets3(moves_near(f, g, r + EOL_SHRINK, False, r))
+                               for f in fronts),
+                         tuple(tuple(_NO_OFFSETS2 if f is None or site is None
+                                     else _offsets2(rects_near(f, g, site, EOL_SHRINK, fast=False)) for f in fronts)
                                for site in sides))
 
 
-def _metal_stencils(g, metal, w: float, s: float, sides) -> MetalStencils:
+def end_front(k: int, w: float, eol) -> "shapely.Polygon | None":
+    """The end-of-line front (shrunk by EOL_SHRINK) of a wire of width w that ends flat at
+    node (0, 0) after the orthogonal move k, or None where that end is no line end."""
+    if eol is None or w >= eol.width:
+        return None
+    dr, dc = DIRS[k]
+    h = w / 2.0
+    side = {(0, 1): "right", (0, -1): "left", (1, 0): "top", (-1, 0): "bottom"}[(int(dr), int(dc))]
+    return shapely_box(*edge_front(side, 0.0, -h, h, eol, EOL_SHRINK))
+
+
+def _metal_stencils(g, metal, w: float, s: float, eol, sides) -> MetalStencils:
+    """Via metal blocks what comes within the layer's spacing of it, and what overlaps its
+    end-of-line fronts; a foreign via site is also banned where this metal overlaps one of
+    that via's fronts."""
     q = shapely_box(*metal)
     clr = centre_clearance(w, s)
-    return MetalStencils(_offsets2(nodes_near(q, g, clr, fast=False)),
-                         _offsets3(moves_near(q, g, clr, False, w / 2.0)),
-                         tuple(_NO_OFFSETS2 if a is None else _offsets2(rects_near(q, g, a, s, fast=False))
-                               for a in sides))
+    r = w / 2.0
+    fronts = [shapely_box(*f) for f in eol_fronts(metal, eol, EOL_SHRINK)]
+    nodes = [nodes_near(q, g, clr, fast=False)] + [nodes_near(f, g, r + EOL_SHRINK, fast=False) for f in fronts]
+    moves = [moves_near(q, g, clr, False, r)] + [moves_near(f, g, r + EOL_SHRINK, False, r) for f in fronts]
+
+    def vias(a):
+        if a is None:
+            return _NO_OFFSETS2
+        got = [rects_near(q, g, a, s, fast=False)] + [rects_near(f, g, a, EOL_SHRINK, fast=False) for f in fronts]
+        got += [rects_near(q, g, fa, EOL_SHRINK, fast=False) for fa in eol_fronts(a, eol, EOL_SHRINK)]
+        return _offsets2(tuple(np.concatenate(x) for x in zip(*got)))
+
+    return MetalStencils(_offsets2(tuple(np.concatenate(x) for x in zip(*nodes))),
+                         _offsets3(tuple(np.concatenate(x) for x in zip(*moves))),
+                         tuple(vias(a) for a in sides))
 
 
 @lru_cache(maxsize=64)
 def _build_stencils(pitch: float, rules: tuple, vias: tuple) -> Stencils:
-    """rules[l] = (width, spacing) of layer l; vias[j] = (bottom, top, cut, cut_spacing) of
-    the via joining layers j and j+1, or None."""
+    """rules[l] = (width, spacing, end-of-line rule or None) of layer l; vias[j] = (bottom,
+    top, cut, cut_spacing) of the via joining layers j and j+1, or None."""
     g = _InfiniteGrid(pitch)
     L = len(rules)
 
@@ -998,7 +1068,7 @@ def _build_stencils(pitch: float, rules: tuple, vias: tuple) -> Stencils:
         return vias[j][0] if lay == j else vias[j][1]
 
     sides = [(metal_on(lay - 1, lay), metal_on(lay, lay)) for lay in range(L)]
-    layers = tuple(_layer_stencils(g, w, s, sides[lay]) for lay, (w, s) in enumerate(rules))
+    layers = tuple(_layer_stencils(g, w, s, eol, sides[lay]) for lay, (w, s, eol) in enumerate(rules))
     out_vias, cuts = [], []
     for j, v in enumerate(vias):
         if v is None:
@@ -1074,6 +1144,18 @@ def path_moves(path) -> tuple[np.ndarray, np.ndarray]:
     return ks, ks < 8
 
 
+def path_ends(p: np.ndarray, ks: np.ndarray, planar: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """(node, k) of each end of a path that ends in an orthogonal planar piece: the end
+    node, and the move pointing out of the wire there (its front's direction)."""
+    out = []
+    if len(p) >= 2:
+        if planar[0] and ks[0] % 2 == 0:
+            out.append((p[0], int(opposite(int(ks[0])))))
+        if planar[-1] and ks[-1] % 2 == 0:
+            out.append((p[-1], int(ks[-1])))
+    return out
+
+
 def path_halo(path, stencils: Stencils, shape) -> Halo:
     """Everything the copper of a routed path (sequence of (layer, row, col) nodes, one move
     apart) blocks, for nets other than its own. `shape` is (L, R, C) with L the stencils'
@@ -1143,6 +1225,13 @@ def path_halo(path, stencils: Stencils, shape) -> Halo:
             on = ends[:, 0] == lay
             ls = stencils.layers[int(lay)]
             emit(int(lay), ends[on, 1], ends[on, 2], ls.node_nodes, ls.node_moves, ls.node_vias)
+    # the flat ends of the path's first and last pieces (orthogonal ones only)
+    for node, k in path_ends(p, ks, planar):
+        ls = stencils.layers[int(node[0])]
+        if ls.end_nodes:
+            i = k // 2
+            emit(int(node[0]), node[1:2], node[2:3], ls.end_nodes[i], ls.end_moves[i],
+                 (ls.end_vias[0][i], ls.end_vias[1][i]))
 
     node_idx = np.unique(np.concatenate(nodes)) if nodes else np.zeros(0, dtype=np.int64)
     if mflat:

@@ -39,7 +39,6 @@ from typing import Callable
 
 import numpy as np
 
-from .design import check_vias
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import pack, stamp_checked_path, stamp_path
@@ -48,7 +47,7 @@ from .minarea import min_area_stubs
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
                    pin_site)
 from .raster import Stencils, rasterise
-from .tech import Tech
+from .tech import Tech, check_vias
 from . import diagnose
 from . import ripup as ripup_mod
 from .result import NetResult, RipupSummary, RoutingResult

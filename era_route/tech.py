@@ -13,7 +13,10 @@ stubs, the router, the checker and the writers look rules up here, and nowhere e
     ``clear_centre(l, W) = spacing(l, W) + w_l / 2``;
   - two wire centrelines on layer l: ``centre_to_centre(l) = w_l + spacing(l)``;
   - a copper rectangle (via metal, pin) against foreign copper of width W:
-    ``spacing(l, W)``.
+    ``spacing(l, W)``;
+  - end-of-line spacing (LEF ``SPACING ... ENDOFLINE ... WITHIN``): no foreign copper
+    overlaps the front of a line end (`eol_fronts`): the edge widened by `within` on both
+    sides and pushed out by the EOL spacing.
 
 Spacing between two shapes follows the wider one (LEF SPACINGTABLE rows are by width);
 `spacing(l, W)` is the rule for a shape of width W against the layer's own wires and
@@ -23,9 +26,11 @@ copper it draws on the layer (wire or via metal).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .model import Design, EndOfLine, Rect, SpacingTable, ViaDef
+from .errors import DesignError
+from .model import Design, EndOfLine, Layer, Rect, SpacingTable, ViaDef
 
 
 @dataclass(frozen=True)
@@ -41,7 +46,7 @@ class LayerTech:
     direction: str | None
     table: SpacingTable | None
     min_area: float | None = None  # checked; the router grows short pieces (era_route.minarea)
-    end_of_line: EndOfLine | None = None  # checked, not yet honoured by the router
+    end_of_line: EndOfLine | None = None  # honoured at via metal and pins (`eol_fronts`)
     wrong_way_cost: int | None = None  # a move across `direction` costs this many times its length
 
     @property
@@ -108,6 +113,45 @@ def shifted(r: Rect, x: float, y: float) -> Rect:
     return (r[0] + x, r[1] + y, r[2] + x, r[3] + y)
 
 
+def eol_fronts(rect: Rect, rule: EndOfLine | None, shrink: float = 0.0) -> list[Rect]:
+    """The end-of-line fronts of a copper rectangle: for each of its edges shorter than
+    `rule.width` (a line end: both corners turn outward), the area in front of it that no
+    foreign copper may overlap: the edge widened by `rule.within` on both sides and pushed
+    out by `rule.spacing`. `shrink` takes that much off every side of each front, so that
+    "at distance < clearance" tests on the shrunk front mean "overlaps by more than a
+    tolerance" (era_route.raster). Left, right, bottom, top; [] without a rule.
+
+    The fronts are those of the rectangle alone: where the net's own copper joins the edge
+    it is no longer a line end, and a front there only repeats what the joining copper's
+    own spacing keeps out."""
+    if rule is None:
+        return []
+    x0, y0, x1, y1 = rect
+    out = []
+    if y1 - y0 < rule.width:  # the left and right edges are line ends
+        out += [edge_front("left", x0, y0, y1, rule, shrink), edge_front("right", x1, y0, y1, rule, shrink)]
+    if x1 - x0 < rule.width:  # the bottom and top edges
+        out += [edge_front("bottom", y0, x0, x1, rule, shrink), edge_front("top", y1, x0, x1, rule, shrink)]
+    return out
+
+
+def edge_front(side: str, at: float, lo: float, hi: float, rule: EndOfLine, shrink: float = 0.0) -> Rect:
+    """The end-of-line front of an axis-aligned line end facing `side` ("left", "right",
+    "bottom", "top"): the edge at x = `at` (left/right) or y = `at` (bottom/top), from `lo`
+    to `hi` along it; see `eol_fronts`."""
+    s, t, e = rule.spacing, rule.within, shrink
+    a, b = lo - t + e, hi + t - e
+    if side == "left":
+        return (at - s + e, a, at - e, b)
+    if side == "right":
+        return (at + e, a, at + s - e, b)
+    if side == "bottom":
+        return (a, at - s + e, b, at - e)
+    if side == "top":
+        return (a, at + e, b, at + s - e)
+    raise ValueError(f"side {side!r}")
+
+
 @dataclass(frozen=True)
 class Tech:
     layers: tuple[LayerTech, ...]
@@ -155,6 +199,15 @@ class Tech:
         """How far apart two wire centrelines of different nets on `layer` stay."""
         ly = self.layers[layer]
         return centre_to_centre(ly.width, ly.spacing)
+
+
+def check_vias(layers: Sequence[Layer], vias: Sequence[ViaDef]) -> None:
+    """Raise `DesignError` ("vias: no via joins layers M2 and M3") unless every adjacent pair
+    of layers has a via joining it (a single-layer design needs none)."""
+    names = [layer.name for layer in layers]
+    for lo, up in zip(names, names[1:]):
+        if not any({v.lower, v.upper} == {lo, up} for v in vias):
+            raise DesignError("vias", f"no via joins layers {lo} and {up}")
 
 
 def _pair_vias(design: Design) -> list[ViaDef | None]:

@@ -13,7 +13,8 @@ What is generated (all in um, pitch 1, default grid origin, so nodes at k + 0.5)
 * 1-2 layers (`layers`), rules w = s = 0.4 or w = 0.3, s = 0.5; with two layers the vias
   are either omitted (defaults) or given explicitly; with `per_layer`, each layer may also
   have its own width and spacing (`LAYER_RULES`) and an explicit via may be given by
-  rectangular, off-centre bottom / cut / top metal;
+  rectangular, off-centre bottom / cut / top metal; with `eol`, layers may carry an
+  end-of-line rule wide enough that wire ends and via pads are line ends;
 * 0..`max_obstacles` axis-aligned rect obstacles (some on one layer only, some possibly
   sticking out of the die);
 * 2..`max_nets` nets of 2..4 pins: point pins (on a node, or off the grid on a 0.05 um
@@ -98,6 +99,7 @@ def generate(
     margin: float = 1.0,
     name: str = "rand",
     per_layer: bool = False,
+    eol: bool = False,
 ) -> dict[str, Any]:
     """One random design dict (see the module docstring)."""
     W = src.integer(*size)
@@ -203,6 +205,14 @@ def generate(
             nets.append({"name": f"n{ni}", "pins": net_pins})
             placed.extend((b, ni) for b in boxes)
     design["nets"] = nets
+    if eol:  # end-of-line rules whose width makes wire ends and via pads line ends
+        for i, layer in enumerate(layer_defs):
+            if src.boolean(0.7):
+                lw, ls = layer.get("width", w), layer.get("spacing", s)
+                pad = max([lw] + [max(r[2] - r[0], r[3] - r[1]) for v in design.get("vias", ())
+                                  for r in ((v["bottom"], v["top"]) if "bottom" in v else ([0, 0, v["size"], v["size"]],))])
+                layer["end_of_line"] = {"spacing": round(ls + src.integer(1, 4) / 10.0, 2),
+                                        "width": round(pad + 0.05, 2), "within": src.integer(0, 3) / 20.0}
     return design
 
 
