@@ -1,11 +1,13 @@
 """Route N fuzzed designs and check each layout (GDS and DEF) with both engines.
 
-    python benchmarks/drc_agree.py [--n 200] [--seed 0] [--mutate]
+    python benchmarks/drc_agree.py [--n 200] [--seed 0] [--mutate] [--table]
 
 Prints one line per design that the native checker (era_route.check) and the KLayout engine
 (era_route.drc) disagree on, and a total; exit 1 if any disagree. With --mutate, each routed
 GDS is also checked with two of its shapes moved off the grid or deleted (tests/agree.py
-`mutate_gds`): seeded violations of every kind. Not part of pass/fail.
+`mutate_gds`): seeded violations of every kind. With --table, every layer gets a spacing
+table (`TABLE_WIDTH` um wide shapes need `TABLE_EXTRA` um more than the layer's spacing), so
+wide obstacles and wide polygons are judged by their width. Not part of pass/fail.
 """
 
 from __future__ import annotations
@@ -22,18 +24,31 @@ from agree import differences, mutate_gds  # noqa: E402
 from designgen import random_design  # noqa: E402
 from era_route.drc import klayout_check  # noqa: E402
 
+TABLE_WIDTH, TABLE_EXTRA = 1.5, 0.3  # um
+
+
+def with_table(design: dict) -> dict:
+    """The design with a spacing table on each layer: spacing + TABLE_EXTRA from TABLE_WIDTH on."""
+    base = design["rules"]["spacing"]
+    for layer in design["layers"]:
+        s = layer.get("spacing", base)
+        layer["spacing_table"] = {"widths": [0, TABLE_WIDTH], "lengths": [0], "spacings": [[s], [s + TABLE_EXTRA]]}
+    return design
+
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mutate", action="store_true", help="also check each GDS with two shapes moved or deleted")
+    ap.add_argument("--table", action="store_true", help="give every layer a spacing table")
     args = ap.parse_args()
     bad = 0
     dirty = 0
     mutated_dirty = 0
     for k in range(args.seed, args.seed + args.n):
-        d = er.load_design(random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2))
+        raw = random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2)
+        d = er.load_design(with_table(raw) if args.table else raw)
         result = er.route(d)
         failed = [n.name for n in result.failed]
         with tempfile.TemporaryDirectory() as tmp:

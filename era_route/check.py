@@ -41,9 +41,10 @@ Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own
    ``spacing_l - tol`` apart, where ``spacing_l`` is the layer's spacing, or where the layer
    has a spacing table, ``max(layer spacing, table.spacing(width of the wider shape))``
    (the table's longest parallel-run column). The width of a shape is its shorter side
-   for a rectangle, the wire's width for a wire, and the shorter side of the bounding box
-   for any other polygon (conservative). Pairs made only of design pins and obstacles are
-   the design's business and are not reported;
+   for a rectangle and the wire's width for a wire; any other polygon's width is local:
+   a table row for width w applies to the part of it where a rectangle w wide fits
+   inside (`_wide_part`, an opening), not to all of it by its bounding box. Pairs made only
+   of design pins and obstacles are the design's business and are not reported;
 3. width: wires no narrower than their layer's width, boxes and polygons nowhere narrower;
 4. enclosure: every via cut covered by copper of its net on both of its layers;
 5. cut spacing: cuts of different vias on one cut layer at least ``ViaTech.cut_spacing -
@@ -377,10 +378,25 @@ class _Rules:
 
 
 def _geom_width(geom: BaseGeometry) -> float:
-    """Width in the sense of the spacing rules: the shorter side of its bounding box (exact
-    for a rectangle, conservative for any other polygon)."""
+    """The shorter side of the bounding box: a rectangle's width in the sense of the spacing
+    rules (any other polygon's width is local: `_wide_part`)."""
     x0, y0, x1, y1 = geom.bounds
     return float(min(x1 - x0, y1 - y0))
+
+
+def _wide_part(geoms: np.ndarray, w: float) -> np.ndarray:
+    """The part of each polygon that is at least `w` wide (less TOL each side): where a
+    rectangle with shorter side `w` fits inside it, found by an opening (shrunk by ``w / 2``,
+    grown back, edges offset with mitred corners up to right angles). For a rectangle it is
+    all of it or nothing; for an L of thin arms with a wide foot, the foot. Empty geometries
+    where nothing is that wide."""
+    h = w / 2.0 - TOL
+    shrunk = shapely.buffer(geoms, -h, join_style="mitre", mitre_limit=_MITRE)
+    grown = shapely.buffer(shrunk, h, join_style="mitre", mitre_limit=_MITRE)
+    return shapely.intersection(grown, geoms)
+
+
+_MITRE = 1.42  # corners turning by up to 90 degrees stay sharp in `_wide_part` (sqrt 2 = 1.414)
 
 
 # --------------------------------------------------------------------------- copper items
@@ -403,6 +419,8 @@ class _Items:
         self.core: list[BaseGeometry] = []
         self.radius: list[float] = []
         self.width: list[float] = []  # width of the shape the piece belongs to (spacing tables)
+        # a polygon other than a rectangle: its width is local (`_wide_part`), width[i] is 0
+        self.local: list[bool] = []
         self.layer: list[int] = []
         self.net: list[int] = []  # -1 for obstacles
         self.kind: list[str] = []
@@ -456,8 +474,10 @@ class _Items:
         self.core.append(core)
         self.anchor.append(anchor)
         self.radius.append(radius)
+        local = width is None and radius <= 0 and isinstance(core, Polygon) and not _is_rect(core)
+        self.local.append(local)
         self.width.append(float(width) if width is not None
-                          else (2.0 * radius if radius > 0 else _geom_width(core)))
+                          else (2.0 * radius if radius > 0 else 0.0 if local else _geom_width(core)))
         self.layer.append(layer)
         self.net.append(net)
         self.kind.append(kind)
@@ -608,6 +628,7 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
     core = np.array(items.core, dtype=object)
     radius = np.array(items.radius, dtype=float)
     width = np.array(items.width, dtype=float)
+    local = np.array(items.local, dtype=bool)
     layer = np.array(items.layer, dtype=int)
     net = np.array(items.net, dtype=int)
     kind = np.array(items.kind, dtype=object)
@@ -684,8 +705,12 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
         cand = diff & (routed[a] | routed[b]) & (dist < max(reach, 2 * TOUCH))
         a, b, dist = a[cand], b[cand], dist[cand]
         required = rules.spacing(li, np.maximum(width[a], width[b]))
+        near = [None] * len(a)  # where a spacing-table row measured the pair (its wide part)
+        if rules.table[li] is not None and local[idx].any():
+            dist, required, near = _wide_rows(items, rules, li, a, b, dist, required, core, radius, width, local)
         relevant = (dist < required - TOL) | (dist <= TOUCH)
-        for i, j, dd, req in zip(a[relevant], b[relevant], dist[relevant], required[relevant]):
+        for i, j, dd, req, at in zip(a[relevant], b[relevant], dist[relevant], required[relevant],
+                                     [near[k] for k in np.flatnonzero(relevant)]):
             i, j = int(i), int(j)
             if is_obst[i]:
                 i, j = j, i  # copper first
@@ -696,7 +721,7 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
                 cb = items.net_names[net[j]]
                 if cb < ca:
                     ca, cb = cb, ca
-            loc = _location(core[i], core[j])
+            loc = _location(core[i], core[j]) if at is None else at
             if not is_obst[j] and dd <= TOUCH:
                 shorts.setdefault((ca, cb, lname), Short(ca, cb, lname, loc))
                 continue
@@ -975,6 +1000,53 @@ def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geo
                     worst[key] = EndOfLine(items.net_names[ni], what, lt.name, round(dist, 6), float(rule.spacing),
                                            (round((ax + bx) / 2, 6), round((ay + by) / 2, 6)))
     report.end_of_line.extend(worst[k] for k in sorted(worst))
+
+
+def _wide_rows(items: _Items, rules: _Rules, li: int, a: np.ndarray, b: np.ndarray, dist: np.ndarray,
+               required: np.ndarray, core: np.ndarray, radius: np.ndarray, width: np.ndarray,
+               local: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """Pairs (a, b) on layer `li` where a polygon of local width is involved: each row of the
+    layer's spacing table (width wi, spacing s) applies between the part of one piece at
+    least wi wide and the other piece; the row whose margin is worst replaces (dist,
+    required). Returns them with the place each replaced row was measured (else None)."""
+    t = rules.table[li]
+    base = rules.base[li]
+    measured = dist
+    dist, required = dist.copy(), required.copy()
+    near: list = [None] * len(a)
+    pairs = np.flatnonzero(local[a] | local[b])
+    if not len(pairs):
+        return dist, required, near
+    for wi, row in zip(t.widths, t.spacings):
+        s = max(base, max(row))
+        if wi <= 0 or s <= base:
+            continue
+        wide: dict[int, BaseGeometry | None] = {}
+        ids = np.array(sorted({int(k) for k in np.concatenate([a[pairs], b[pairs]]) if local[k]}), dtype=int)
+        geoms = np.array([core[k] for k in ids], dtype=object)
+        x0, y0, x1, y1 = shapely.bounds(geoms).T
+        fits = np.minimum(x1 - x0, y1 - y0) >= wi - 2 * TOL  # else nothing in it is that wide
+        if fits.any():
+            for k, g in zip(ids[fits], _wide_part(geoms[fits], wi)):
+                wide[int(k)] = None if g.is_empty else g
+        for k in pairs:
+            i, j = int(a[k]), int(b[k])
+            if measured[k] <= TOUCH and items.kind[i] != _OBST and items.kind[j] != _OBST:
+                continue  # a short
+            for p, q in ((i, j), (j, i)):
+                if local[p]:
+                    part = wide.get(p)
+                    if part is None:
+                        continue
+                    d = float(shapely.distance(part, core[q])) - radius[q]
+                elif width[p] >= wi - 1e-9:
+                    part, d = core[p], float(measured[k])
+                else:
+                    continue
+                if d - s < dist[k] - required[k]:
+                    dist[k], required[k] = d, s
+                    near[k] = _location(part, core[q].buffer(radius[q]) if radius[q] > 0 else core[q])
+    return dist, required, near
 
 
 def _location(a: BaseGeometry, b: BaseGeometry) -> tuple[float, float]:
@@ -1464,7 +1536,7 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
                     report.width.append(Width(net, lname, sw, w, pts[0]))
             else:
                 _check_width(report, net, lname, shape.polygon, dbu, w)
-                sw = _geom_width(geom) if shape.is_box() or _is_rect(geom) else w
+                sw = _geom_width(geom) if shape.is_box() or _is_rect(geom) else None
             items.add(ni, ri, geom, 0.0, _WIRE, items.new_group(), width=sw, anchor=anchor)
 
     # vias: each instance's metal on the design's layers, its cuts on the layers between

@@ -28,15 +28,18 @@ the layout as labelled shapes ("pins labelled by net"), every shape that carries
 gets a label, and ``LayoutToNetlist`` joins metal, pins and cuts (each cut layer to the metal
 below and above). A net whose pins fall in two clusters is open; a cluster labelled with
 several nets holds shorts, the pairs of them whose copper touches there; a cluster's copper
-(including a DEF via the text does not place) is its net's for every other rule.
+(including a DEF via the text does not place) is its net's for every other rule. A net in
+such a short is judged open or not on a second ``LayoutToNetlist`` pass of its own copper
+alone: pins joined only through the other net's copper are not connected.
 
 Rules, each with its layer's own values (``tol`` = 0.001 um, at least 1 dbu):
 
 * width: a path no narrower than the layer's width, a box by its shorter side, any polygon
   by KLayout's width check (projection metrics);
 * spacing between different nets (the layer's spacing, and each spacing-table row for
-  copper at least that row's width wide, found by opening the copper by the width), and to
-  obstacles; pairs of design pins alone are not reported (the design's business);
+  the part of the copper at least that row's width wide, found by opening each net's merged
+  copper by the width), and to obstacles (opened the same way, each on its own); pairs of
+  design pins alone are not reported (the design's business);
 * via enclosure: each cut inside its net's copper on both of its layers;
 * cut spacing on each cut layer;
 * off-die: routed copper outside the die, except a piece whose spine (a wire), origin (a
@@ -586,6 +589,7 @@ class _Engine:
     def _draw_pins(self) -> None:
         self.pins: list[tuple[int, str, int]] = []  # (net, description, layer) per pin
         self.pin_layer_ok: list[bool] = []
+        self.pin_polys: dict[int, list[tuple[int, db.Polygon]]] = {}  # pin -> its shapes (layer, polygon)
         names = {ly.name: i for i, ly in enumerate(self.design.layers)}
         for ni, net in enumerate(self.design.nets):
             for k, pin in enumerate(net.pins):
@@ -604,6 +608,7 @@ class _Engine:
                     r = self.tech.layers[li].width / 2.0
                     x, y = pin.at
                     polys = [(li, _disc(db.DPoint(x, y) * (1 / self.dbu), r / self.dbu))]
+                self.pin_polys[pid] = polys
                 for pl, poly in polys:
                     self.top.shapes(self.PN[pl]).insert(poly)
                     self._label(self.T[pl], _inner(poly), "p", pid)
@@ -929,7 +934,7 @@ class _Engine:
             d = self.d(s) - self.tol
             if wi > 0:
                 h = self.d(wi / 2.0) - self.tol
-                wide = A.sized(-h).sized(h) & A  # the copper at least wi wide (an opening)
+                wide = _opening(A, h)  # the copper at least wi wide
                 fw = wide.separation_check(A, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
                                            db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
                 bw = A.separation_check(wide, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
@@ -951,8 +956,7 @@ class _Engine:
                 continue
             if wi > 0:
                 h = self.d(wi / 2.0) - self.tol
-                wide_r = R.sized(-h).sized(h) & R
-                wide_o = O.sized(-h).sized(h) & O
+                wide_r, wide_o = _opening(R, h), _opening(O, h)
                 cands = [(wide_r, O), (R, wide_o)]
             else:
                 cands = [(R, O)]
@@ -963,7 +967,7 @@ class _Engine:
                                        db.Region.NoRectFilter, False, _PC.NoPropertyConstraint)
                 for (na, ok), ep in self._both(f, b):
                     a = self._name(na)
-                    if a is not None:
+                    if a is not None and 0 <= ok < len(self.obst_names):
                         note(a, self.obst_names[ok], self.um(ep.distance()), s, ep)
                 if wi == 0:  # copper on an obstacle (`interacting` drops properties: test each)
                     for piece in x.and_(y, _PC.NoPropertyConstraint).each():
@@ -1162,6 +1166,10 @@ class _Engine:
         self.report.end_of_line.extend(worst[k] for k in sorted(worst) if frozenset(k) not in shorted)
 
     def _opens(self, failed: set[str]) -> None:
+        """A net whose pins are not all joined by its own copper. The clusters of the whole
+        layout decide it for a net in no short; a net in a short (its cluster holds other nets'
+        copper too) is judged on a connectivity pass of its own copper alone (`_own_groups`)."""
+        own = self._own_groups(failed)
         for ni, net in enumerate(self.design.nets):
             if net.name in failed or len(net.pins) < 2:
                 continue
@@ -1171,8 +1179,9 @@ class _Engine:
                 self.report.opens.append(Open(net.name, f"pin(s) on a layer not in the design: {bad}"))
                 continue
             groups: dict[int, list[str]] = {}
+            where = own.get(ni, self.pin_cluster)
             for p in mine:
-                groups.setdefault(self.pin_cluster.get(p, -1 - p), []).append(self.pins[p][1])
+                groups.setdefault(where.get(p, -1 - p), []).append(self.pins[p][1])
             if len(groups) > 1:
                 parts = sorted(groups.values(), key=len, reverse=True)
                 self.report.opens.append(Open(net.name, f"pins in {len(parts)} unconnected groups: " + "; ".join(
@@ -1180,6 +1189,118 @@ class _Engine:
 
     def _bbox(self, b: db.Box) -> tuple[float, float, float, float]:
         return (self.um(b.left), self.um(b.bottom), self.um(b.right), self.um(b.top))
+
+    def _own_groups(self, failed: set[str]) -> dict[int, dict[int, int]]:
+        """{net: {pin: group}} for each design net in a short: its pins grouped by a
+        `LayoutToNetlist` of its own copper alone (its named pieces and cuts, its pins, and
+        the unnamed vias it owns), drawn into a layout of its own."""
+        nets = [ni for ni in sorted(self.shorted) if ni < len(self.design.nets)
+                and self.design.nets[ni].name not in failed and len(self.design.nets[ni].pins) > 1]
+        if not nets:
+            return {}
+        unnamed = self._unnamed_owners(set(nets))
+        n = len(self.M)
+        out: dict[int, dict[int, int]] = {}
+        for ni in nets:
+            ly = db.Layout()
+            ly.dbu = self.dbu
+            top = ly.create_cell("ERA_DRC_NET")
+            m = [ly.layer() for _ in range(n)]
+            tx = [ly.layer() for _ in range(n)]
+            c = {j: ly.layer() for j in self.C}
+
+            def mine(pc: _Piece) -> bool:
+                return (unnamed.get(pc.via) if pc.net is None else self.net_id(pc.net)) == ni
+
+            for li, pieces in enumerate(self.rd.metal):
+                for pc in pieces:
+                    if mine(pc):
+                        top.shapes(m[li]).insert(pc.poly)
+            for j, pieces in self.rd.cuts.items():
+                for pc in pieces:
+                    if mine(pc):
+                        top.shapes(c[j]).insert(pc.poly)
+            pids = [p for p, (owner, _, li) in enumerate(self.pins) if owner == ni and li >= 0]
+            for p in pids:
+                for pl, poly in self.pin_polys.get(p, []):
+                    top.shapes(m[pl]).insert(poly)
+                    top.shapes(tx[pl]).insert(db.Text(f"p{p}", db.Trans(_inner(poly))))
+            l2n = db.LayoutToNetlist(db.RecursiveShapeIterator(ly, top, []))
+            lm = [l2n.make_layer(m[i], f"m{i}") for i in range(n)]
+            lt = [l2n.make_text_layer(tx[i], f"t{i}") for i in range(n)]
+            lc = {j: l2n.make_layer(c[j], f"c{j}") for j in self.C}
+            for i in range(n):
+                l2n.connect(lm[i])
+                l2n.connect(lm[i], lt[i])
+            for j in self.C:
+                l2n.connect(lc[j])
+                l2n.connect(lm[j], lc[j])
+                if j + 1 < n:
+                    l2n.connect(lc[j], lm[j + 1])
+            l2n.extract_netlist()
+            circuit = l2n.netlist().circuit_by_name(top.name)
+            groups: dict[int, int] = {}
+            for k, net in enumerate(circuit.each_net() if circuit is not None else []):
+                for i in range(n):
+                    for t in l2n.shapes_of_net(net, lt[i], True).each():
+                        groups.setdefault(int(t.string[1:]), k)
+            out[ni] = groups
+        return out
+
+    def _unnamed_owners(self, nets: set[int]) -> dict[int, int]:
+        """{via: net} for the unnamed vias (DEF vias the text does not place) touching copper
+        of `nets`: the lowest net whose wire or pin copper its metal touches, else the lowest
+        touched by the unnamed vias stacked on it."""
+        per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                if pc.via >= 0 and pc.net is None:
+                    per_via.setdefault(pc.via, []).append((li, pc.poly))
+        if not per_via:
+            return {}
+        copper: dict[int, db.Region] = {}
+        for li, pieces in enumerate(self.rd.metal):
+            for pc in pieces:
+                if pc.net is not None:
+                    copper.setdefault(li, db.Region()).insert(db.PolygonWithProperties(pc.poly, {1: self.net_id(pc.net)}))
+        for ni, pl, poly in self._design_pin_polys():
+            copper.setdefault(pl, db.Region()).insert(db.PolygonWithProperties(poly, {1: ni}))
+        direct: dict[int, set[int]] = {}
+        for v, parts in per_via.items():
+            got: set[int] = set()
+            for li, poly in parts:
+                if li in copper:
+                    got |= {_prop(h) for h in copper[li].interacting(db.Region(poly)).each()}
+            direct[v] = got
+        vids = sorted(per_via)
+        group = {v: v for v in vids}
+
+        def find(v: int) -> int:
+            while group[v] != v:
+                group[v] = group[group[v]]
+                v = group[v]
+            return v
+
+        for x, v in enumerate(vids):
+            for w in vids[x + 1:]:
+                if any(la == lb and not db.Region(pa).interacting(db.Region(pb)).is_empty()
+                       for la, pa in per_via[v] for lb, pb in per_via[w]):
+                    group[find(w)] = find(v)
+        stack: dict[int, set[int]] = {}
+        for v in vids:
+            stack.setdefault(find(v), set()).update(direct[v])
+        out = {}
+        for v in vids:
+            got = direct[v] or stack[find(v)]
+            if got and min(got) in nets:
+                out[v] = min(got)
+        return out
+
+
+def _opening(region: db.Region, h: int) -> db.Region:
+    """The part of each net's (each property's) merged shapes at least ``2 h`` wide: shrunk
+    by `h`, grown back, clipped to the shapes, keeping the property (``&`` would drop it)."""
+    return region.sized(-h).sized(h).and_(region, _PC.SamePropertiesConstraint)
 
 
 def _box_coords(b: db.Box) -> tuple[int, int, int, int]:

@@ -9,6 +9,7 @@ violation and nothing else."""
 from __future__ import annotations
 
 import klayout.db as db
+import numpy as np
 import pytest
 from shapely.geometry import box
 
@@ -513,3 +514,47 @@ def test_def_via_stack_takes_the_net_through_its_vias(tmp_path):
     rep = check_def(design, tmp_path / "s.def", [tmp_path / "s.lef"])
     assert rep.ok, rep.summary()
     assert rep.stats["cuts"] == 3
+
+
+# --------------------------------------------------------------------------- local width
+
+
+def _wide_cells_reference(inside: np.ndarray, n: int) -> np.ndarray:
+    """Cells of a raster covered by some n x n block of cells all inside: the shape's part
+    where a square n cells wide fits (slow, obvious)."""
+    rows, cols = inside.shape
+    out = np.zeros_like(inside)
+    for i in range(rows - n + 1):
+        for j in range(cols - n + 1):
+            if inside[i:i + n, j:j + n].all():
+                out[i:i + n, j:j + n] = True
+    return out
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_wide_part_matches_a_raster_reference(seed):
+    """`_wide_part` (the width of a polygon for spacing tables) against squares fitted on a
+    raster, for unions of random boxes on a 0.1 um grid: a cell centre is in the wide part
+    exactly where a w x w square inside the shape covers it."""
+    import random
+
+    import shapely
+    from shapely.geometry import Point as SPoint
+
+    from era_route.check import _wide_part
+
+    rng = random.Random(seed)
+    g, n = 0.1, rng.choice([5, 10, 15])  # grid, square side in cells
+    parts = []
+    for _ in range(rng.randint(2, 5)):
+        x, y = rng.randint(0, 25), rng.randint(0, 25)
+        parts.append(box(x * g, y * g, (x + rng.randint(2, 20)) * g, (y + rng.randint(2, 20)) * g))
+    shape = shapely.union_all(parts)
+    cells = 50
+    centres = [[SPoint((j + 0.5) * g, (i + 0.5) * g) for j in range(cells)] for i in range(cells)]
+    inside = np.array([[shape.contains(p) for p in row] for row in centres])
+    want = _wide_cells_reference(inside, n)
+    polys = list(getattr(shape, "geoms", [shape]))
+    wide = shapely.union_all(list(_wide_part(np.array(polys, dtype=object), n * g)))
+    got = np.array([[wide.contains(p) for p in row] for row in centres])
+    assert (got == want).all(), (seed, n, np.argwhere(got != want)[:5])

@@ -5,6 +5,7 @@ agree violation by violation; qrouter's routed Watchdog when qrouter is installe
 from __future__ import annotations
 
 import shutil
+from dataclasses import replace
 import subprocess
 from pathlib import Path
 
@@ -15,7 +16,8 @@ import era_route as er
 from agree import differences, keys
 from era_route.check import KINDS, check_gds
 from era_route.drc import klayout_check, klayout_check_gds
-from era_route.model import Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, ViaDef
+from era_route.model import (Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable,
+                             ViaDef)
 
 ROOT = Path(__file__).resolve().parent.parent
 W, S = 0.2, 0.2
@@ -122,6 +124,110 @@ def test_obstacle_spacing_agrees(tmp_path):
     assert differences(a, b) == [], (a.summary(), b.summary())
 
 
+def test_open_judged_on_own_copper_in_a_short(tmp_path):
+    """A's wire is cut in two and B's copper bridges the gap: a short, and A open (its pins are
+    joined only through B's copper); B, whose own copper joins its pins, is not open. Without
+    the bridge (B routed apart) only A's open remains."""
+    nets = {"A": pins(5), "B": pins(8)}
+    d = design(nets)
+    halves = [wire("A", 5, x1=5.0), wire("A", 5, x0=7.0)]
+    bridge = [("B", "M1", (4.5, 4.9, 7.5, 5.1)), ("B", "M1", (5.9, 4.9, 6.1, 8.0)), wire("B", 8)]
+    a, b = both(d, layout(tmp_path / "s.gds", d, boxes=halves + bridge))
+    for r in (a, b):
+        assert keys(r)["shorts"] == {frozenset({"A", "B"})}, r.summary()
+        assert keys(r)["opens"] == {"A"}, r.summary()
+    assert differences(a, b) == [], (a.summary(), b.summary())
+    a, b = both(d, layout(tmp_path / "o.gds", d, boxes=halves + [wire("B", 8)]))
+    assert keys(a)["opens"] == keys(b)["opens"] == {"A"}
+    assert not a.shorts and not b.shorts
+
+
+def test_open_in_a_short_through_vias(tmp_path):
+    """A's two halves on M1 joined only by B's M2 bridge and B's vias: A open, and shorted to B;
+    A's own via stack at one end (cut and M2 of A) does not join them either."""
+    d = design({"A": pins(5), "B": pins(8)})
+    via_a = [("A", "M1", (4.85, 4.85, 5.15, 5.15)), ("A", "M2", (4.85, 4.85, 5.15, 5.15))]
+    via_b = [("B", "M1", (6.85, 4.85, 7.15, 5.15)), ("B", "M2", (6.85, 4.85, 7.15, 5.15))]
+    bridge = [("B", "M2", (4.9, 4.9, 7.1, 5.1)), ("B", "M2", (6.9, 4.9, 7.1, 8.0)), wire("B", 8, layer="M2"),
+              ("B", "M2", (9.8, 7.9, 10.0, 8.1)), ("B", "M1", (9.8, 7.9, 10.0, 8.1))]
+    d = design({"A": pins(5), "B": pins(8, layer="M2")})
+    boxes = [wire("A", 5, x1=5.1), wire("A", 5, x0=6.9)] + via_a + via_b + bridge
+    cuts = [("A", (4.9, 4.9, 5.1, 5.1)), ("B", (6.9, 4.9, 7.1, 5.1))]
+    a, b = both(d, layout(tmp_path / "v.gds", d, boxes=boxes, cuts=cuts))
+    for r in (a, b):
+        assert frozenset({"A", "B"}) in keys(r)["shorts"], r.summary()
+        assert keys(r)["opens"] == {"A"}, r.summary()
+    assert differences(a, b) == [], (a.summary(), b.summary())
+
+
+#: M1's spacing table: 0.2 um, and 1.0 um where the wider shape is at least 2 um wide
+TABLE = SpacingTable(lengths=(0.0,), widths=(0.0, 2.0), spacings=((0.2,), (1.0,)))
+THIN_L = [(4.0, 6.0), (9.0, 6.0), (9.0, 6.4), (4.4, 6.4), (4.4, 11.0), (4.0, 11.0)]  # arms 0.4 wide, bbox 5 x 5
+#: a thin arm along the wire and a 2.5 um square foot at its right end
+FOOTED_L = [(2.0, 6.0), (6.0, 6.0), (6.0, 5.9), (8.5, 5.9), (8.5, 8.4), (6.0, 8.4), (6.0, 6.4), (2.0, 6.4)]
+
+
+def table_design(nets, obstacles=()) -> Design:
+    d = design(nets, obstacles)
+    m1 = replace(d.layers[0], min_area=None, end_of_line=None, spacing_table=TABLE)
+    return replace(d, layers=(m1, d.layers[1]))
+
+
+def polygon_layout(path, d: Design, boxes=(), polygons=()) -> Path:
+    """`layout` with (net, layer, points) polygons besides the boxes."""
+    layout(path, d, boxes)
+    ly = db.Layout()
+    ly.read(str(path))
+    gds = {layer.name: layer.gds for layer in d.layers}
+    for net, lname, pts in polygons:
+        shape = ly.top_cell().shapes(ly.layer(*gds[lname])).insert(db.DPolygon([db.DPoint(x, y) for x, y in pts]))
+        shape.set_property(1, net)
+    ly.write(str(path))
+    return Path(path)
+
+
+@pytest.mark.parametrize("case,expect", [
+    # the thin L's bounding box is 5 um wide, but nowhere is the L 2 um wide: 0.9 um is legal
+    ("thin", set()),
+    # the foot is 2.5 um wide and 0.9 um from A's wire: the table's 1.0 um applies
+    ("foot_near", {"A"}),
+    # A's wire ends before the foot: it runs 0.9 um from the thin arm only (and > 1 um from the foot)
+    ("foot_far", set()),
+])
+def test_spacing_table_width_of_a_polygon_obstacle(tmp_path, case, expect):
+    """The width of a polygon, for the spacing table, is local: the widest rectangle inside it
+    at the place measured (an opening), not its bounding box's shorter side."""
+    from shapely.geometry import Polygon as SPolygon
+    pts = THIN_L if case == "thin" else FOOTED_L
+    x1 = 10.0 if case != "foot_far" else 4.8
+    from shapely.geometry import box
+    # a second obstacle, far off, after it: each violation must name the L
+    obstacles = [Obstacle(SPolygon(pts), "M1", "obstacles[0]"), Obstacle(box(15, 15, 16, 16), "M1", "obstacles[1]")]
+    d = table_design({"A": pins(5, x1=x1), "B": pins(2)}, obstacles=obstacles)
+    a, b = both(d, layout(tmp_path / f"{case}.gds", d, boxes=[wire("A", 5, x1=x1), wire("B", 2)]))
+    want = {(frozenset({n, "<obstacle obstacles[0]>"}), "M1") for n in expect}
+    assert keys(a)["spacing"] == want, a.summary()
+    assert keys(b)["spacing"] == want, b.summary()
+    assert differences(a, b) == [], (a.summary(), b.summary())
+    for v in a.spacing + b.spacing:
+        assert v.required == 1.0 and abs(v.distance - 0.8) < 0.002  # 5.1 .. 5.9: the foot's bottom
+
+
+@pytest.mark.parametrize("case,expect", [("thin", False), ("foot_near", True)])
+def test_spacing_table_width_of_a_copper_polygon(tmp_path, case, expect):
+    """The same for copper drawn as a polygon: net B's L (its pins on it) beside A's wire."""
+    pts = THIN_L if case == "thin" else FOOTED_L
+    x0, y0 = pts[0]
+    b_pins = [("M1", (x0, y0, x0 + 0.2, y0 + 0.2)), ("M1", (pts[4][0] - 0.2, pts[4][1] - 0.2, *pts[4]))]
+    d = table_design({"A": pins(5), "B": b_pins})
+    a, b = both(d, polygon_layout(tmp_path / f"{case}.gds", d, boxes=[wire("A", 5)], polygons=[("B", "M1", pts)]))
+    want = {(frozenset({"A", "B"}), "M1")} if expect else set()
+    assert keys(a)["spacing"] == want, a.summary()
+    assert keys(b)["spacing"] == want, b.summary()
+    assert not a.opens and not b.opens
+    assert differences(a, b) == [], (a.summary(), b.summary())
+
+
 # --------------------------------------------------------------------------- routed designs
 
 
@@ -155,8 +261,8 @@ def test_engines_agree_on_fuzzed(tmp_path, seed):
 
 #: seeds whose mutated layouts once split the engines (a spacing the KLayout engine skipped in a
 #: shorted net, a via landing on a pin alone, an obstacle named wrong, a round path end drawn
-#: 0.5 % too big), and two more
-MUTATED_SEEDS = [6, 18, 48, 183, 200, 201]
+#: 0.5 % too big, a net's open hidden by the net it is shorted to: 193), and two more
+MUTATED_SEEDS = [6, 18, 48, 183, 193, 200, 201]
 
 
 @pytest.mark.parametrize("seed", MUTATED_SEEDS)
