@@ -4,9 +4,9 @@ grown, where a piece of it is too small, by a stub of wire on the grid.
 The pieces that fall short are the via stacks (a via from below and one above at the same
 node: the layer holds only the two via pads) and short jogs between two vias. For each
 such piece, a straight stub of grid nodes is run out of one of its nodes, along the
-layer's preferred direction first, then the other ways, over nodes and moves the net may
-use (the router's grid, with the net's own pins released), until the piece reaches the
-area. The stub is one more path of the net: the router commits it, stamps its halo and
+layer's preferred direction first, then the other ways, or through one of its nodes reaching
+both ways, then along the 45-degree axes, over nodes and moves the net may use (the
+router's grid, with the net's own pins released), until the piece reaches the area. The stub is one more path of the net: the router commits it, stamps its halo and
 writes it like any wire, so it keeps every spacing rule by construction. A piece that no
 stub can grow is left as it is (the checker then reports it).
 
@@ -108,23 +108,42 @@ def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndar
 
 
 def _stub(router: "Router", cells: np.ndarray, lay: int, k: int) -> np.ndarray | None:
-    """A straight run of k moves out of one of `cells`, on free nodes and allowed moves;
-    along the layer's preferred direction first, then across it. None if there is none."""
-    blocked, forbidden = router.searcher.blocked, router.searcher.forbidden
-    _, R, C = router.shape
+    """A straight run of k moves on free nodes and allowed moves that holds one of `cells`:
+    first out of a cell (along the layer's preferred direction first, then across it), then
+    through a cell, reaching both ways (the preferred axis first), then the same along the
+    45-degree axes. None if there is none."""
     direction = router.tech.layers[lay].direction
     order = [0, 4, 2, 6] if direction != "vertical" else [2, 6, 0, 4]  # planar moves: E, W / N, S
-    for move in order:
-        dr, dc = int(DIRS[move, 0]), int(DIRS[move, 1])
-        for r, c in sorted({(int(a), int(b)) for a, b in cells[:, 1:]}):
-            run = [(lay, r, c)]
-            for _ in range(k):
-                _, r0, c0 = run[-1]
-                r1, c1 = r0 + dr, c0 + dc
-                if not (0 <= r1 < R and 0 <= c1 < C) or blocked[lay, r1, c1] \
-                        or (int(forbidden[lay, r0, c0]) >> move) & 1:
-                    break
-                run.append((lay, r1, c1))
-            if len(run) == k + 1:
-                return np.array(run, dtype=np.int64)
+    nodes = sorted({(int(a), int(b)) for a, b in cells[:, 1:]})
+    for moves in (order, [1, 5, 3, 7]):
+        for move in moves:  # out of a cell
+            for r, c in nodes:
+                run = _run(router, lay, r, c, move, k, True)
+                if run is not None:
+                    return run
+        for move in moves[::2]:  # through a cell: `back` moves behind it, k - back ahead
+            for back in range(1, k):
+                for r, c in nodes:
+                    dr, dc = int(DIRS[move, 0]), int(DIRS[move, 1])
+                    run = _run(router, lay, r - back * dr, c - back * dc, move, k, False)
+                    if run is not None:
+                        return run
     return None
+
+
+def _run(router: "Router", lay: int, r: int, c: int, move: int, k: int, own: bool) -> np.ndarray | None:
+    """The k moves along `move` from (lay, r, c), if every node is free and every move
+    allowed (the first node too, unless it is `own`, a node of the net's copper)."""
+    blocked, forbidden = router.searcher.blocked, router.searcher.forbidden
+    _, R, C = router.shape
+    dr, dc = int(DIRS[move, 0]), int(DIRS[move, 1])
+    if not (0 <= r < R and 0 <= c < C) or (not own and blocked[lay, r, c]):
+        return None
+    run = [(lay, r, c)]
+    for _ in range(k):
+        _, r0, c0 = run[-1]
+        r1, c1 = r0 + dr, c0 + dc
+        if not (0 <= r1 < R and 0 <= c1 < C) or blocked[lay, r1, c1] or (int(forbidden[lay, r0, c0]) >> move) & 1:
+            return None
+        run.append((lay, r1, c1))
+    return np.array(run, dtype=np.int64)

@@ -58,3 +58,22 @@ def test_without_room_the_piece_stays_small_and_the_checker_says_so(tmp_path):
     for report in _checks(d, result, tmp_path):
         assert [(v.net, v.layer) for v in report.min_area] == [("n", "M2")]
     assert minarea.MAX_STUB >= 10
+
+
+def test_a_stub_through_the_stack_when_neither_side_has_room(tmp_path):
+    """M2 walls leave one free node on each side of the stack along M2's direction (and
+    none across it): a stub out of the stack (one 0.5 um move: about 0.12 um^2 with the
+    pads) falls short of AREA 0.15, one through it (two moves, 0.2 um^2) reaches it."""
+    walls = [{"rect": [3.0, 3.0, 7.5, 4.9], "layer": "M2"}, {"rect": [3.0, 5.6, 7.5, 7.5], "layer": "M2"},
+             {"rect": [3.0, 4.9, 4.3, 5.6], "layer": "M2"}, {"rect": [6.2, 4.9, 7.5, 5.6], "layer": "M2"}]
+    d = _stack(0.15, walls)
+    result = er.route(d)
+    n = result.nets[0]
+    assert n.status == "routed"
+    (stub,) = n.wires
+    xs = sorted(x for x, _ in stub.points)
+    assert xs[0] < 5.25 < xs[-1]  # it reaches both ways from the stack
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    for report in _checks(d, result, tmp_path):
+        assert report.ok, report.summary()
