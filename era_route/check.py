@@ -920,11 +920,16 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
         for pos, k in enumerate(idx):
             by_net.setdefault(int(net[k]), []).append(pos)
         pieces: list[tuple[int, Polygon, bool]] = []  # (net, merged piece, has routed copper)
+        wired_of: dict[int, BaseGeometry] = {}  # net -> its routed copper on the layer
+        pins_of: dict[int, BaseGeometry] = {}  # net -> its other (the design's) copper on the layer
         for ni in sorted(by_net):
             members = by_net[ni]
             merged = shapely.union_all([geoms[p] for p in members])
             wired = [geoms[p] for p in members if routed[idx[p]]]
             wired_u = shapely.union_all(wired) if wired else None
+            if wired_u is not None:
+                wired_of[ni] = wired_u
+            pins_of[ni] = shapely.union_all([geoms[p] for p in members if not routed[idx[p]]])
             for part in shapely.get_parts(merged):
                 if isinstance(part, Polygon) and not part.is_empty:
                     pieces.append((ni, part, wired_u is not None and part.intersects(wired_u)))
@@ -935,7 +940,7 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
                     report.min_area.append(MinArea(items.net_names[ni], lt.name, round(float(part.area), 6),
                                                    float(lt.min_area), (round(p.x, 6), round(p.y, 6))))
         if lt.end_of_line:
-            _check_eol(items, report, li, lt, pieces, idx, geoms, routed, is_obst, net)
+            _check_eol(items, report, li, lt, pieces, idx, geoms, routed, is_obst, net, wired_of, pins_of)
 
 
 def _line_ends(part: Polygon, max_len: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
@@ -960,7 +965,16 @@ def _line_ends(part: Polygon, max_len: float) -> list[tuple[tuple[float, float],
     return out
 
 
-def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geoms, routed, is_obst, net) -> None:
+EOL_ON_ROUTED = 1e-3  # um: a line end whose midpoint is this close to routed copper is the router's
+
+
+def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geoms, routed, is_obst, net,
+               wired_of, pins_of) -> None:
+    """A line end of routed copper (its midpoint on the net's routed copper) may have no
+    foreign copper or obstacle in front. A line end of the design's own copper (a side of a
+    pin) may have no routed copper of another net in front, beyond that net's own pins: what
+    the design's shapes put in front of each other is the design's (as for pieces without
+    routed copper), and a wire inside its own pin adds no copper there."""
     rule = lt.end_of_line
     depth = rule.spacing - TOL
     obst = [k for k in np.flatnonzero((np.array(items.layer) == li) & is_obst)]
@@ -980,20 +994,26 @@ def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geo
                              (bx + tx * w + nx * depth, by + ty * w + ny * depth),
                              (ax - tx * w + nx * depth, ay - ty * w + ny * depth)])
             edge = LineString([a, b])
+            mine = wired and shapely.distance(Point((ax + bx) / 2, (ay + by) / 2), wired_of[ni]) <= EOL_ON_ROUTED
             for q in tree.query(front, predicate="intersects"):
                 o = others[int(q)]
+                g = shapes[int(q)]
                 if o >= 0:
                     k = int(idx[o])
-                    if int(net[k]) == ni or not (wired or routed[k]):
+                    if int(net[k]) == ni or not (mine or routed[k]):
                         continue
                     what = items.net_names[int(net[k])]
+                    overlap = shapely.intersection(g, front)
+                    if not mine:
+                        overlap = overlap.difference(pins_of[int(net[k])])
+                    if overlap.area <= 1e-9:
+                        continue
                 else:
-                    if not wired:
+                    if not mine:
                         continue
                     what = items.label[obst[-1 - o]]
-                g = shapes[int(q)]
-                if shapely.intersection(g, front).area <= 1e-9:
-                    continue
+                    if shapely.intersection(g, front).area <= 1e-9:
+                        continue
                 dist = float(shapely.distance(edge, g))
                 key = (items.net_names[ni], what)
                 if key not in worst or dist < worst[key].distance:

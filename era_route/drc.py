@@ -69,6 +69,7 @@ __all__ = ["klayout_check_gds", "klayout_check_def", "klayout_check"]
 _PC = db.PropertyConstraint
 _EUCLID = db.Metrics.Euclidian
 _EOL_TURN = 89.99  # degrees
+_EOL_ON_ROUTED = 1e-3  # um: a line end whose midpoint is this close to routed copper is the router's
 TOL = 0.001  # um: the checks' tolerance (the GDS grid); at least 1 dbu
 AREA_TOL = 1e-6  # um^2
 
@@ -1135,18 +1136,27 @@ class _Engine:
                     fronts.append((_prop(poly), wired, e, db.Polygon(fp)))
         worst: dict[tuple[str, str], EndOfLine] = {}
         owner_name = self._name
+        on = max(1, int(round(_EOL_ON_ROUTED / self.dbu)))
+        beyond = None  # each net's routed copper outside its own pins
         for owner, wired, e, fp in fronts:
             fr = db.Region(fp)
+            c = e.bbox().center()
+            # the router's line end (its midpoint on routed copper), or a side of the design's pin
+            mine = wired and not db.Region(db.Box(c.x - on, c.y - on, c.x + on, c.y + on)).interacting(routed).is_empty()
             hit_copper = self.A[li].and_(fr, _PC.NoPropertyConstraint)
+            if not mine:  # only another net's routed copper beyond its own pins counts
+                if beyond is None:
+                    beyond = self.R[li].not_(self.P[li], _PC.SamePropertiesConstraint)
+                allowed = {_prop(h) for h in beyond.and_(fr, _PC.NoPropertyConstraint).each() if h.area() > 0}
             cands = []
             for h in hit_copper.each():
                 other = _prop(h)
                 if other == owner or h.area() <= 0:
                     continue
-                if not wired and db.Region(h).interacting(routed).is_empty():
+                if not mine and other not in allowed:
                     continue
                 cands.append((owner_name(other), h))
-            if wired:
+            if mine:
                 for h in self.O[li].and_(fr, _PC.NoPropertyConstraint).each():
                     if h.area() > 0:
                         cands.append((self.obst_names[_prop(h)], h))

@@ -382,6 +382,47 @@ def pin_fronts(design: Design, site: PinSite) -> list[tuple[int, tuple[float, fl
     return out
 
 
+class _ForeignPinInteriors:
+    """Which grid nodes lie so deep inside a pin rectangle of another net that a wire there
+    (its disc of half a width) stays inside the pin: such a wire adds no copper in front of
+    a neighbouring pin's line end that the design's pins do not put there already."""
+
+    def __init__(self, design: Design, grid: GridGeometry, nets: list[list[PinSite]]) -> None:
+        tech = Tech.of(design)
+        self.grid = grid
+        per_layer: dict[int, list[tuple[tuple, int]]] = {}
+        for n, sites in enumerate(nets):
+            for site in sites:
+                pin = site.pin
+                shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
+                    ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
+                for lay, r in shapes:
+                    h = tech.layers[lay].half - StubClearance.TOL
+                    if r[2] - r[0] >= 2 * h and r[3] - r[1] >= 2 * h:
+                        per_layer.setdefault(lay, []).append(((r[0] + h, r[1] + h, r[2] - h, r[3] - h), n))
+        self.rects = {lay: np.array([r for r, _ in v], dtype=float) for lay, v in per_layer.items()}
+        self.owner = {lay: np.array([o for _, o in v], dtype=np.int64) for lay, v in per_layer.items()}
+        self.trees = {lay: shapely.STRtree(shapely.box(*a.T)) for lay, a in self.rects.items()}
+
+    def nodes(self, lay: int, rr: np.ndarray, cc: np.ndarray, net: int, same_as=None) -> np.ndarray:
+        """Per node, whether it is inside (the shrunk) pin rectangle of a net other than `net`;
+        with `same_as` = the other ends of moves, inside the same rectangle as that end."""
+        out = np.zeros(len(rr), dtype=bool)
+        if lay not in self.trees or not len(rr):
+            return out
+        xs, ys = self.grid.xy(rr, cc)
+        pi, ri = self.trees[lay].query(shapely.points(xs, ys), predicate="intersects")
+        ok = self.owner[lay][ri] != net
+        pi, ri = pi[ok], ri[ok]
+        if same_as is not None:
+            ax, ay = self.grid.xy(*same_as)
+            r = self.rects[lay][ri]
+            ok = (r[:, 0] <= ax[pi]) & (ax[pi] <= r[:, 2]) & (r[:, 1] <= ay[pi]) & (ay[pi] <= r[:, 3])
+            pi = pi[ok]
+        out[pi] = True
+        return out
+
+
 def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float, float]]:
     """`tech.eol_fronts` of the axis-aligned line ends of a rectilinear polygon."""
     poly = shapely.geometry.polygon.orient(poly.simplify(1e-9), 1.0)  # counter-clockwise: interior on the left
@@ -448,6 +489,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
         mbits[n].extend([np.full(len(v), UP), np.full(len(v), DOWN)])
 
     groups: dict[tuple, tuple[list, list]] = {}
+    inside = None  # _ForeignPinInteriors, made when a pin has end-of-line fronts
     for n, sites in enumerate(nets):
         for site in sites:
             near_cut = access_cut_sites(tech, grid, site)
@@ -481,8 +523,16 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                     want = [(rect, keepout_clearance(front, metal)) for _, rect, front in vias]
                 got = near(gm, grid, clr, want, octagon=tech.layers[lay].half)
                 rr, cc = got.nodes
-                nodes[n].append(lay * RC + rr * C + cc)
                 mr, mc, mk = got.moves
+                if cl is None:  # inside another net's pin, that net's wire adds no copper to the front
+                    if inside is None:
+                        inside = _ForeignPinInteriors(design, grid, nets)
+                    keep = ~inside.nodes(lay, rr, cc, n)
+                    rr, cc = rr[keep], cc[keep]
+                    keep = ~(inside.nodes(lay, mr, mc, n)
+                             & inside.nodes(lay, mr + DIRS[mk, 0], mc + DIRS[mk, 1], n, same_as=(mr, mc)))
+                    mr, mc, mk = mr[keep], mc[keep], mk[keep]
+                nodes[n].append(lay * RC + rr * C + cc)
                 mflat[n].append(lay * RC + mr * C + mc)
                 mbits[n].append(mk)
                 for (j, _, _), (vr, vc) in zip(vias, got.squares):

@@ -528,3 +528,19 @@ def test_route_check_engine(tmp_path):
     res = runner.invoke(app, [str(tiny), "-o", str(out), "--check", "--check-engine", "drc"])
     assert res.exit_code == 2 and "--check-engine" in res.output and len(res.output.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_eol_between_the_designs_pins_is_the_designs(tmp_path):
+    """Two nets' pins face each other 0.3 um apart (< the EOL spacing 0.4): the design's
+    doing, not the router's, so both engines report nothing while each net's wire stays
+    inside its own pin in front of the other's line end; a wire of B that leaves its pin
+    inside A's pin's front is the router's, and both report it."""
+    a_pins = [("M1", (2.0, 4.9, 2.2, 5.1)), ("M1", (9.8, 4.9, 10.0, 5.1))]
+    a_wire = ("A", "M1", (2.1, 4.9, 9.9, 5.1))  # ends inside both pins
+    clean = design({"A": a_pins, "B": [("M1", (10.3, 4.9, 10.5, 5.1)), ("M1", (13.3, 4.9, 13.5, 5.1))]})
+    a, b = both(clean, layout(tmp_path / "c.gds", clean, [a_wire, ("B", "M1", (10.35, 4.9, 13.4, 5.1))]))
+    assert a.ok and b.ok, (a.summary(), b.summary())
+    bad = design({"A": a_pins, "B": [("M1", (10.3, 4.9, 10.5, 5.1)), ("M1", (10.3, 7.8, 10.5, 8.0))]})
+    a, b = both(bad, layout(tmp_path / "b.gds", bad, [a_wire, ("B", "M1", (10.3, 5.0, 10.5, 7.9))]))
+    assert keys(a)["end_of_line"] == keys(b)["end_of_line"] == {("A", "B", "M1")}, (a.summary(), b.summary())
+    assert differences(a, b) == []

@@ -224,3 +224,31 @@ def test_flat_wire_end_front_blocks_straight_ahead():
         assert via_up(eol, idx(0, 3, c)) and not via_up(plain, idx(0, 3, c))
     assert idx(0, 3, 5) not in set(eol.nodes.tolist())
     assert idx(0, 5, 4) not in set(eol.nodes.tolist())
+
+
+def test_a_pin_front_leaves_the_neighbour_pins_own_nodes_free():
+    """A's thin pin ends 0.065 um below B's pin (legal spacing, inside A's 0.09 EOL front).
+    B's node at (1.0, 1.4) is in A's front, but a wire there stays inside B's own pin: A's
+    reservation leaves it to B. A node just beside B's pin, as deep in the front, is kept."""
+    from era_route.grid import GridGeometry
+    from era_route.pins import pin_reservations
+    from era_route.router import Router
+
+    d = dense_design(1, n_nets=0)
+    d["grid"] = {"pitch": 0.05, "origin": [0.0, 0.0], "fine": True}
+    d["die"] = [0, 0, 3, 3]
+    d["nets"] = [{"name": "A", "pins": [{"layer": "M1", "rect": [0.97, 1.0, 1.03, 1.3]},
+                                        {"layer": "M1", "rect": [2.47, 0.2, 2.53, 0.5]}]},
+                 {"name": "B", "pins": [{"layer": "M1", "rect": [0.97, 1.365, 1.03, 1.5]},
+                                        {"layer": "M1", "rect": [2.47, 2.2, 2.53, 2.5]}]}]
+    design = er.load_design(d)
+    router = Router(design)
+    grid = router.grid
+    assert isinstance(grid, GridGeometry)
+    (nodes_a, _, _), _ = pin_reservations(design, grid, router.sites)
+    flat = lambda x, y: int(np.ravel_multi_index((0, *grid.nearest(x, y)), grid.shape))
+    assert grid.xy(*grid.nearest(1.0, 1.4)) == pytest.approx((1.0, 1.4))
+    assert flat(1.0, 1.4) not in set(nodes_a.tolist())
+    assert flat(1.05, 1.4) in set(nodes_a.tolist())
+    result = er.route(design)
+    assert not result.failed
