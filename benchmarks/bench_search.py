@@ -729,14 +729,19 @@ def _make_ladder():
     return bfs_tests, bfs_records
 
 
-def breakdown(maps, repeat=3):
+def breakdown(maps, repeat=3, before=None):
     """ns per node of each step of the ladder over the MovingAI queries (min of `repeat`
-    CPU-time runs per query, the steps interleaved per query)."""
+    CPU-time runs per query, the steps interleaved per query). `before`: a git revision whose
+    ERA* kernel is timed too, as a last step interleaved with the others (`--versus`)."""
     from era_route import kernels as K
     bfs_tests, bfs_records = _make_ladder()
     bfs = BFSCeiling()
     steps = ["plain BFS", "+ ERA*'s neighbour tests, mark", "+ node records, cost counters",
              "ERA* kernel (+ bucket queue)", "+ path walk-back", "Searcher.find (+ Python entry)"]
+    OK = None
+    if before is not None:
+        OK = load_kernels_at(before)
+        steps.append(f"ERA* kernel of {before} (before)")
     T = dict.fromkeys(steps, 0.0)
     N = dict.fromkeys(steps, 0)
     clock = time.thread_time
@@ -748,6 +753,10 @@ def breakdown(maps, repeat=3):
         bfs.prepare(blocked)
         queue = np.empty(srch._mark.size, dtype=np.int64)
         head, tail, tkey, gmask, prv, kern = srch._query_state(K.ALG_ERA)
+        if OK is not None:
+            nb = head.shape[0]
+            old_q = (np.full(nb, -1, dtype=np.int32), np.full(nb, -1, dtype=np.int32),
+                     np.empty(nb, dtype=np.float64), np.zeros(nb >> K.GROUP_SHIFT, dtype=np.uint64))
         SR = int(srch.padded_shape[2])
         warm = True
         gc.disable()
@@ -777,10 +786,21 @@ def breakdown(maps, repeat=3):
                     t5 = clock()
                     cnt[steps[4]] = cnt[steps[5]] = srch.find(s, g).expanded
                     t6 = clock()
+                    t6b = t7 = t6
+                    if OK is not None:
+                        srch._gen += 1
+                        t6b = clock()
+                        r = OK.SEARCH[OK.ALG_ERA](srch._flat_blocked, srch._no_forbidden, srch.padded_shape, False, 1.0,
+                                                  starts, fg, 0, srch._gen, srch._mark, srch._rec, prv, *old_q,
+                                                  OK.INC_P_CODE, OK.INC_Q_CODE, OK.LOW_BIT)
+                        t7 = clock()
+                        cnt[steps[6]] = r[1]
+                        if r[1] != cnt[steps[3]]:
+                            raise AssertionError(f"{before}'s ERA* expands {r[1]} nodes, ours {cnt[steps[3]]}")
                     if warm:
                         warm = False
                         continue
-                    for st, dt in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t3, t6 - t5)):
+                    for st, dt in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t3, t6 - t5, t7 - t6b)):
                         best[st] = min(best[st], dt)
                 for st in steps:
                     T[st] += best[st]
@@ -791,6 +811,8 @@ def breakdown(maps, repeat=3):
     prev = None
     for st in steps:
         ns = T[st] / N[st] * 1e9
+        if st == steps[-1] and OK is not None:
+            prev = T[steps[3]] / N[steps[3]] * 1e9  # against our ERA* kernel
         rows.append([st, N[st], fmt(T[st], ".3f"), fmt(N[st] / T[st] / 1e6, ".1f"), fmt(ns, ".1f"),
                      "" if prev is None else fmt(ns - prev, "+.1f")])
         prev = ns
@@ -801,6 +823,96 @@ def breakdown(maps, repeat=3):
 
 # ---------------------------------------------------------------------------------------
 # the weighted search with unit costs against the unit-cost A* (same optimum, other queue)
+
+# ---------------------------------------------------------------------------------------
+# --versus REV: this tree's ERA*/RA* kernels against those of git revision REV, interleaved per
+# query on the same grids and state, with identical results required
+
+def load_kernels_at(rev: str):
+    """era_route/kernels.py (and tables.py) of git revision `rev`, imported as a package of
+    its own from a temporary folder (read with `git show`: nothing is downloaded)."""
+    import importlib
+    import subprocess
+    import tempfile
+    root = Path(tempfile.mkdtemp(prefix="era_kernels_"))
+    pkg = root / "era_kernels_before"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    for f in ("kernels.py", "tables.py"):
+        src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:era_route/{f}"], check=True,
+                             capture_output=True, text=True).stdout
+        (pkg / f).write_text(src)
+    sys.path.insert(0, str(root))
+    try:
+        return importlib.import_module("era_kernels_before.kernels")
+    finally:
+        sys.path.pop(0)
+
+
+def versus(maps, rev: str, repeat=3):
+    """Per category: Mexp/s of `rev`'s kernels and of ours (CPU time of the kernel call, min of
+    `repeat` per query, the two interleaved), for ERA* and RA* without corner cutting and ERA*
+    with it; raises if any status, expansion count, push count or path differs."""
+    from era_route import kernels as K
+    OK = load_kernels_at(rev)
+    clock = time.thread_time
+    runs = [("ERA*", K.ALG_ERA, False), ("RA*", K.ALG_RA, False), ("ERA* cc", K.ALG_ERA, True)]
+    acc = {}  # (category, run) -> [t_before, t_after, expansions, queries, [per-query ratios]]
+    for m in maps:
+        for rname, alg, cc in runs:
+            srch = Searcher(m["blocked"], corner_cutting=cc)
+            head, tail, tkey, gmask, prv, kern = srch._query_state(alg)
+            nb = head.shape[0]
+            old_state = (np.full(nb, -1, dtype=np.int32), np.full(nb, -1, dtype=np.int32),
+                         np.empty(nb, dtype=np.float64), np.zeros(nb >> K.GROUP_SHIFT, dtype=np.uint64))
+            kold = OK.SEARCH[alg]
+            args_new = (prv, head, tail, tkey, gmask, K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
+            args_old = (prv,) + old_state + (OK.INC_P_CODE, OK.INC_Q_CODE, OK.LOW_BIT)
+            gc.disable()
+            try:
+                for s, g, _ref in m["pairs"]:
+                    fs, fg = srch._fast_flat(s), srch._fast_flat(g)
+                    starts = np.array([fs], dtype=np.int64)
+                    best = [math.inf, math.inf]
+                    res = []
+                    for rep in range(repeat + 1):  # the first round warms up and checks
+                        for j, (kf, extra) in enumerate(((kold, args_old), (kern, args_new))):
+                            srch._next_gen()
+                            t0 = clock()
+                            r = kf(srch._flat_blocked, srch._no_forbidden, srch.padded_shape, cc, 1.0, starts, fg, 0,
+                                   srch._gen, srch._mark, srch._rec, *extra)
+                            dt = clock() - t0
+                            if rep == 0:
+                                cells = K.path_cells(srch._mark, fg, srch.padded_shape, 2)[0] if r[0] == K.FOUND else None
+                                res.append((tuple(int(x) for x in r), None if cells is None else cells.tobytes()))
+                            else:
+                                best[j] = min(best[j], dt)
+                    if res[0] != res[1]:
+                        raise AssertionError(f"{rname} differs from {rev} on {m['name']} {s} -> {g}: "
+                                             f"{res[0][0]} against {res[1][0]}")
+                    for key in ((m["category"], rname), ("all", rname)):
+                        a = acc.setdefault(key, [0.0, 0.0, 0, 0, []])
+                        a[0] += best[0]
+                        a[1] += best[1]
+                        a[2] += res[0][0][1]
+                        a[3] += 1
+                        a[4].append(best[1] / best[0])
+            finally:
+                gc.enable()
+    rows = []
+    cats = [c for c in CATEGORY_ORDER if any(k[0] == c for k in acc)] + ["all"]
+    for rname, _a, _c in runs:
+        for c in cats:
+            a = acc.get((c, rname))
+            if not a:
+                continue
+            rows.append([rname, c, a[3], a[2], fmt(a[2] / a[0] / 1e6, ".1f"), fmt(a[2] / a[1] / 1e6, ".1f"),
+                         fmt(a[1] / a[0], ".3f"), fmt(statistics.median(a[4]), ".3f"), "yes"])
+    return (f"Kernels of {rev} (before) against this tree's (after), interleaved per query, CPU time of the "
+            f"kernel call (min of {repeat}); identical = status, expansions, pushes and path of every query",
+            ["search", "category", "queries", "expansions", "Mexp/s before", "Mexp/s after", "time after/before (sums)",
+             "median per query", "identical"], rows)
+
 
 def weighted_timing(maps, repeat=3):
     """Per MovingAI category: A*, weighted A* with unit costs, and the same with a zero
@@ -1013,7 +1125,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="smoke run: 100/500 random, 5 MovingAI maps, 10 pairs")
     ap.add_argument("--out", default="docs/bench", help="output folder (results.json/csv, table.md, PNGs)")
     ap.add_argument("--pairs", type=int, default=None, help="pairs per map (default 30, 10 with --quick)")
-    ap.add_argument("--sizes", type=int, nargs="*", default=[100, 500, 1000, 2000], help="random map sizes")
+    ap.add_argument("--sizes", type=int, nargs="*", default=None,
+                    help="random map sizes (default 100 500 1000 2000; none with --breakdown, --weighted, --versus)")
     ap.add_argument("--half-2000", action="store_true", help="only 3 of the 6 map variants at 2000x2000 (faster)")
     ap.add_argument("--peer-pairs", type=int, default=None, help="run peers on the first N pairs of each map (default all)")
     ap.add_argument("--peers", nargs="*", default=None, help="peer names to run (default all installed); '--peers' alone = none")
@@ -1024,6 +1137,9 @@ def main(argv=None):
                     help="per-query timer: this thread's CPU time (default; other jobs on the machine "
                          "do not count) or wall time (time.perf_counter)")
     ap.add_argument("--breakdown", action="store_true", help="only the ERA* time breakdown on the MovingAI queries")
+    ap.add_argument("--versus", metavar="REV", default=None,
+                    help="only this tree's ERA*/RA* kernels against those of git revision REV (interleaved, "
+                         "results checked identical), on the maps selected (default sizes: none)")
     ap.add_argument("--weighted", action="store_true",
                     help="only weighted A* (unit costs) against A* on the MovingAI queries")
     args = ap.parse_args(argv)
@@ -1031,6 +1147,8 @@ def main(argv=None):
         args.pairs = 10 if args.quick else 30
     if args.breakdown or args.weighted:
         args.sizes = []
+    elif args.sizes is None:
+        args.sizes = [] if args.versus else [100, 500, 1000, 2000]
     global CLOCK
     CLOCK = time.thread_time if args.clock == "cpu" else time.perf_counter
     if args.peer_pairs is None:
@@ -1055,12 +1173,13 @@ def main(argv=None):
     print(f"{len(maps)} maps, {sum(len(m['pairs']) for m in maps)} queries; peers: {', '.join(peer_names) or 'none'}")
     for n in notes:
         print("note:", n)
-    if args.breakdown or args.weighted:
-        title, h, rows = breakdown(maps) if args.breakdown else weighted_timing(maps)
+    if args.breakdown or args.weighted or args.versus:
+        title, h, rows = (breakdown(maps, before=args.versus) if args.breakdown else weighted_timing(maps)
+                          if args.weighted else versus(maps, args.versus))
         print(title)
         print(render(h, rows))
         cmd = "PYTHONPATH=. python benchmarks/bench_search.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        name = "breakdown.md" if args.breakdown else "weighted_table.md"
+        name = "breakdown.md" if args.breakdown else "weighted_table.md" if args.weighted else "versus_table.md"
         (out / name).write_text(
             f"<!-- generated by benchmarks/bench_search.py on {started}; do not edit by hand -->\n"
             f"Command: `{cmd}`; load avg at start {tuple(round(x, 2) for x in info.get('loadavg_start', ()))}\n\n"

@@ -50,6 +50,23 @@ and feeds them in lazily, so their keys may spread over any range; a start is fe
 as the queue minimum reaches its FEED_SCALE bucket, which makes the order (and so the
 returned path) independent of BUCKET_SCALE.
 
+Integer buckets (ERA*, RA*). The bucket of a key P + q*sqrt(2) (P = p + v*via_cost, for an
+integer via cost) is computed from the integers, `_ibucket`: BUCKET_SCALE*P +
+floor(q * QMUL / 2**32) with QMUL = round(BUCKET_SCALE*sqrt(2) * 2**32), not as
+floor(key * BUCKET_SCALE) from the float key. The value is the same up to 2**-33 per unit of
+q (QMUL's rounding), so it is non-decreasing in the exact key while P, q < IKEY_LIMIT = 2**19:
+two distinct keys there differ by at least 1/(2**19 * (1 + sqrt(2))) = 2**-20.3, i.e. 2**-11.3
+buckets, while the two approximations err by at most 2 * 2**19 * 2**-33 = 2**-13 buckets
+together; equal keys have equal (P, q).
+So the queue holds the same order (key, then FIFO) as with float buckets, and the result is
+identical. What it saves: the store and load addresses of a push (tail, tkey, head, the
+tail's link) no longer wait for the float chain (int to float, multiply, add, floor, float
+to int), and the loads of the next expansion, which the processor orders after those stores,
+wait less (measured: one store to tkey at the float bucket costs 7 ns a node, at the integer
+one 3). A push whose key reaches IKEY_LIMIT returns RANGE and `era_route.search` reruns the
+query with float buckets (`SEARCH_FLOAT`), which is also the kernel for a non-integer via
+cost on several layers. A* keeps float buckets (its `_unlink` recomputes them from keys).
+
 Path. `path_cells` walks the predecessors from the goal once to count the nodes and the
 orthogonal, diagonal and via moves, then fills the (n, 2) or (n, 3) unpadded cells.
 `flat_cells` validates a start array and turns it into flat indices.
@@ -80,7 +97,11 @@ ALG_RA = 1
 ALG_ASTAR = 2
 
 SQRT2 = np.sqrt(2.0)
-BUCKET_SCALE = 512.0  # K: buckets per unit of cost (any value gives the same results)
+BUCKET_SHIFT = 9
+BUCKET_SCALE = float(1 << BUCKET_SHIFT)  # K: buckets per unit of cost (any value gives the same results)
+QMUL = round(BUCKET_SCALE * 2**0.5 * 2**32)  # BUCKET_SCALE * sqrt(2) in 32.32 fixed point
+IKEY_LIMIT = 2**19  # integer buckets: P and q of every key below this (see the module docstring)
+RANGE = 6  # a key reached IKEY_LIMIT: the caller reruns the query with float buckets
 GROUP_SHIFT = 6  # buckets come in groups of 64 with an occupancy bitmap each (uint64)
 GROUP_MASK = (1 << GROUP_SHIFT) - 1
 U1 = np.uint64(1)  # bitmap constants, unsigned so that no operation overflows (also under
@@ -147,6 +168,14 @@ def _bucket(key, scale):
 
 
 @njit(**INLINE)
+def _ibucket(P, q):
+    """The bucket of the key P + q*sqrt(2) (integers 0 <= P, q < IKEY_LIMIT), by integer
+    arithmetic: BUCKET_SCALE * P + floor(q * QMUL / 2**32). See "Integer buckets" in the
+    module docstring."""
+    return (np.int64(P) << BUCKET_SHIFT) + ((np.int64(q) * QMUL) >> 32)
+
+
+@njit(**INLINE)
 def _div(t, inv):
     """t // d for 0 <= t, given inv = 1 / d (see Coordinates in the module docstring)."""
     return np.int64((t + 0.5) * inv)
@@ -208,10 +237,10 @@ def _key_of(node, era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
 
 
 @njit(**NUMBA_OPTS)
-def _push(node, key, rec, head, tail, tkey, gmask, prv, dbl, mask,
+def _push(node, key, s, rec, head, tail, tkey, gmask, prv, dbl,
           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
-    """Insert node with `key` after every queued node whose key is <= key (dbl: keep prv)."""
-    s = _bucket(key, BUCKET_SCALE) & mask
+    """Insert node with `key` into bucket s (its bucket & mask) after every queued node
+    whose key is <= key (dbl: keep prv)."""
     t = tail[s]
     if t == -1 or tkey[s] <= key:  # append
         if t == -1:
@@ -267,10 +296,11 @@ def _unlink(node, key, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc
 
 # --- the search ---------------------------------------------------------------------------
 
-def _make_search(alg: int):
+def _make_search(alg: int, ib: bool):
     """The search kernel for one algorithm. `alg` is a constant of the compiled code, so the
     branches of the other algorithms fold away (one kernel for all three was measurably
-    slower: more registers live in the hot loop)."""
+    slower: more registers live in the hot loop). `ib` (ERA*/RA* only): integer buckets,
+    for an integer via cost (see "Integer buckets" in the module docstring)."""
 
     @njit(**NUMBA_OPTS)
     def search(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal, max_expansions,
@@ -298,6 +328,7 @@ def _make_search(alg: int):
         astar = alg == ALG_ASTAR
         era = alg == ALG_ERA
         mark0 = np.int32(gen << MARK_SHIFT)
+        ivia = np.int64(via_cost)  # ib: via_cost is an integer
         recf = rec.reshape(-1)  # flat views: an index is one shift and add, not a multiply
         incp = inc_p.reshape(-1)
         incq = inc_q.reshape(-1)
@@ -362,7 +393,13 @@ def _make_search(alg: int):
                 return FOUND, 0, 0
         next_start = 0
         qsize = 0
-        cur = _bucket(start_key[0], BUCKET_SCALE)
+        if ib:
+            for i in range(n_starts):
+                if up[i] >= IKEY_LIMIT or uq[i] >= IKEY_LIMIT:
+                    return RANGE, 0, 0
+            cur = _ibucket(up[0], uq[0])
+        else:
+            cur = _bucket(start_key[0], BUCKET_SCALE)
         expanded = 0
         pushed = 0
 
@@ -390,9 +427,12 @@ def _make_search(alg: int):
                     m = _key_of(head[_ix(cur & mask)], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
                         break
-                _push(ustart[next_start], sk, rec, head, tail, tkey, gmask, prv, astar, mask,
+                if ib:
+                    b = _ibucket(up[next_start], uq[next_start])
+                else:
+                    b = _bucket(sk, BUCKET_SCALE)
+                _push(ustart[next_start], sk, b & mask, rec, head, tail, tkey, gmask, prv, astar,
                       era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
-                b = _bucket(sk, BUCKET_SCALE)
                 if qsize == 0 or b < cur:
                     cur = b
                 qsize += 1
@@ -477,6 +517,9 @@ def _make_search(alg: int):
                         q2 = nq
                         v2 = nv + 1
                     key = _key(p2, q2, v2, via_cost)
+                    if ib:
+                        kp = p2 + v2 * ivia
+                        kq = q2
                 else:
                     p2 = np_
                     q2 = nq
@@ -502,6 +545,9 @@ def _make_search(alg: int):
                     bb = abs(gr - rr)
                     lo = min(a, bb)
                     key = _key(p2 + (max(a, bb) - lo), q2 + lo, v2, via_cost)
+                    if ib:
+                        kp = p2 + (max(a, bb) - lo) + v2 * ivia
+                        kq = q2 + lo
                 mark[_ix(n)] = mark0 | (k + 1)
                 recf[_ix(n * REC_FIELDS + F_P)] = p2
                 recf[_ix(n * REC_FIELDS + F_Q)] = q2
@@ -512,10 +558,15 @@ def _make_search(alg: int):
                 pushed += 1
                 # push n: append when its bucket is empty or the bucket's tail key is <= key
                 # (written out here: the common case); otherwise _push inserts it in order
-                s = _bucket(key, BUCKET_SCALE) & mask
+                if ib:
+                    if kp >= IKEY_LIMIT or kq >= IKEY_LIMIT:
+                        return RANGE, expanded, pushed
+                    s = _ibucket(kp, kq) & mask
+                else:
+                    s = _bucket(key, BUCKET_SCALE) & mask
                 t = tail[_ix(s)]
                 if t != -1 and tkey[_ix(s)] > key:
-                    _push(n, key, rec, head, tail, tkey, gmask, prv, astar, mask,
+                    _push(n, key, s, rec, head, tail, tkey, gmask, prv, astar,
                           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                     continue
                 if t == -1:
@@ -532,8 +583,13 @@ def _make_search(alg: int):
     return search
 
 
-SEARCH = {alg: _make_search(alg) for alg in (ALG_ERA, ALG_RA, ALG_ASTAR)}
-"""SEARCH[alg](blocked, forbidden, shape, ...): one query, see `_make_search`."""
+SEARCH = {ALG_ERA: _make_search(ALG_ERA, True), ALG_RA: _make_search(ALG_RA, True),
+          ALG_ASTAR: _make_search(ALG_ASTAR, False)}
+"""SEARCH[alg](blocked, forbidden, shape, ...): one query, see `_make_search`. ERA* and RA*
+use integer buckets: give them an integer via cost (or a 2-D grid), and rerun a query that
+returns RANGE with `SEARCH_FLOAT`."""
+SEARCH_FLOAT = {ALG_ERA: _make_search(ALG_ERA, False), ALG_RA: _make_search(ALG_RA, False)}
+"""ERA* and RA* with float buckets: any via cost, any key."""
 
 
 @njit(**NUMBA_OPTS)

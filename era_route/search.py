@@ -349,7 +349,10 @@ class Searcher:
                 prv = self._prv
             else:
                 prv = self._no_prv
-            st = self._state[key] = self._heads[nb] + (prv, K.SEARCH[alg])
+            kernel = K.SEARCH[alg]
+            if alg != K.ALG_ASTAR and self.shape[0] > 1 and not self.via_cost.is_integer():
+                kernel = K.SEARCH_FLOAT[alg]  # integer buckets need an integer via cost
+            st = self._state[key] = self._heads[nb] + (prv, kernel)
         self._by_alg[alg] = st
         return st
 
@@ -407,6 +410,13 @@ class Searcher:
             starts, goal_flat, int(max_expansions),
             self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
             K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
+        if status == K.RANGE:  # a key too large for integer buckets: the same query with float ones
+            self._next_gen()
+            status, expanded, _pushed = K.SEARCH_FLOAT[alg](
+                self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
+                starts, goal_flat, int(max_expansions),
+                self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
+                K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         if status != K.FOUND:
             return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
                              algorithm, "limit" if status == K.LIMIT else "unreachable")
@@ -583,4 +593,7 @@ def warmup() -> None:
         s.find((0, 0, 0), (1, 2, 2), algorithm=alg)
         s.find(several, (1, 2, 2), algorithm=alg)
     s.find(several, (1, 2, 2), algorithm="weighted")
+    frac = Searcher(g, via_cost=1.5)  # a fractional via cost: ERA*/RA* with float buckets
+    for alg in ("era", "ra"):
+        frac.find(several, (1, 2, 2), algorithm=alg)
     CL.warmup()
