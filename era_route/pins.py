@@ -121,9 +121,10 @@ class StubClearance:
         self.clr[layer].append(clearance)
         self.owner[layer].append(owner)
 
-    def clear(self, layer: int, stub, net: int, metal: bool = False) -> bool:
+    def clear(self, layer: int, stub, net: int, metal: bool = False, own=None) -> bool:
         """Whether a stub (centreline) of `net` on `layer` keeps its spacing; with `metal`,
-        `stub` is a copper polygon (an access via's metal) instead."""
+        `stub` is a copper polygon (an access via's metal) instead, and `own` the net's pin
+        copper it lands on, if any (its line ends inside it have no end-of-line front)."""
         h = self.half[layer]
         less = h if metal else 0.0  # a polygon is its copper: half a width closer than a centreline
         ks = self.trees[layer].query(stub, predicate="dwithin", distance=self.reach)
@@ -134,11 +135,26 @@ class StubClearance:
                    for key in self._cells(layer, stub, self.reach)
                    for other, owner, poly in self.stubs.get(key, ())):
             return False
-        return not metal or self._fronts_clear(layer, stub, net)
+        return not metal or self._fronts_clear(layer, stub, net, own)
 
-    def _fronts_clear(self, layer: int, metal, net: int) -> bool:
-        """Whether no foreign copper overlaps the end-of-line fronts of a via's metal."""
-        for f in eol_fronts(metal.bounds, self.eol[layer], EOL_SHRINK):
+    def _fronts_clear(self, layer: int, metal, net: int, own=None) -> bool:
+        """Whether no foreign copper overlaps the end-of-line fronts of a via's metal (but
+        for its line ends inside `own`, the net's pin copper there: merged, no line end)."""
+        rule = self.eol[layer]
+        x0, y0, x1, y1 = metal.bounds
+        for f in eol_fronts(metal.bounds, rule, EOL_SHRINK):
+            if own is not None:
+                fx0, fy0, fx1, fy1 = f
+                if fx1 <= x0 + 2 * EOL_SHRINK:  # the left side's front: the edge at x0
+                    edge = LineString([(x0, y0), (x0, y1)])
+                elif fx0 >= x1 - 2 * EOL_SHRINK:
+                    edge = LineString([(x1, y0), (x1, y1)])
+                elif fy1 <= y0 + 2 * EOL_SHRINK:
+                    edge = LineString([(x0, y0), (x1, y0)])
+                else:
+                    edge = LineString([(x0, y1), (x1, y1)])
+                if own.buffer(1e-9).contains(edge):
+                    continue
             f = box(*f)
             ks = self.trees[layer].query(f, predicate="dwithin", distance=self.reach)
             for k in ks[self._owner[layer][ks] != net].tolist():
@@ -259,8 +275,10 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
         bottom, top, cut = (box(*shifted(m, x, y)) for m in (v.bottom, v.top, v.cut))
         if not all(die.contains(m) for m in (bottom, top)):
             continue  # its metal would leave the die
-        inside = box(*r).buffer(1e-9).contains(bottom)
-        if not (inside or foreign.clear(lay, bottom, net, metal=True)) or not foreign.clear(lay + 1, top, net, metal=True) \
+        pad = box(*r)
+        inside = pad.buffer(1e-9).contains(bottom)
+        if not (inside or foreign.clear(lay, bottom, net, metal=True, own=pad)) \
+                or not foreign.clear(lay + 1, top, net, metal=True) \
                 or not foreign.cut_clear(lay, cut, v.cut_spacing):
             continue
         up = lay + 1
@@ -391,6 +409,7 @@ class _ForeignPinInteriors:
         tech = Tech.of(design)
         self.grid = grid
         per_layer: dict[int, list[tuple[tuple, int]]] = {}
+        raw: dict[int, list[tuple[tuple, int]]] = {}
         for n, sites in enumerate(nets):
             for site in sites:
                 pin = site.pin
@@ -398,11 +417,58 @@ class _ForeignPinInteriors:
                     ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
                 for lay, r in shapes:
                     h = tech.layers[lay].half - StubClearance.TOL
+                    raw.setdefault(lay, []).append((tuple(r), n))
                     if r[2] - r[0] >= 2 * h and r[3] - r[1] >= 2 * h:
                         per_layer.setdefault(lay, []).append(((r[0] + h, r[1] + h, r[2] - h, r[3] - h), n))
         self.rects = {lay: np.array([r for r, _ in v], dtype=float) for lay, v in per_layer.items()}
         self.owner = {lay: np.array([o for _, o in v], dtype=np.int64) for lay, v in per_layer.items()}
         self.trees = {lay: shapely.STRtree(shapely.box(*a.T)) for lay, a in self.rects.items()}
+        self.raw = {lay: np.array([r for r, _ in v], dtype=float) for lay, v in raw.items()}
+        self.raw_owner = {lay: np.array([o for _, o in v], dtype=np.int64) for lay, v in raw.items()}
+        self.raw_trees = {lay: shapely.STRtree(shapely.box(*a.T)) for lay, a in self.raw.items()}
+        self.tech = tech
+
+    def via_inside(self, lay: int, pair: int, rr: np.ndarray, cc: np.ndarray, net: int) -> np.ndarray:
+        """Per via site of `pair`, whether its metal on `lay` lies inside a pin rectangle of a
+        net other than `net` (then it adds no copper in front of a neighbouring line end)."""
+        out = np.zeros(len(rr), dtype=bool)
+        if lay not in self.raw_trees or not len(rr):
+            return out
+        m = self.tech.via(pair).metal(lay)
+        xs, ys = self.grid.xy(rr, cc)
+        pi, ri = self.raw_trees[lay].query(shapely.points(xs + m[0], ys + m[1]), predicate="intersects")
+        r = self.raw[lay][ri]
+        t = StubClearance.TOL
+        ok = (self.raw_owner[lay][ri] != net) & (xs[pi] + m[2] <= r[:, 2] + t) & (ys[pi] + m[3] <= r[:, 3] + t)
+        out[pi[ok]] = True
+        return out
+
+    def via_covered(self, lay: int, pair: int, rr: np.ndarray, cc: np.ndarray, net: int) -> np.ndarray:
+        """Per via site of `pair`, whether every line end of its metal on `lay` lies inside a
+        pin rectangle of a net other than `net`: merged with that pin it has no line end, so
+        the end-of-line fronts of its metal do not apply."""
+        out = np.zeros(len(rr), dtype=bool)
+        rule = self.tech.layers[lay].end_of_line
+        if lay not in self.raw_trees or not len(rr) or rule is None:
+            return out
+        m = self.tech.via(pair).metal(lay)
+        edges = []
+        if m[3] - m[1] < rule.width:
+            edges += [((m[0], m[1]), (m[0], m[3])), ((m[2], m[1]), (m[2], m[3]))]
+        if m[2] - m[0] < rule.width:
+            edges += [((m[0], m[1]), (m[2], m[1])), ((m[0], m[3]), (m[2], m[3]))]
+        xs, ys = self.grid.xy(rr, cc)
+        out[:] = True
+        t = StubClearance.TOL
+        for (ax, ay), (bx, by) in edges:
+            pi, ri = self.raw_trees[lay].query(shapely.points(xs + ax, ys + ay), predicate="intersects")
+            r = self.raw[lay][ri]
+            ok = (self.raw_owner[lay][ri] != net) & (r[:, 0] - t <= xs[pi] + bx) & (xs[pi] + bx <= r[:, 2] + t) \
+                & (r[:, 1] - t <= ys[pi] + by) & (ys[pi] + by <= r[:, 3] + t)
+            hit = np.zeros(len(rr), dtype=bool)
+            hit[pi[ok]] = True
+            out &= hit
+        return out
 
     def nodes(self, lay: int, rr: np.ndarray, cc: np.ndarray, net: int, same_as=None) -> np.ndarray:
         """Per node, whether it is inside (the shrunk) pin rectangle of a net other than `net`;
@@ -535,14 +601,33 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                 nodes[n].append(lay * RC + rr * C + cc)
                 mflat[n].append(lay * RC + mr * C + mc)
                 mbits[n].append(mk)
-                for (j, _, _), (vr, vc) in zip(vias, got.squares):
+                for (j, _, front), (vr, vc) in zip(vias, got.squares):
+                    if (front or cl is None) and len(vr):
+                        if inside is None:
+                            inside = _ForeignPinInteriors(design, grid, nets)
+                        if front:  # a via whose line ends another net's pin covers has no front
+                            keep = ~inside.via_covered(lay, j, vr, vc, n)
+                        else:  # a via inside another net's pin adds no copper to the pin's front
+                            keep = ~inside.via_inside(lay, j, vr, vc, n)
+                        vr, vc = vr[keep], vc[keep]
                     add_sites(n, j, vr * C + vc)
     for (lay, clr, metal), (rects, owner) in groups.items():
         owner = np.array(owner, dtype=np.int64)
         items = local_items(np.array(rects, dtype=float), np.full(len(rects), lay), grid)
-        got_n, got_m, got_s = near_rects(items, grid, clr, [(j, rect, keepout_clearance(front, metal))
-                                                            for j, rect, front in metal_sites[lay]],
-                                         octagon=tech.layers[lay].half)
+        got_n, got_m, got_s = near_rects(items, grid, clr, [(j, rect, metal) for j, rect, front in metal_sites[lay]
+                                                            if not front], octagon=tech.layers[lay].half)
+        fronts = [(j, rect, EOL_SHRINK) for j, rect, front in metal_sites[lay] if front]
+        if fronts:  # via sites banned by their metal's fronts, but not where another net's pin covers its line ends
+            if inside is None:
+                inside = _ForeignPinInteriors(design, grid, nets)
+            got_f = near_rects(items, grid, clr, fronts, octagon=tech.layers[lay].half)[2]
+            keep = np.ones(len(got_f), dtype=bool)
+            for jj in np.unique(got_f[:, 1]).tolist():
+                at = np.flatnonzero(got_f[:, 1] == jj)
+                for net_n in np.unique(owner[got_f[at, 0]]).tolist():
+                    sub = at[owner[got_f[at, 0]] == net_n]
+                    keep[sub] = ~inside.via_covered(lay, jj, got_f[sub, 2], got_f[sub, 3], net_n)
+            got_s = np.concatenate([got_s, got_f[keep]])
         flat = got_n[:, 1] * RC + got_n[:, 2] * C + got_n[:, 3]
         for n, part in _by_net(owner[got_n[:, 0]], flat):
             nodes[n].append(part)

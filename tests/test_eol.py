@@ -252,3 +252,30 @@ def test_a_pin_front_leaves_the_neighbour_pins_own_nodes_free():
     assert flat(1.05, 1.4) in set(nodes_a.tolist())
     result = er.route(design)
     assert not result.failed
+
+
+def test_a_via_whose_line_ends_lie_inside_its_own_pin_has_no_front():
+    """B's via at (1.07, 1.0) on its own 0.07 um tall pin: the M1 pad's short sides (at
+    1.005 and 1.135) lie inside B's pin, so merged with it the via has no line end there,
+    and A's pin 0.08 um right of the pad (0.1 um tall, so its own side is no line end),
+    inside the 0.09 um front the bare pad would have, does not ban it. At (1.09, 1.0) the
+    pad's right side sticks out of B's pin: its front applies and A's pin bans it."""
+    from era_route.grid import UP
+    from era_route.pins import pin_reservations
+    from era_route.router import Router
+
+    d = dense_design(1, n_nets=0)
+    d["grid"] = {"pitch": 0.01, "origin": [0.0, 0.0], "fine": True}
+    d["die"] = [0, 0, 3, 3]
+    d["nets"] = [{"name": "A", "pins": [{"layer": "M1", "rect": [1.215, 0.95, 1.515, 1.05]},
+                                        {"layer": "M1", "rect": [2.5, 2.5, 2.56, 2.7]}]},
+                 {"name": "B", "pins": [{"layer": "M1", "rect": [0.85, 0.965, 1.15, 1.035]},
+                                        {"layer": "M1", "rect": [0.3, 0.3, 0.36, 0.5]}]}]
+    design = er.load_design(d)
+    router = Router(design)
+    grid = router.grid
+    (_, mflat, mbits), _ = pin_reservations(design, grid, router.sites)
+    banned = {int(f) for f, k in zip(mflat.tolist(), mbits.tolist()) if k == UP}
+    at = lambda x: int(np.ravel_multi_index((0, *grid.nearest(x, 1.0)), grid.shape))
+    assert at(1.07) not in banned
+    assert at(1.09) in banned
