@@ -28,6 +28,12 @@ Prints aligned plain-text tables and writes a markdown file.
 500 x 500, 2000 x 2000 and 4000 x 4000 x 2 grids (time per net, ratio largest/smallest)
 and 2000 nets of 2-4 pins on 2000 x 2000 x 2 (nets/s), each design in a fresh process,
 with the peak memory (tracemalloc: bytes per grid node; and the process's max RSS).
+
+``--congested`` (its own table, docs/bench/ripup_table.md): the ``congested`` family
+(`make_congested`: walls with narrow gaps, nets contesting them) of N = 300, 600, 1200
+(``--sizes``), routed without rip-up, with it, and with it but no per-net limits: nets
+routed after the first pass and after rip-up, rip-up work against its budget, the per-net
+distribution of rip-up work, wall and CPU time.
 """
 
 from __future__ import annotations
@@ -155,6 +161,84 @@ def make_scale(n: int, seed: int = SEED, nets: int | None = None) -> dict[str, A
         pins = [{"at": list(_node(i, j)), "layer": "M1" if rng.random() < 0.6 else "M2"} for i, j in sites]
         nets.append({"name": f"n{len(nets):05d}", "pins": pins})
     d["nets"] = nets
+    return d
+
+
+CONG_LATTICE = 4  # um: the congested family's pin lattice
+
+
+CONG_NETS_PER_300SQ = 150  # the congested family's density: nets per 300 x 300 nodes
+CONG_GAP_PITCH = 75  # nodes of wall per gap
+
+
+def make_congested(n: int, seed: int = SEED, walls: int | None = None, gap_tracks: int = 6,
+                   nets: int | None = None) -> dict[str, Any]:
+    """A congested design that needs rip-up: an n x n node die cut by `walls` vertical walls
+    (default one every CONG_GAP_PITCH nodes; 4 um thick, on both layers), each open only at
+    a gap of `gap_tracks` tracks every CONG_GAP_PITCH nodes; nets of 2-3 pins on a 4 um lattice (CONG_NETS_PER_300SQ per
+    300 x 300 nodes, or `nets`), 60 % of them crossing one wall from the region on its left
+    to the one on its right near a gap (so the gaps' tracks are contested), the rest short
+    nets inside one region (pins within 6 lattice cells), half of those at a gap's mouth."""
+    rng = random.Random(seed * 104729 + n)
+    n_nets = nets if nets is not None else round(CONG_NETS_PER_300SQ * (n / 300) ** 2)
+    gaps = max(1, n // CONG_GAP_PITCH)
+    walls = walls if walls is not None else max(1, n // CONG_GAP_PITCH - 1)
+    d = _base(f"congested{n}", n, f"bench_route congested family: {n} x {n} nodes, {walls} walls with {gaps} "
+                                  f"gaps of {gap_tracks} tracks, {n_nets} nets, seed {seed}")
+    xs = [round((k + 1) * n / (walls + 1)) for k in range(walls)]
+    gap_ys: list[list[int]] = []
+    for x in xs:
+        band = n // gaps
+        ys = [b * band + rng.randint(gap_tracks + 4, band - 2 * gap_tracks - 4) for b in range(gaps)]
+        gap_ys.append(ys)
+        lo = 0
+        for y in ys + [n]:
+            if y > lo:
+                d["obstacles"].append({"rect": [x - 2, lo, x + 2, y]})
+            lo = y + gap_tracks
+    step = CONG_LATTICE
+    cells = n // step
+    wall_cells = {x // step + dx for x in xs for dx in (-1, 0, 1)}
+    used: set[tuple[int, int]] = set()
+    bounds = [0] + [x // step for x in xs] + [cells]
+
+    def pick(i_lo: int, i_hi: int, j_lo: int, j_hi: int) -> tuple[int, int] | None:
+        for _ in range(60):
+            i = rng.randint(max(i_lo, 0), min(i_hi, cells - 1))
+            j = rng.randint(max(j_lo, 0), min(j_hi, cells - 1))
+            if i not in wall_cells and (i, j) not in used:
+                return (i, j)
+        return None
+
+    out: list[dict[str, Any]] = []
+    tries = 0
+    while len(out) < n_nets and tries < 100 * n_nets:
+        tries += 1
+        k = rng.choices([2, 3], weights=[70, 30])[0]
+        if rng.random() < 0.6:  # across wall w, near one of its gaps
+            w = rng.randrange(walls)
+            gy = rng.choice(gap_ys[w]) // step
+            spread = rng.randint(2, 10)
+            sites = [pick(bounds[w], bounds[w + 1] - 2, gy - spread, gy + spread),
+                     pick(bounds[w + 1] + 2, bounds[w + 2], gy - spread, gy + spread)]
+            if k == 3:
+                sites.append(pick(bounds[w], bounds[w + 2], gy - spread, gy + spread))
+        else:  # local, often at a gap's mouth
+            r = rng.randrange(walls + 1)
+            if rng.random() < 0.5 and r < walls:
+                ci, cj = bounds[r + 1] - 3, rng.choice(gap_ys[r]) // step
+            else:
+                ci, cj = rng.randint(bounds[r], bounds[r + 1] - 1), rng.randrange(cells)
+            first = pick(ci, ci, cj, cj) or pick(ci - 2, ci + 2, cj - 2, cj + 2)
+            sites = [first] + [pick(ci - 6, ci + 6, cj - 6, cj + 6) for _ in range(k - 1)] if first else [None]
+        sites = [s for s in sites if s is not None]
+        if len(set(sites)) < 2 or len(set(sites)) < len(sites):
+            continue
+        used |= set(sites)
+        pins = [{"at": [i * step + step / 2 + 0.5, j * step + step / 2 + 0.5],
+                 "layer": "M1" if rng.random() < 0.5 else "M2"} for i, j in sites]
+        out.append({"name": f"c{len(out):05d}", "pins": pins})
+    d["nets"] = out
     return d
 
 
@@ -417,8 +501,97 @@ def grid_scale_main(args: argparse.Namespace, argv: list[str] | None) -> int:
     return 0
 
 
+CONG_SIZES = (300, 600, 1200)
+CONG_MODES = (("no rip-up", {"ripup": False}), ("rip-up, per-net limits", {}),
+              ("rip-up, no per-net limits", {"ripup_net_effort": None}))
+
+
+def congested_main(args: argparse.Namespace, argv: list[str] | None) -> int:
+    """The congested family without rip-up, with it (the default per-net limits) and with
+    it but no per-net limits (`ripup_net_effort=None`: the budget checked only between
+    trials, searches free to take the whole grid); one table (docs/bench/ripup_table.md)."""
+    from era_route.outputs.report import distribution
+
+    sizes = tuple(int(v) for v in args.sizes.split(",")) if args.sizes else CONG_SIZES
+    er.warmup()
+    t_start = time.perf_counter()
+    rows = []
+    for n in sizes:
+        data = make_congested(n)
+        design = er.load_design(data)
+        for label, opts in CONG_MODES:
+            w0, c0 = time.perf_counter(), time.process_time()
+            res = er.route(design, **opts)
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            rip = res.ripup
+            first_routed = n_routed = len(res.nets) - len(res.failed)
+            if rip.enabled:  # the first pass's count: the same run without rip-up (deterministic)
+                first_routed = next((r["after"] for r in rows if r["design"] == data["name"]
+                                     and r["mode"] == "no rip-up"), None)
+            per = distribution(rip.work_by_net)
+            rows.append({"design": data["name"], "n": n, "nets": len(res.nets), "mode": label,
+                         "first": first_routed, "after": n_routed, "first_work": sum(res.first_pass_expanded or []),
+                         "work": rip.work, "budget": rip.budget, "attempts": rip.attempts,
+                         "accepted": rip.accepted, "capped": rip.capped, "stopped": rip.stopped,
+                         "p50": per["p50"], "p90": per["p90"], "max": per["max"], "wall": wall, "cpu": cpu})
+            r = rows[-1]
+            print(f"  {r['design']:<14} {label:<26} {r['after']}/{r['nets']} routed  work {r['work']:,}"
+                  f" / {r['budget']:,}  wall {wall:.1f}s  cpu {cpu:.1f}s", flush=True)
+    total = time.perf_counter() - t_start
+    headers = ["design", "nets", "mode", "first pass routed", "after rip-up", "first-pass work", "rip-up work",
+               "budget", "work/budget", "attempts", "kept", "capped", "stopped", "per-net p50", "p90", "max",
+               "wall s", "CPU s"]
+    table = [[r["design"], str(r["nets"]), r["mode"], str(r["first"]), str(r["after"]),
+              f"{r['first_work'] / 1e6:.1f}M", f"{r['work'] / 1e6:.1f}M" if r["budget"] else "-",
+              f"{r['budget'] / 1e6:.1f}M" if r["budget"] else "-",
+              f"{r['work'] / r['budget']:.2f}" if r["budget"] else "-",
+              str(r["attempts"]), str(r["accepted"]), str(r["capped"]), r["stopped"],
+              f"{r['p50'] / 1e3:.0f}k", f"{r['p90'] / 1e3:.0f}k", f"{r['max'] / 1e3:.0f}k",
+              f"{r['wall']:.1f}", f"{r['cpu']:.1f}"] for r in rows]
+    plain, md_table = _fmt_table(headers, table)
+    now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    cmd = "python benchmarks/bench_route.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    import numba
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+               f"numpy {np.__version__}, numba {numba.__version__}, {platform.system()} {platform.release()}")
+    print(f"\ncommand: {cmd}\nmachine: {machine}\ndate: {now}\ntotal wall time: {total:.0f} s\n")
+    print(plain)
+    md = [
+        "# Rip-up on congested designs (`benchmarks/bench_route.py --congested`)",
+        "",
+        f"* command: `{cmd}`",
+        f"* machine: {machine} (shared and noisy: wall times vary with the other jobs, CPU times less)",
+        f"* date: {now}; total wall time {total:.0f} s",
+        "",
+        f"`congestedN` (`make_congested`): an N x N x 2 grid (pitch 1 um) cut by vertical walls every "
+        f"{CONG_GAP_PITCH} nodes, each open only at a 6-track gap every {CONG_GAP_PITCH} nodes; "
+        f"{CONG_NETS_PER_300SQ} nets of 2-3 pins per 300 x 300 nodes, 60 % crossing one wall near a gap, the "
+        "rest short nets, half of them at a gap's mouth. Each design routed three ways in one process: "
+        "without rip-up; with it (defaults: at most `--ripup-effort` 10 times the first pass's nodes, each "
+        "failed net's trials at most 4 times the work of the nets involved, searched in windows, never "
+        "the whole grid); and with it but no per-net limits (`ripup_net_effort=None`, the behaviour before: the "
+        "budget checked only between trials, searches free to take the whole grid).",
+        "",
+        "Columns: `first pass routed` = routed without rip-up; `rip-up work` = nodes expanded by rip-up "
+        "(diagnosis, checks, attempts; `RipupSummary.work`) against its `budget`; `capped` = failed nets whose "
+        "trials stopped at their own limit; `per-net` = nodes rip-up's trials expanded per failed net taken "
+        "up (nearest-rank p50 / p90 / max, the report's `expansions.ripup`); wall and CPU time of "
+        "`era_route.route` (rasterising, first pass, rip-up, diagnosis).",
+        "",
+        md_table,
+        "",
+    ]
+    args.ripup_out.parent.mkdir(parents=True, exist_ok=True)
+    args.ripup_out.write_text("\n".join(md) + "\n", encoding="utf-8")
+    print(f"\nwrote {args.ripup_out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--congested", action="store_true",
+                    help="rip-up on the congested family, with and without per-net limits (own table)")
+    ap.add_argument("--ripup-out", type=Path, default=REPO / "docs" / "bench" / "ripup_table.md")
     ap.add_argument("--grid-scale", action="store_true",
                     help="time per net and memory on 500/2000/4000 grids and 2000 nets on 2000x2000 (own table)")
     ap.add_argument("--no-many", action="store_true", help="--grid-scale without the 2000-net design")
@@ -437,6 +610,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.grid_scale:
         return grid_scale_main(args, argv)
+    if args.congested:
+        return congested_main(args, argv)
 
     algs = [a.strip() for a in args.algorithms.split(",") if a.strip()]
     for a in algs:

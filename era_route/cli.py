@@ -142,6 +142,9 @@ def route_command(
     ripup_effort: float = typer.Option(
         10.0, "--ripup-effort", help="Rip-up expands at most this many times the nodes of the first pass "
                                      "(0 = no limit)."),
+    ripup_net_effort: float = typer.Option(
+        4.0, "--ripup-net-effort", help="Each failed net's rip-up trials expand at most this many times the "
+                                        "nodes of the nets involved, in windows around it (0 = no per-net limit)."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
     global_route: bool = typer.Option(
         False, "--global-route", help="Route every net on GCells first and search each net in its corridor "
@@ -177,12 +180,15 @@ def route_command(
         _fail(f"--ripup-passes must be an integer >= 0, got {ripup_passes}")
     if not (ripup_effort >= 0) or ripup_effort == float("inf"):
         _fail(f"--ripup-effort must be a number >= 0, got {ripup_effort}")
+    if not (ripup_net_effort >= 0) or ripup_net_effort == float("inf"):
+        _fail(f"--ripup-net-effort must be a number >= 0, got {ripup_net_effort}")
     if guide is not None and global_route:
         _fail("--guide and --global-route exclude each other (a guide file is a global route)")
     if guide is not None and not guide.is_file():
         _fail(f"--guide {guide}: no such file")
     route_opts = dict(seed=seed, ripup=ripup, ripup_passes=ripup_passes, cleanup=cleanup,
-                      ripup_effort=ripup_effort or None, guides="global" if global_route else guide)
+                      ripup_effort=ripup_effort or None, ripup_net_effort=ripup_net_effort or None,
+                      guides="global" if global_route else guide)
     _guard(f"routing {design}", lambda: _route(design, out, algorithm, order, formats, check, max_nodes, quiet,
                                                lef, layers, route_opts, wiring, wrong_way_cost, check_engine))
 

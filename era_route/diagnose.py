@@ -25,7 +25,9 @@ def wire_free_routes(router: "Router", nets: list[int]) -> None:
     (obstacles and pin reservations still apply), into `ghost_paths[i]` = (paths, None)
     or (None, why not). These routes never change, so each is searched once. All of
     them share one switch of the searcher's grid to base | pins and back to hard | pins
-    (work proportional to the grid, once per batch: once per rip-up pass at most)."""
+    (work proportional to the grid, once per batch: once per rip-up pass at most).
+    Under rip-up's work limit (`router.work_left`), a net whose search ran out of it gets
+    no route (not even "none": that is not known) and the later ones are not searched."""
     todo = [i for i in nets if i not in router.ghost_paths and not any(s.problem for s in router.sites[i])]
     if not todo:
         return
@@ -35,13 +37,18 @@ def wire_free_routes(router: "Router", nets: list[int]) -> None:
     base = (router.base_blocked, router.base_forb)
     try:
         for i in todo:
+            if router.work_left is not None and router.work_left <= 1:
+                break
             router._release(i, True, hard=base)
             try:  # a searcher passed explicitly: a grid without wires
                 paths, expanded, reason = router._grow_tree(router.design.nets[i], router.sites[i], srch)
             finally:
                 router._release(i, False, hard=base)
             router.diagnose_expanded += expanded
+            if reason is not None and router.work_left is not None and router.work_left <= 1:
+                break  # cut short by the work limit: unknown
             router.ghost_paths[i] = (None, reason) if reason is not None else (paths, None)
+            router.ghost_work[i] = expanded
     finally:
         np.bitwise_or(router.hard_blocked, pins, out=srch.blocked)
         np.bitwise_or(router.hard_forb, router._pin_forb, out=srch.forbidden)
@@ -90,7 +97,8 @@ def blockers(router: "Router", paths: list[np.ndarray], exclude: int = -1) -> li
 
 def explain(router: "Router", i: int) -> list[int] | None:
     """Why failed net i fails, into its result: "no path at all" (None), or the routed
-    nets in the way of its wire-free route (their indices)."""
+    nets in the way of its wire-free route (their indices). None, the reason unchanged,
+    when rip-up's work limit stopped the wire-free route."""
     res = router.results[i]
     res.blocked_by = []
     bad = [site.problem for site in router.sites[i] if site.problem]
@@ -98,6 +106,8 @@ def explain(router: "Router", i: int) -> list[int] | None:
         res.reason = f"no path at all: {bad[0]}"
         return None
     wire_free_routes(router, [i])
+    if i not in router.ghost_paths:
+        return None
     ghost, why = router.ghost_paths[i]
     if ghost is None:
         res.reason = f"no path at all, even with the other nets' wires ignored: {why}"

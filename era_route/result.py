@@ -86,6 +86,10 @@ class RipupSummary:
     #                        "budget" or "time" (that limit was reached)
     budget: int = 0  # the nodes rip-up could expand (effort x the first pass's; 0 = no limit)
     work: int = 0  # the nodes rip-up expanded (diagnosis, checks and attempts)
+    net_effort: float | None = None  # each failed net's trials: at most this many times the
+    #                                  work of the nets involved (None = no per-net limit)
+    work_by_net: dict[str, int] = field(default_factory=dict)  # failed net -> nodes its trials expanded
+    capped: int = 0  # failed nets whose trials stopped at their own limit (or the budget's rest)
 
 
 @dataclass
@@ -101,6 +105,8 @@ class RoutingResult:
     guides: dict | None = None  # the global route's guides (net -> [(layer, x1, y1, x2, y2)], DEF units)
     # with guides: (connections found in their corridor, connections searched beyond it)
     corridor_searches: tuple[int, int] | None = None
+    # nodes expanded by each net's first-pass route (as `nets`), before rip-up rerouted any
+    first_pass_expanded: list[int] | None = None
 
     @property
     def failed(self) -> list[NetResult]:

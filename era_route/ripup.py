@@ -6,7 +6,8 @@ router: it works on the `Router`'s grid and results through its commit / uncommi
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Callable
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Callable, Iterator
 
 from .diagnose import explain, wire_free_routes
 from .result import RipupSummary
@@ -14,13 +15,50 @@ from .result import RipupSummary
 if TYPE_CHECKING:
     from .router import Router
 
+RIPUP_FLOOR = 1000  # nodes: the least work a net counts for (in the budget too, router.py)
+# the windows (of the router's WINDOW_MARGINS) a rip-up trial's search may take: all of
+# them, but never the whole grid (unless a window covers it)
+RIPUP_WINDOWS = 3
+# a check of `rip_sets` (does f route with one blocker removed?) expands at most this many
+# times f's wire-free route (at least RIPUP_FLOOR): a way it finds only beyond is a detour
+RIPUP_CHECK_EFFORT = 32
+
 
 def _work(router: "Router") -> int:
     return router.total_expanded + router.diagnose_expanded
 
 
+@contextmanager
+def limits(router: "Router", work: int | None, windows: int | None) -> Iterator[None]:
+    """Within the `with`, every search of the router expands at most `work` nodes in all
+    (None: no limit; `Router._search`), and none goes beyond the first `windows` windows
+    around its connection (`Router._find`; None: all of them, then the whole grid). The
+    previous limits come back after; within an outer `limits`, the inner work limit is
+    at most what the outer one has left, and uses it up as it goes."""
+    outer, saved_windows = router.work_left, router.max_windows
+    inner = work if outer is None else outer if work is None else min(work, outer)
+    router.work_left, router.max_windows = inner, windows
+    try:
+        yield
+    finally:  # inside an outer limit: what the inner one used is used of it too
+        router.work_left = None if outer is None else outer - (inner - router.work_left)
+        router.max_windows = saved_windows
+
+
+def net_cap(router: "Router", f: int, hit: list[int], net_effort: float) -> int:
+    """The nodes failed net f's trials may expand: `net_effort` times the work of the nets
+    involved, as the trials search them (`rip_sets` searches f once per net of `hit`, each
+    attempt routes f and reroutes the nets it ripped): (len(hit) + 1) times f's latest
+    route (a failed one: what a search of f that fails costs) plus the current routes of
+    the nets in its way, each counted at least RIPUP_FLOOR."""
+    own = max(router.results[f].expanded, RIPUP_FLOOR)
+    others = sum(max(router.results[j].expanded, RIPUP_FLOOR) for j in hit)
+    return int(net_effort * ((len(hit) + 1) * own + others))
+
+
 def ripup(router: "Router", passes: int, deadline: float | None = None, budget: int | None = None,
-          phase: Callable[[str, int, int], None] | None = None) -> RipupSummary:
+          phase: Callable[[str, int, int], None] | None = None,
+          net_effort: float | None = None) -> RipupSummary:
     """Rip-up and reroute: passes over the failed nets, in routing order.
 
     For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
@@ -35,8 +73,18 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
     attempts): no new failed net is taken up once it is spent (stopped "budget"), so the
     run ends in work proportional to the budget, and deterministically (unlike `deadline`).
     `phase(label, done, total)` is told each pass's progress over its failed nets.
+
+    `net_effort` bounds each failed net on its own: its trials (the checks of `rip_sets`
+    and the attempts) expand at most `net_cap` nodes, and never more than the budget has
+    left, and every search in them stays within the first RIPUP_WINDOWS windows around
+    its connection (`Router._find`: no goal-side probe of half the grid, no whole-grid
+    search). The wire-free routes are searched under the budget's rest too, so `work`
+    never exceeds `budget`. Each check is capped at RIPUP_CHECK_EFFORT times f's
+    wire-free route, and an attempt stops at its first reroute that fails. None: no
+    per-net limit, and searches may take the whole grid; the budget is then checked only
+    between trials, which can overrun it.
     """
-    stats = RipupSummary(enabled=True, budget=budget or 0)
+    stats = RipupSummary(enabled=True, budget=budget or 0, net_effort=net_effort)
     start = _work(router)
     nets = router.design.nets
     tried: set[tuple[int, tuple[int, ...]]] = set()
@@ -56,7 +104,8 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
         label = f"rip-up pass {stats.passes}: {len(failed)} failed net{'s' if len(failed) > 1 else ''}"
         if phase is not None:
             phase(label, 0, len(failed))
-        wire_free_routes(router, failed)
+        with limits(router, _left(router, start, budget, net_effort), None):
+            wire_free_routes(router, failed)
         for k, f in enumerate(failed):
             if phase is not None and k:
                 phase(label, k, len(failed))
@@ -68,44 +117,70 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
             if budget is not None and _work(router) - start >= budget:
                 stopped = "budget"
                 break
-            hit = explain(router, f)
+            with limits(router, _left(router, start, budget, net_effort), None):
+                hit = explain(router, f)
             if not hit:
                 continue
-            for rip in rip_sets(router, f, hit):
-                if (f, rip) in tried:
-                    continue
-                if budget is not None and _work(router) - start >= budget:
-                    break  # the check before the next net says so
-                tried.add((f, rip))
-                stats.attempts += 1
-                for j in rip:
-                    ripped[j] += 1
-                if attempt(router, f, list(rip), rank):
-                    stats.accepted += 1
-                    kept = True
-                    break
+            left = _left(router, start, budget, net_effort)
+            cap = None if net_effort is None else net_cap(router, f, hit, net_effort)
+            if cap is not None and (left is None or cap < left):
+                left = cap
+            check = None if net_effort is None else \
+                RIPUP_CHECK_EFFORT * max(router.ghost_work.get(f, 0), RIPUP_FLOOR)
+            w0 = _work(router)
+            with limits(router, left, None if net_effort is None else RIPUP_WINDOWS):
+                for rip in rip_sets(router, f, hit, check):
+                    if (f, rip) in tried:
+                        continue
+                    if budget is not None and _work(router) - start >= budget:
+                        break  # the check before the next net says so
+                    if router.work_left is not None and router.work_left <= 1:
+                        break  # f's own limit: its trials end here
+                    tried.add((f, rip))
+                    stats.attempts += 1
+                    for j in rip:
+                        ripped[j] += 1
+                    if attempt(router, f, list(rip), rank, net_effort is not None):
+                        stats.accepted += 1
+                        kept = True
+                        break
+                capped = router.work_left is not None and router.work_left <= 1
+            name = nets[f].name
+            stats.work_by_net[name] = stats.work_by_net.get(name, 0) + _work(router) - w0
+            stats.capped += capped
         if phase is not None:
             phase(label, len(failed), len(failed))
         if stopped is None and not kept:
             stopped = "done"
     stats.stopped = stopped
     stats.work = _work(router) - start
+    stats.work_by_net = dict(sorted(stats.work_by_net.items()))
     stats.ripped = {nets[j].name: ripped[j] for j in sorted(range(len(nets)), key=lambda j: nets[j].name)
                     if ripped[j]}
     for j, r in enumerate(router.results):
         r.ripped = ripped[j]
     return stats
 
-def rip_sets(router: "Router", f: int, hit: list[int]):
+def _left(router: "Router", start: int, budget: int | None, net_effort: float | None) -> int | None:
+    """What the budget has left for the searches (None: no limit, or no per-net limits,
+    whose run checks the budget only between trials)."""
+    if budget is None or net_effort is None:
+        return None
+    return max(budget - (_work(router) - start), 0)
+
+
+def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = None):
     """The sets of routed nets to rip up for failed net f, in the order to try them:
     each single net of `hit` whose removal alone lets f route (checked by a search on
-    the grid without that net's wires), then all of `hit` together."""
+    the grid without that net's wires, of at most `check_cap` nodes if given), then all
+    of `hit` together."""
     for j in hit if len(hit) > 1 else ():
         paths = router.paths[j]
         router._uncommit(j)
         router._release(f, True)
         try:
-            _, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
+            with limits(router, check_cap, router.max_windows):
+                _, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
         finally:
             router._release(f, False)
         router.diagnose_expanded += expanded
@@ -115,15 +190,17 @@ def rip_sets(router: "Router", f: int, hit: list[int]):
             yield (j,)
     yield tuple(hit)
 
-def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int]) -> bool:
+def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool = False) -> bool:
     """Rip up `rip`, route f, reroute them (in routing order); keep it (True) if more
-    of these nets are routed than before, else put everything back exactly (False)."""
+    of these nets are routed than before, else put everything back exactly (False).
+    More means all of them: with `early`, the reroutes stop at the first that fails."""
     saved = {j: (router.paths[j], router.results[j]) for j in [f] + rip}
     for j in rip:
         router._uncommit(j)
     if router.route_net(f).status == "routed":
         for j in rip:
-            router.route_net(j)
+            if router.route_net(j).status != "routed" and early:
+                break
     if sum(router.paths[j] is not None for j in saved) > len(rip):
         return True
     touched = sorted(saved, key=rank.__getitem__)

@@ -54,7 +54,7 @@ from . import ripup as ripup_mod
 from .result import NetResult, RipupSummary, RoutingResult
 from .wires import fill_geometry
 from .resources import check_grid_size
-from .search import ALGORITHMS, MoveCosts, Searcher, warmup
+from .search import ALGORITHMS, MoveCosts, Path, Searcher, warmup
 
 ORDERS = ("hpwl", "-hpwl", "name", "file", "pins", "constrained", "random")
 WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins"
@@ -68,7 +68,10 @@ _UP_BIT, _DOWN_BIT = np.uint16(1 << UP), np.uint16(1 << DOWN)
 # rip-up may expand at most RIPUP_EFFORT times the nodes of the first pass (which is at
 # least RIPUP_FLOOR a net): the default run stops by itself, in time proportional to it
 RIPUP_EFFORT = 10.0
-RIPUP_FLOOR = 1000
+RIPUP_FLOOR = ripup_mod.RIPUP_FLOOR
+# and each failed net's trials at most RIPUP_NET_EFFORT times the work of the nets involved
+# (era_route.ripup), searched in windows only (no whole-grid search)
+RIPUP_NET_EFFORT = 4.0
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 SQRT2 = math.sqrt(2.0)
 
@@ -311,6 +314,11 @@ class Router:
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
+        self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
+        # rip-up's limits (era_route.ripup, `limits`): the nodes every search may still expand
+        # (None: no limit), and the windows a search may take (None: all, then the whole grid)
+        self.work_left: int | None = None
+        self.max_windows: int | None = None
         self.total_expanded = 0  # nodes expanded by every route of every net
         free = [self._free_around(i) for i in range(n)] if order == "constrained" else None
         self.order_idx = net_order(design, order, seed=seed, free=free)
@@ -765,11 +773,13 @@ class Router:
             hi = np.maximum(tree[:, 1:].max(axis=0), goal[1:]) + 1
             span = int((hi - lo).max())
             reachable = False  # a search from the goal has met the tree
-            for w, (least, times) in enumerate(WINDOW_MARGINS):
+            whole = False  # a window reached the whole grid
+            for w, (least, times) in enumerate(WINDOW_MARGINS[:self.max_windows]):
                 m = max(least, int(math.ceil(times * span)))
                 r0, c0 = (int(v) for v in np.maximum(lo - m, 0))
                 r1, c1 = int(min(hi[0] + m, R)), int(min(hi[1] + m, C))
                 if r0 == 0 and c0 == 0 and r1 == R and c1 == C:
+                    whole = True
                     break
                 with _Fence(searcher.blocked, r0, r1, c0, c1):
                     path = self._search(searcher, tree, goal)
@@ -777,12 +787,16 @@ class Router:
                 if path.found:
                     self.window_searches[w] += 1
                     return path, expanded
+                if self.work_left is not None and self.work_left <= 1:
+                    return path, expanded  # rip-up's work limit: no wider search
                 if not reachable:  # the goal may be walled in: then nothing wider can help
                     back = self._from_goal(searcher, tree, goal, L * (r1 - r0) * (c1 - c0), False)
                     expanded += back.expanded
                     if back.status == "unreachable":
                         return back, expanded
                     reachable = back.found
+            if self.max_windows is not None and not whole:
+                return path, expanded
             if not reachable and expanded:  # before the whole grid: the goal's side, up to half of it
                 back = self._from_goal(searcher, tree, goal, L * R * C // 2, self.cleanup)
                 expanded += back.expanded
@@ -797,11 +811,22 @@ class Router:
 
     def _search(self, searcher: Searcher, start, goal, cap: int = 0, cleanup: bool | None = None):
         """One query with the router's algorithm and clean-up, or, where a layer prices its
-        wrong way, the exact weighted A* with those costs."""
+        wrong way, the exact weighted A* with those costs; of at most `work_left` expansions
+        when that is set (a query that reaches it ends "limit" and uses it up)."""
+        left = self.work_left
+        if left is not None:
+            if left <= 1:  # used up: no query (a kernel cap of 0 would mean no limit)
+                return Path(False, np.empty((0, 3), dtype=np.int64), 0.0, 0, 0.0, 0,
+                            "weighted" if self.costs is not None else self.algorithm, "limit")
+            cap = left - 1 if cap == 0 else min(cap, left - 1)  # the kernel stops after cap + 1
         if self.costs is not None:
-            return searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs)
-        return searcher.find(start, goal, algorithm=self.algorithm, max_expansions=cap,
-                             cleanup=self.cleanup if cleanup is None else cleanup)
+            path = searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs)
+        else:
+            path = searcher.find(start, goal, algorithm=self.algorithm, max_expansions=cap,
+                                 cleanup=self.cleanup if cleanup is None else cleanup)
+        if left is not None:
+            self.work_left = left - path.expanded
+        return path
 
     def _from_goal(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray, cap: int, cleanup: bool):
         """A search from the goal to the tree's node nearest to it, of at most `cap`
@@ -829,8 +854,9 @@ class Router:
         return diagnose.explain(self, i)
 
     def ripup(self, passes: int, deadline: float | None = None, budget: int | None = None,
-              phase: Callable[[str, int, int], None] | None = None) -> RipupSummary:
-        return ripup_mod.ripup(self, passes, deadline, budget, phase)
+              phase: Callable[[str, int, int], None] | None = None,
+              net_effort: float | None = RIPUP_NET_EFFORT) -> RipupSummary:
+        return ripup_mod.ripup(self, passes, deadline, budget, phase, net_effort)
 
     def _free_around(self, i: int) -> tuple[int, int]:
         """(free nodes around net i's most crowded pin, around all its pins): nodes within
@@ -854,7 +880,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
           progress: Callable[[int, int, NetResult], None] | None = None,
           max_nodes: int | None = None, seed: int | None = None, ripup: bool = True,
           ripup_passes: int = 3, ripup_time_s: float | None = None, ripup_effort: float | None = RIPUP_EFFORT,
-          cleanup: bool = True, bounded: bool = True,
+          ripup_net_effort: float | None = RIPUP_NET_EFFORT, cleanup: bool = True, bounded: bool = True,
           phase: Callable[[str, int, int], None] | None = None,
           guides: "str | dict | None" = None) -> RoutingResult:
     """Route every net of `design`; failed nets are reported (with the reason: no path at
@@ -865,10 +891,13 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     `ripup_time_s` seconds (None = no limit; a limit that is reached makes the result depend
     on the machine's speed), and at most `ripup_effort` times the nodes the first pass
     expanded (None = no limit; deterministic: the default makes every run stop by itself in
-    time proportional to the first pass). cleanup: shorten each found path with `era_route.cleanup` before
-    it is committed (same end nodes, legal on the same grid, never costlier). bounded: search
-    each connection in a window around it first, widening only when the goal is not found
-    there (`Router._find`); False searches the whole grid every time.
+    time proportional to the first pass); each failed net's trials expand at most
+    `ripup_net_effort` times the work of the nets involved and search in windows only
+    (`era_route.ripup`; None = no per-net limit, and searches may take the whole grid).
+    cleanup: shorten each found path with `era_route.cleanup` before it is committed (same
+    end nodes, legal on the same grid, never costlier). bounded: search each connection in
+    a window around it first, widening only when the goal is not found there
+    (`Router._find`); False searches the whole grid every time.
     progress(done, total, net_result) is called after each net of the first pass (the CLI's
     progress bar); phase(label, done, total) for the phases after it (each rip-up pass over
     its failed nets, the final diagnosis).
@@ -890,6 +919,10 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
                                      or not isinstance(ripup_effort, (int, float, np.integer, np.floating))
                                      or not math.isfinite(ripup_effort) or ripup_effort < 0):
         raise ValueError(f"ripup_effort must be a number >= 0 or None, got {ripup_effort!r}")
+    if ripup_net_effort is not None and (isinstance(ripup_net_effort, bool)
+                                         or not isinstance(ripup_net_effort, (int, float, np.integer, np.floating))
+                                         or not math.isfinite(ripup_net_effort) or ripup_net_effort < 0):
+        raise ValueError(f"ripup_net_effort must be a number >= 0 or None, got {ripup_net_effort!r}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"seed must be an int or None, got {seed!r}")
     check_vias(design.layers, design.vias)  # a design made in Python, not by the loaders
@@ -911,6 +944,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         r = router.route_net(i)
         if progress is not None:
             progress(n + 1, total, r)
+    first_pass = [router.results[i].expanded for i in router.order_idx]
     stats = RipupSummary()
     if ripup:
         deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
@@ -918,7 +952,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         # still leaves rip-up room for a few searches
         budget = None if ripup_effort is None else \
             int(ripup_effort * max(router.total_expanded, RIPUP_FLOOR * len(router.order_idx)))
-        stats = router.ripup(ripup_passes, deadline, budget, phase)
+        stats = router.ripup(ripup_passes, deadline, budget, phase, ripup_net_effort)
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
     label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"
     if phase is not None and failed:
@@ -934,4 +968,5 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
                          algorithm=algorithm, order=order, timings=dict(router.timings),
                          seed=(0 if seed is None else int(seed)) if order == "random" else None,
                          cleanup=router.cleanup, ripup=stats, guides=written_guides,
-                         corridor_searches=tuple(router.corridor_searches) if guides is not None else None)
+                         corridor_searches=tuple(router.corridor_searches) if guides is not None else None,
+                         first_pass_expanded=first_pass)

@@ -296,7 +296,7 @@ def test_svg(tmp_path, result):
 def test_report(tmp_path, result):
     rep = report_dict(result, timings=True)
     assert list(rep) == ["design", "units", "algorithm", "order", "seed", "cleanup", "totals", "ripup", "failed",
-                         "timings", "nets"]
+                         "expansions", "timings", "nets"]
     t = rep["totals"]
     assert (t["nets"], t["routed"], t["failed"], t["vias"], t["expanded"]) == (3, 2, 1, 1, 1095)
     assert t["length_um"] == round(result.total_length, 6)

@@ -146,7 +146,7 @@ def test_ripup_routes_what_sequential_routing_cannot(tmp_path):
     rep = report_dict(rip)
     assert rep["ripup"] == {"enabled": True, "passes": 1, "attempts": 1, "accepted": 1, "ripped": {"a": 1},
                             "expanded": rip.ripup.expanded, "budget": rip.ripup.budget,
-                            "work": rip.ripup.work, "stopped": "done"}
+                            "work": rip.ripup.work, "stopped": "done", "net_effort": 4.0}
     assert rip.ripup.expanded > 0
     # the default budget: RIPUP_EFFORT times the first pass's nodes (at least RIPUP_FLOOR a net)
     first = sum(n.expanded for n in seq.nets)

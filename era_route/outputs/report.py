@@ -5,14 +5,20 @@
     design, units ("um"), algorithm, order, seed (of order "random", else null), cleanup,
     totals:  nets, routed, failed, length_um, vias, expanded
     ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, budget, work,
-             stopped (off, done, passes, budget, time)
+             stopped (off, done, passes, budget, time), net_effort
     failed:  [{name, reason, blocked_by}]
+    expansions: first_pass {nets, total, p50, p90, p99, max, max_net},
+             ripup {nets, total, p50, p90, p99, max, max_net, capped, by_net {net: nodes}}
     nets:    [{name, pins, status, reason, blocked_by, ripped, length_um, vias, bends45,
                bends90, lower_bound_um, ratio, expanded}]   (in routing order)
 
 `blocked_by` lists the routed nets in a failed net's way (empty: no path at all, or a pin
 that cannot reach the grid; the reason says which); `ripup.expanded` counts the nodes
 expanded by failure diagnosis and by rip-up work that did not end up in a kept route.
+`expansions` says where the work went: the distribution over nets (nearest-rank
+percentiles) of the nodes each net's first-pass route expanded, and of the nodes rip-up's
+trials expanded for each failed net it took up (`by_net`; `capped`: the nets whose trials
+stopped at their own limit, `net_effort` times the work of the nets involved).
 
 Floats are rounded with `round(x, 6)` (and -0.0 becomes 0.0), so the report of a design is
 byte-identical from run to run. Wall-clock times are measurements, not results, and differ
@@ -36,7 +42,7 @@ from rich.text import Text
 from ..result import RoutingResult
 from .atomic import atomic_write
 
-__all__ = ["report_dict", "report_json", "write_report", "timings_dict", "write_timings",
+__all__ = ["distribution", "report_dict", "report_json", "write_report", "timings_dict", "write_timings",
            "format_table", "print_summary"]
 
 
@@ -48,6 +54,20 @@ def _f(v: float | None) -> float | None:
         return None
     r = round(v, 6)
     return 0.0 if r == 0 else r
+
+
+def distribution(values: dict[str, int]) -> dict[str, Any]:
+    """{nets, total, p50, p90, p99, max, max_net} of per-net node counts: nearest-rank
+    percentiles (a value some net has), max_net the first by name of those at the max."""
+    v = sorted(values.values())
+    n = len(v)
+
+    def pct(q: int) -> int:
+        return v[max(math.ceil(q * n / 100) - 1, 0)] if n else 0
+
+    top = max(v) if n else 0
+    return {"nets": n, "total": sum(v), "p50": pct(50), "p90": pct(90), "p99": pct(99), "max": top,
+            "max_net": min((k for k, x in values.items() if x == top), default=None)}
 
 
 def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
@@ -102,8 +122,15 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "budget": rip.budget,
             "work": rip.work,
             "stopped": rip.stopped,
+            "net_effort": _f(rip.net_effort),
         },
         "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
+    }
+    first = result.first_pass_expanded or [n.expanded for n in result.nets]
+    out["expansions"] = {
+        "first_pass": distribution({n.name: e for n, e in zip(result.nets, first)}),
+        "ripup": {**distribution(rip.work_by_net), "capped": rip.capped,
+                  "by_net": dict(sorted(rip.work_by_net.items()))},
     }
     if result.corridor_searches is not None:  # routed with guides
         out["guides"] = {"from": "global route" if result.guides is not None else "file",
@@ -183,9 +210,17 @@ def print_summary(result: RoutingResult, console: Console | None = None, limit: 
         if len(rip["ripped"]) > limit:
             ripped += f", ... {len(rip['ripped']) - limit} more"
         why = _STOPPED.get(rip["stopped"], rip["stopped"])
+        budget = f" of a budget of {rip['budget']}" if rip["budget"] else ""
         console.print(f"[bold]Rip-up:[/] {rip['passes']} pass(es), {rip['attempts']} attempt(s), "
-                      f"{rip['accepted']} kept, {rip['work']} nodes expanded; stopped: {why}; "
+                      f"{rip['accepted']} kept, {rip['work']} nodes expanded{budget}; stopped: {why}; "
                       f"ripped: {ripped or 'none'}", highlight=False)
+    for label, d in (("first pass", r["expansions"]["first_pass"]), ("rip-up", r["expansions"]["ripup"])):
+        if d["nets"]:
+            console.print(Text.assemble(
+                (f"Expanded per net, {label}:", "bold"),
+                f" p50 {d['p50']}, p90 {d['p90']}, p99 {d['p99']}, max {d['max']} ({d['max_net']}), "
+                f"over {d['nets']} nets, {d['total']} in all"
+                + (f", {d['capped']} stopped at their limit" if d.get("capped") else "")), highlight=False)
     if r["failed"]:
         console.print(f"[bold red]Failed nets ({len(r['failed'])}):[/]")
         for f in r["failed"][:limit]:
