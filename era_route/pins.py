@@ -586,7 +586,10 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                     else:  # copper (a pin shape) as wide as its shorter side
                         width = rect_width(gm.bounds)
                         clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
-                    want = [(rect, keepout_clearance(front, metal)) for _, rect, front in vias]
+                    # a via front against a centreline: its copper reaches half a width out
+                    reach = tech.layers[lay].half if cl else 0.0
+                    want = [(rect, keepout_clearance(front, metal) + (reach if front else 0.0))
+                            for _, rect, front in vias]
                 got = near(gm, grid, clr, want, octagon=tech.layers[lay].half)
                 rr, cc = got.nodes
                 mr, mc, mk = got.moves
