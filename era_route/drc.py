@@ -803,14 +803,19 @@ class _Engine:
                     found.setdefault((sh.net_a, sh.net_b), sh)
         self.report.shorts.extend(found[k] for k in sorted(found))
 
-    def _unnamed_shorts(self, nets: set[int], copper, add) -> bool:
-        """Unnamed vias (touching each other: one stack) among `nets`: the lowest net they
-        touch against each other net they touch."""
+    def _unnamed_vias(self) -> dict[int, list[tuple[int, db.Polygon]]]:
+        """{via: [(layer, metal polygon)]} of the DEF vias the text does not place (no net)."""
         per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
         for li, pieces in enumerate(self.rd.metal):
             for pc in pieces:
                 if pc.via >= 0 and pc.net is None:
                     per_via.setdefault(pc.via, []).append((li, pc.poly))
+        return per_via
+
+    def _unnamed_shorts(self, nets: set[int], copper, add) -> bool:
+        """Unnamed vias (touching each other: one stack) among `nets`: the lowest net they
+        touch against each other net they touch."""
+        per_via = self._unnamed_vias()
         if not per_via:
             return False
         vids = sorted(per_via)
@@ -820,23 +825,11 @@ class _Engine:
                 for ni in sorted(nets):
                     if ni not in touched.get(v, {}) and not copper(li, ni).interacting(db.Region(poly)).is_empty():
                         touched.setdefault(v, {})[ni] = li
-        group = {v: v for v in vids}
-
-        def find(v: int) -> int:
-            while group[v] != v:
-                group[v] = group[group[v]]
-                v = group[v]
-            return v
-
-        for x, v in enumerate(vids):
-            for w in vids[x + 1:]:
-                if any(la == lb and not db.Region(pa).interacting(db.Region(pb)).is_empty()
-                       for la, pa in per_via[v] for lb, pb in per_via[w]):
-                    group[find(w)] = find(v)
+        root = _stack_of(per_via)
         stacks: dict[int, dict[int, int]] = {}
         for v in vids:
             for ni, li in touched.get(v, {}).items():
-                stacks.setdefault(find(v), {}).setdefault(ni, li)
+                stacks.setdefault(root[v], {}).setdefault(ni, li)
         hit = False
         for got in stacks.values():
             if len(got) < 2:
@@ -851,11 +844,7 @@ class _Engine:
     def _stray_vias(self) -> None:
         """A DEF via the text does not place, in copper that touches no net: unnamed (unless
         it lies in the design's obstacles: a special net's via)."""
-        per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
-        for li, pieces in enumerate(self.rd.metal):
-            for pc in pieces:
-                if pc.via >= 0 and pc.net is None:
-                    per_via.setdefault(pc.via, []).append((li, pc.poly))
+        per_via = self._unnamed_vias()
         unnamed = {self.cluster_id[k] for k, (_, ids, _) in enumerate(self.clusters) if not ids}
         if not per_via or not unnamed:
             return
@@ -1261,11 +1250,7 @@ class _Engine:
         """{via: net} for the unnamed vias (DEF vias the text does not place) touching copper
         of `nets`: the lowest net whose wire or pin copper its metal touches, else the lowest
         touched by the unnamed vias stacked on it."""
-        per_via: dict[int, list[tuple[int, db.Polygon]]] = {}
-        for li, pieces in enumerate(self.rd.metal):
-            for pc in pieces:
-                if pc.via >= 0 and pc.net is None:
-                    per_via.setdefault(pc.via, []).append((li, pc.poly))
+        per_via = self._unnamed_vias()
         if not per_via:
             return {}
         copper: dict[int, db.Region] = {}
@@ -1283,28 +1268,36 @@ class _Engine:
                     got |= {_prop(h) for h in copper[li].interacting(db.Region(poly)).each()}
             direct[v] = got
         vids = sorted(per_via)
-        group = {v: v for v in vids}
-
-        def find(v: int) -> int:
-            while group[v] != v:
-                group[v] = group[group[v]]
-                v = group[v]
-            return v
-
-        for x, v in enumerate(vids):
-            for w in vids[x + 1:]:
-                if any(la == lb and not db.Region(pa).interacting(db.Region(pb)).is_empty()
-                       for la, pa in per_via[v] for lb, pb in per_via[w]):
-                    group[find(w)] = find(v)
+        root = _stack_of(per_via)
         stack: dict[int, set[int]] = {}
         for v in vids:
-            stack.setdefault(find(v), set()).update(direct[v])
+            stack.setdefault(root[v], set()).update(direct[v])
         out = {}
         for v in vids:
-            got = direct[v] or stack[find(v)]
+            got = direct[v] or stack[root[v]]
             if got and min(got) in nets:
                 out[v] = min(got)
         return out
+
+
+def _stack_of(per_via: dict[int, list[tuple[int, db.Polygon]]]) -> dict[int, int]:
+    """{via: its stack}: vias whose metal touches on a layer are one stack (union-find),
+    named by one of its vias."""
+    vids = sorted(per_via)
+    group = {v: v for v in vids}
+
+    def find(v: int) -> int:
+        while group[v] != v:
+            group[v] = group[group[v]]
+            v = group[v]
+        return v
+
+    for x, v in enumerate(vids):
+        for w in vids[x + 1:]:
+            if any(la == lb and not db.Region(pa).interacting(db.Region(pb)).is_empty()
+                   for la, pa in per_via[v] for lb, pb in per_via[w]):
+                group[find(w)] = find(v)
+    return {v: find(v) for v in vids}
 
 
 def _opening(region: db.Region, h: int) -> db.Region:

@@ -116,21 +116,24 @@ def _vias(sid, i, r, c, off, start, forb, forb2):
 
 
 @njit(**NUMBA_OPTS)
-def _both_sides(sid0, lay, r, c, off, start, forb, forb2, L):
-    """The via-site stencils sid0 (pair below the layer) and sid0 + 1 (pair above)."""
+def _wire(nodes_id, moves_id, below_id, above_id, lay, r, c, off, start, forb, forb2, blocked, blocked2,
+          dr, dc, L):
+    """A layer stencil set at a node: its nodes, its moves, and its via sites on the pair
+    below and the pair above the layer."""
+    _block(nodes_id, lay, r, c, off, start, blocked, blocked2)
+    _forbid(moves_id, lay, r, c, off, start, forb, forb2, dr, dc)
     if lay >= 1:
-        _vias(sid0, lay - 1, r, c, off, start, forb, forb2)
+        _vias(below_id, lay - 1, r, c, off, start, forb, forb2)
     if lay < L - 1:
-        _vias(sid0 + 1, lay, r, c, off, start, forb, forb2)
+        _vias(above_id, lay, r, c, off, start, forb, forb2)
 
 
 @njit(**NUMBA_OPTS)
 def _end(lay, r, c, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
     """The round wire end at a node: the single-node stencils."""
-    base = lay * _PER_LAYER
-    _block(base + NODE_NODES, lay, r, c, off, start, blocked, blocked2)
-    _forbid(base + NODE_MOVES, lay, r, c, off, start, forb, forb2, dr, dc)
-    _both_sides(base + NODE_VIAS, lay, r, c, off, start, forb, forb2, L)
+    b = lay * _PER_LAYER
+    _wire(b + NODE_NODES, b + NODE_MOVES, b + NODE_VIAS, b + NODE_VIAS + 1, lay, r, c, off, start, forb, forb2,
+          blocked, blocked2, dr, dc, L)
 
 
 @njit(**NUMBA_OPTS)
@@ -149,14 +152,9 @@ def _move(path, s, dr, dc):
 @njit(**NUMBA_OPTS)
 def _flat_end(lay, r, c, k, off, start, forb, forb2, blocked, blocked2, dr, dc, L):
     """The front of the flat end at a node of a wire whose move out of it would be k."""
-    base = lay * _PER_LAYER
-    i = k // 2
-    _block(base + END_NODES + i, lay, r, c, off, start, blocked, blocked2)
-    _forbid(base + END_MOVES + i, lay, r, c, off, start, forb, forb2, dr, dc)
-    if lay >= 1:
-        _vias(base + END_VIAS + i, lay - 1, r, c, off, start, forb, forb2)
-    if lay < L - 1:
-        _vias(base + END_VIAS + 4 + i, lay, r, c, off, start, forb, forb2)
+    b = lay * _PER_LAYER + k // 2
+    _wire(b + END_NODES, b + END_MOVES, b + END_VIAS, b + END_VIAS + 4, lay, r, c, off, start, forb, forb2,
+          blocked, blocked2, dr, dc, L)
 
 
 @njit(**NUMBA_OPTS)
@@ -177,29 +175,18 @@ def _stamp(path, off, start, blocked, forb, blocked2, forb2, dr, dc):
     for s in range(n - 1):
         la, ra, ca = path[s, 0], path[s, 1], path[s, 2]
         lb = path[s + 1, 0]
-        if la == lb:  # a planar segment along move k
-            ddr = path[s + 1, 1] - ra
-            ddc = path[s + 1, 2] - ca
-            k = 0
-            for m in range(8):
-                if dr[m] == ddr and dc[m] == ddc:
-                    k = m
-            base = la * _PER_LAYER
-            _block(base + SEG_NODES + k, la, ra, ca, off, start, blocked, blocked2)
-            _forbid(base + SEG_MOVES + k, la, ra, ca, off, start, forb, forb2, dr, dc)
-            if la >= 1:
-                _vias(base + SEG_VIAS + k, la - 1, ra, ca, off, start, forb, forb2)
-            if la < L - 1:
-                _vias(base + SEG_VIAS + 8 + k, la, ra, ca, off, start, forb, forb2)
+        k = _move(path, s, dr, dc)
+        if k >= 0:  # a planar segment along move k
+            b = la * _PER_LAYER + k
+            _wire(b + SEG_NODES, b + SEG_MOVES, b + SEG_VIAS, b + SEG_VIAS + 8, la, ra, ca, off, start, forb, forb2,
+                  blocked, blocked2, dr, dc, L)
         else:  # a via: its metal on both layers, its cut, and the wire ends there
             j = min(la, lb)
             pair = L * _PER_LAYER + j * _PER_PAIR
             for t in range(2):
                 lay = j + t
-                base = pair + t * _PER_METAL
-                _block(base, lay, ra, ca, off, start, blocked, blocked2)
-                _forbid(base + 1, lay, ra, ca, off, start, forb, forb2, dr, dc)
-                _both_sides(base + 2, lay, ra, ca, off, start, forb, forb2, L)
+                b = pair + t * _PER_METAL
+                _wire(b, b + 1, b + 2, b + 3, lay, ra, ca, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
             _vias(pair + _CUTS, j, ra, ca, off, start, forb, forb2)
             _end(la, ra, ca, off, start, forb, forb2, blocked, blocked2, dr, dc, L)
             _end(lb, ra, ca, off, start, forb, forb2, blocked, blocked2, dr, dc, L)

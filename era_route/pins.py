@@ -36,6 +36,15 @@ class PinSite:
     via: tuple[int, float, float, int] | None = None
 
 
+def pin_rects(design: Design, pin: Pin) -> list[tuple[int, tuple[float, float, float, float]]]:
+    """(layer, rectangle) of a pin's copper shapes: its shapes, or its rect; [] for a point pin."""
+    if pin.shapes:
+        return [(design.layer_index(ln), r) for ln, r in pin.shapes]
+    if pin.rect is not None:
+        return [(design.layer_index(pin.layer), pin.rect)]
+    return []
+
+
 def _nm(v: float) -> int:
     return round(v / 0.001)
 
@@ -265,8 +274,7 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
     other vias), at each shape. Records the via's metal, cut and stub in `foreign`."""
     tech = Tech.of(design)
     die = box(*design.die).buffer(1e-6)
-    shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
-        ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
+    shapes = pin_rects(design, pin)
     if pin.at is not None and not shapes:
         shapes = [(design.layer_index(pin.layer), (pin.at[0], pin.at[1], pin.at[0], pin.at[1]))]
     for lay, r, v in [(lay, r, v) for lay, r in shapes for v in tech.shapes(lay)]:
@@ -364,12 +372,7 @@ def pin_fronts(design: Design, site: PinSite) -> list[tuple[int, tuple[float, fl
         return tech.layers[lay].end_of_line
 
     out: list[tuple[int, tuple[float, float, float, float]]] = []
-    if pin.shapes:
-        rects = [(design.layer_index(ln), r) for ln, r in pin.shapes]
-    elif pin.rect is not None:
-        rects = [(design.layer_index(pin.layer), pin.rect)]
-    else:
-        rects = []
+    rects = pin_rects(design, pin)
     for lay in sorted({lay for lay, _ in rects}):
         if rule(lay) is None:
             continue
@@ -412,10 +415,7 @@ class _ForeignPinInteriors:
         raw: dict[int, list[tuple[tuple, int]]] = {}
         for n, sites in enumerate(nets):
             for site in sites:
-                pin = site.pin
-                shapes = [(design.layer_index(ln), r) for ln, r in pin.shapes] if pin.shapes else \
-                    ([(design.layer_index(pin.layer), pin.rect)] if pin.rect is not None else [])
-                for lay, r in shapes:
+                for lay, r in pin_rects(design, site.pin):
                     h = tech.layers[lay].half - StubClearance.TOL
                     raw.setdefault(lay, []).append((tuple(r), n))
                     if r[2] - r[0] >= 2 * h and r[3] - r[1] >= 2 * h:
@@ -515,12 +515,8 @@ def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float
 def _rect_copper(design: Design, site: PinSite) -> tuple[list[tuple[int, tuple]], list[tuple[object, bool, int]]]:
     """`site_copper` split into (layer, rectangle) of the pin's own shapes, which
     `pin_reservations` hands to the batch without building their polygons, and the rest."""
-    pin = site.pin
-    if pin.shapes:
-        rects = [(design.layer_index(ln), r) for ln, r in pin.shapes]
-    elif pin.rect is not None:
-        rects = [(design.layer_index(pin.layer), pin.rect)]
-    else:
+    rects = pin_rects(design, site.pin)
+    if not rects:
         return [], site_copper(design, site)
     if site.via is None and site.stub is None:
         return rects, []
