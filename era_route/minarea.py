@@ -23,14 +23,13 @@ import shapely
 from shapely.geometry import LineString, box
 
 from .grid import DIRS
-from .pins import PinSite, site_copper
+from .pins import MIN_AREA_MARGIN, PinSite, site_copper
 from .tech import shifted
 
 if TYPE_CHECKING:
     from .router import Router
 
 MAX_STUB = 64  # nodes: the longest stub tried
-_MARGIN = 1.01  # a piece must clear the area by 1 % (the writers round every coordinate to the DEF grid)
 
 
 def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], layer: int):
@@ -88,7 +87,7 @@ def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndar
     stubs: list[np.ndarray] = []
     for lay in need:
         lt = tech.layers[lay]
-        area = lt.min_area * _MARGIN
+        area = lt.min_area * MIN_AREA_MARGIN
         step_area = lt.width * router.grid.pitch
         for part, cells in _pieces(router, sites, paths + stubs, lay):
             if part.area >= area or not len(cells):

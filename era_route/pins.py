@@ -34,6 +34,9 @@ class PinSite:
     # from the layer above (`layer`), through the stub from the via to the node; the via is
     # `Tech.via(lower layer, shape)` (the pair's via, or an alternate that fits the pin)
     via: tuple[int, float, float, int] | None = None
+    # with an access via whose pin and bottom metal fall short of the lower layer's minimum
+    # area: a straight wire of that layer from the via's centre, long enough (`_area_patch`)
+    patch: tuple[tuple[float, float], tuple[float, float]] | None = None
 
 
 def pin_rects(design: Design, pin: Pin) -> list[tuple[int, tuple[float, float, float, float]]]:
@@ -304,7 +307,53 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
                 if pts is not None:
                     foreign.add_stub(up, LineString(pts), net)
                 foreign.cuts.append((lay, cut, net))
-                return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt))
+                own = shapely.union_all([box(*q) for on, q in shapes if on == lay] + [bottom])
+                patch = _area_patch(tech, foreign, net, lay, x, y, bottom, own, die)
+                return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt), patch=patch)
+    return None
+
+
+MIN_AREA_MARGIN = 1.01  # copper must clear a minimum area by 1 % (the writers round to the DEF grid)
+MAX_PATCH = 2.0  # um: the longest area patch tried
+
+
+def _area_patch(tech: Tech, foreign: StubClearance, net: int, lay: int, x: float, y: float, bottom,
+                own, die):
+    """The centreline ((x, y), end) of the shortest straight wire of layer `lay` from an
+    access via's centre that brings the pin's copper there (`own`: its shapes on `lay` and
+    the via's bottom metal) up to the layer's minimum area, clear of other nets' copper and
+    its end-of-line fronts; along the bottom metal's long side first. None when the copper
+    already has the area, or when no such wire fits (the checker then reports it)."""
+    if not tech.layers[lay].min_area:
+        return None
+    need = tech.layers[lay].min_area * MIN_AREA_MARGIN
+    if own.area >= need:
+        return None
+    h = tech.layers[lay].half
+    bx0, by0, bx1, by1 = bottom.bounds
+    along = [(0, 1), (0, -1), (1, 0), (-1, 0)]
+    if bx1 - bx0 > by1 - by0:
+        along = along[2:] + along[:2]
+
+    def wire(dx, dy, nm):  # the centreline, its end on the nanometre grid
+        return ((x, y), ((_nm(x) + dx * nm) * 0.001, (_nm(y) + dy * nm) * 0.001))
+
+    def area(dx, dy, nm):  # as the DEF draws it: flat ends
+        return own.union(LineString(wire(dx, dy, nm)).buffer(h, cap_style="flat")).area
+
+    for dx, dy in along:
+        hi = _nm(MAX_PATCH)
+        if area(dx, dy, hi) < need:
+            continue
+        lo = 0
+        while hi - lo > 1:  # the area grows with the length: the shortest that reaches it
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if area(dx, dy, mid) >= need else (mid, hi)
+        pts = wire(dx, dy, hi)
+        metal = LineString(pts).buffer(h)  # as the GDS draws it: round ends, the larger reading
+        if die.contains(metal) and foreign.clear(lay, metal, net, metal=True, own=own):
+            foreign.add_stub(lay, metal, net, metal=True)
+            return pts
     return None
 
 
@@ -355,6 +404,8 @@ def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]
             out.append((box(*shifted(rect, x, y)), False, on))
     if site.stub is not None:
         out.append((LineString(site.stub), True, site.layer))
+    if site.patch is not None:
+        out.append((LineString(site.patch), True, site.via[0]))
     return out
 
 
@@ -387,6 +438,9 @@ def pin_fronts(design: Design, site: PinSite) -> list[tuple[int, tuple[float, fl
         v = tech.via(lay, alt)
         for rect, on in ((v.bottom, lay), (v.top, lay + 1)):
             out += [(on, f) for f in eol_fronts(shifted(rect, x, y), rule(on), EOL_SHRINK)]
+        if site.patch is not None:  # its copper as the GDS draws it, round end and all
+            metal = LineString(site.patch).buffer(tech.layers[lay].half)
+            out += [(lay, f) for f in eol_fronts(metal.bounds, rule(lay), EOL_SHRINK)]
     lay = site.layer
     h = tech.layers[lay].half
     eol = rule(lay)

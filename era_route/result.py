@@ -20,7 +20,9 @@ class Wire:
     Consecutive points differ by a horizontal, vertical or 45-degree step of whole pitches,
     except in a pin stub (`stub=True`), which runs from an off-grid point pin to its node in
     one or two pieces that are themselves horizontal, vertical or at 45 degrees (in whole
-    nanometres). Collinear interior points are merged away.
+    nanometres), or in an area patch (also `stub=True`), a straight piece from a pin-access
+    via's centre on its lower layer that brings the pin's copper there up to the layer's
+    minimum area (`PinSite.patch`). Collinear interior points are merged away.
     """
 
     layer: str

@@ -41,7 +41,8 @@ import numpy as np
 
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
-from .halo import pack, stamp_checked_path, stamp_path
+from .halo import reach as halo_reach
+from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
 from .minarea import min_area_stubs
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
@@ -71,6 +72,9 @@ RIPUP_FLOOR = ripup_mod.RIPUP_FLOOR
 # and each failed net's trials at most RIPUP_NET_EFFORT times the work of the nets involved
 # (era_route.ripup), searched in windows only (no whole-grid search)
 RIPUP_NET_EFFORT = 4.0
+POCKET = 1024  # nodes: a pin whose free space beyond it ends within this is walled in
+ACCESS_ROUNDS = 3  # rounds of access vias: a round's vias may wall in the pins beside them
+ACCESS_NEAR = 4  # halo reaches (`halo.reach`) around a new access via where pins are looked at again
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 SQRT2 = math.sqrt(2.0)
 
@@ -185,6 +189,7 @@ class _Fence:
         _, R, C = blocked.shape
         ca, cb = max(c0 - 1, 0), min(c1 + 1, C)
         self.blocked = blocked
+        self.window = (r0, r1, c0, c1)
         self.strips = [(slice(None), r, slice(ca, cb)) for r in (r0 - 1, r1) if 0 <= r < R]
         self.strips += [(slice(None), slice(r0, r1), c) for c in (c0 - 1, c1) if 0 <= c < C]
         self.saved: list[np.ndarray] = []
@@ -198,6 +203,21 @@ class _Fence:
     def __exit__(self, *exc) -> None:
         for s, old in zip(reversed(self.strips), reversed(self.saved)):
             self.blocked[s] = old
+
+    def border(self) -> np.ndarray:
+        """The (n, 3) nodes of the window beside its fence, on every layer: a way out of the
+        window passes through one of them."""
+        L = self.blocked.shape[0]
+        r0, r1, c0, c1 = self.window
+        _, R, C = self.blocked.shape
+        cs, rs = np.arange(c0, c1, dtype=np.int64), np.arange(r0, r1, dtype=np.int64)
+        planar = [np.column_stack([np.full(len(cs), r), cs]) for r, side in ((r0, r0 > 0), (r1 - 1, r1 < R)) if side]
+        planar += [np.column_stack([rs, np.full(len(rs), c)]) for c, side in ((c0, c0 > 0), (c1 - 1, c1 < C)) if side]
+        if not planar:
+            return np.zeros((0, 3), dtype=np.int64)
+        rc = np.unique(np.concatenate(planar), axis=0)
+        lay = np.repeat(np.arange(L, dtype=np.int64), len(rc))
+        return np.column_stack([lay, np.tile(rc, (L, 1))])
 
 
 def _all_layers(boxes: list, layers: int) -> list:
@@ -297,16 +317,22 @@ class Router:
         reserved = pin_reservations(design, self.grid, self.sites)  # all nets' at once: the same
         for i, sites in enumerate(self.sites):
             self._reserve(i, sites, reserved[i])
-        for i, k in self._walled_in_sites():  # pins whose nodes no wire can leave: a via on the pin
-            got = access_via(design, self.grid, self.hard_blocked, foreign, i, design.nets[i].pins[k])
-            if got is not None:
-                self.sites[i][k] = got
-                self._reserve(i, [got])  # the via's metal and stub, beside the pin's copper
+        near = None  # where the last round put access vias: their copper may wall in more pins
+        for _ in range(ACCESS_ROUNDS):  # pins whose nodes no wire can leave: a via on the pin
+            given = []
+            for i, k in self._walled_in_sites(near):
+                got = access_via(design, self.grid, self.hard_blocked, foreign, i, design.nets[i].pins[k])
+                if got is not None:
+                    self.sites[i][k] = got
+                    self._reserve(i, [got])  # the via's metal and stub, beside the pin's copper
+                    given.append(got.nodes[0, 1:])
+            if not given:
+                break
+            near = np.array(given, dtype=np.int64)
         n = len(design.nets)
         self.results: list[NetResult | None] = [None] * n  # the latest result of each net
         self.paths: list[list[np.ndarray] | None] = [None] * n  # the grid paths of routed nets
-        off, _ = pack(self.stencils)
-        self.reach = int(np.abs(off[:, :2]).max(initial=0)) + 1  # halo extent from a path node
+        self.reach = halo_reach(self.stencils)  # halo extent from a path node
         self.tile = max(TILE, 2 * self.reach)
         self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
@@ -385,61 +411,43 @@ class Router:
                                       len(self.tech.layers)) or None for net in self.design.nets]
         return None
 
-    def _walled_in_sites(self) -> list[tuple[int, int]]:
-        """(net, pin) of the pin sites whose entry nodes are all walled in: no move out of
-        them (a planar step, without cutting a corner, or a via) reaches a node outside the
-        pin that the net may use, once every net's pin reservations are on the grid. Such a
-        pin (a narrow one between the neighbouring pins of its cell) is reached by an access
-        via instead, where one fits."""
-        L, R, C = self.shape
-        own = self._owner.reshape(-1)
-        hard = self.hard_blocked.reshape(-1)
-        fo = self._forb_owner.reshape(-1)
-        pf = self._pin_forb.reshape(-1)
-        hf = self.hard_forb.reshape(-1)
-        cand = [(i, k) for i, sites in enumerate(self.sites) for k, st in enumerate(sites)
-                if st.via is None and st.stub is None and st.problem is None and len(st.nodes)]
-        if not cand:
-            return []
-        nodes = np.concatenate([self.sites[i][k].nodes for i, k in cand])
-        sid = np.repeat(np.arange(len(cand)), [len(self.sites[i][k].nodes) for i, k in cand])
-        net = np.array([i for i, _ in cand], dtype=np.int64)[sid]
-        lay, rr, cc = nodes[:, 0], nodes[:, 1], nodes[:, 2]
-        flat = (lay * R + rr) * C + cc
-        # the forbidden moves at each node for its own net: the obstacles', and the other nets' pins'
-        f_own = fo[flat]
-        forb = hf[flat] | np.where((f_own == 0) | (f_own == net + 1), 0, pf[flat]).astype(np.uint16)
-        for q in np.flatnonzero(f_own == -1):  # near several nets' pins: theirs but this one's
-            others = 0
-            for j, b in self._shared_forb[int(flat[q])].items():
-                if j != net[q]:
-                    others |= b
-            forb[q] = hf[flat[q]] | others
-        N = L * R * C
-        site_key = np.unique(sid * N + flat)
+    def _walled_in_sites(self, near: np.ndarray | None = None) -> list[tuple[int, int]]:
+        """(net, pin) of the pin sites that are walled in, once every net's pin reservations
+        are on the grid: the free space the net may use around the pin's entry nodes (a
+        planar step without cutting a corner, or a via) is a pocket of at most POCKET nodes
+        beyond the pin that holds none of the net's other pins. A bounded search from the
+        pin proves it by exhausting the pocket. Such a pin (a narrow one between the
+        neighbouring pins of its cell) is reached by an access via instead, where one fits.
+        `near`: (m, 2) rows and columns; only the pins within ACCESS_NEAR halo reaches of one
+        of them are looked at (those that new access vias nearby may have walled in)."""
+        walled = []
+        radius = ACCESS_NEAR * halo_reach(self.stencils)
 
-        def usable(ll, r2, c2, outside):
-            ok = (r2 >= 0) & (r2 < R) & (c2 >= 0) & (c2 < C) & (ll >= 0) & (ll < L)
-            f2 = (np.clip(ll, 0, L - 1) * R + np.clip(r2, 0, R - 1)) * C + np.clip(c2, 0, C - 1)
-            o = own[f2]
-            ok &= ~hard[f2] & ((o == 0) | (o == net + 1))
-            if outside:
-                ok &= ~np.isin(sid * N + f2, site_key, assume_unique=False)
-            return ok
+        def close(nodes: np.ndarray) -> bool:
+            d = np.abs(nodes[:, None, 1:] - near[None, :, :]).max(axis=2)
+            return bool((d <= radius).any())
 
-        leaves = np.zeros(len(flat), dtype=bool)
-        for k in range(10):
-            if k < 8:
-                dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
-                step = usable(lay, rr + dr, cc + dc, True)
-                if dr and dc and not self.corner_cutting:
-                    step &= usable(lay, rr + dr, cc, False) & usable(lay, rr, cc + dc, False)
-            else:
-                step = usable(lay + (1 if k == UP else -1), rr, cc, True)
-            leaves |= step & (((forb >> np.uint16(k)) & 1) == 0)
-        out_of = np.zeros(len(cand), dtype=bool)
-        np.logical_or.at(out_of, sid, leaves)
-        return [c for c, ok in zip(cand, out_of) if not ok]
+        for i, sites in enumerate(self.sites):
+            cand = [k for k, st in enumerate(sites)
+                    if st.via is None and st.stub is None and st.problem is None and len(st.nodes)
+                    and (near is None or close(st.nodes))]
+            if not cand:
+                continue
+            self._release(i, True)
+            blocked = self.searcher.blocked
+            free = [st.nodes[~blocked[tuple(st.nodes.T)]] for st in sites]  # shared nodes may be another's
+            for k in cand:
+                goal = next((f[0] for o, f in enumerate(free) if o != k and len(f)), None)
+                if goal is None:
+                    break
+                if not len(free[k]):
+                    walled.append((i, k))
+                    continue
+                got = self.searcher.find(free[k], goal, max_expansions=len(free[k]) + POCKET)
+                if got.status == "unreachable":
+                    walled.append((i, k))
+            self._release(i, False)
+        return walled
 
     def _release(self, i: int, on: bool, hard: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Unblock (on=True) or re-block what only net i's own pins block, on a grid whose
@@ -530,9 +538,10 @@ class Router:
         for r0, r1, c0, c1 in boxes:
             self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
             self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
-        for j in self._nets_in(tiles):  # stamps are ORs: re-stamping whole paths is harmless
+        near = np.array(boxes, dtype=np.int64).reshape(-1, 4)
+        for j in self._nets_in(tiles):  # the parts of their paths whose halos reach into the tiles
             for path in self.paths[j]:
-                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb)
+                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb, near)
         for r0, r1, c0, c1 in boxes:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
@@ -780,11 +789,16 @@ class Router:
                 if r0 == 0 and c0 == 0 and r1 == R and c1 == C:
                     whole = True
                     break
-                with _Fence(searcher.blocked, r0, r1, c0, c1):
+                with _Fence(searcher.blocked, r0, r1, c0, c1) as fence:
                     path = self._search(searcher, tree, goal)
+                    # exhausted without reaching the window's edge: the tree is walled in
+                    shut = path.status == "unreachable" and not searcher.discovered(fence.border()).any()
                 expanded += path.expanded
                 if path.found:
                     self.window_searches[w] += 1
+                    return path, expanded
+                if shut:
+                    self.walled_in += 1
                     return path, expanded
                 if self.work_left is not None and self.work_left <= 1:
                     return path, expanded  # rip-up's work limit: no wider search

@@ -23,6 +23,8 @@ def fill_geometry(res: NetResult, design: Design, grid: GridGeometry, sites: lis
         if site.via is not None:  # a pin-access via, off the grid, on the pin
             lay, x, y, alt = site.via
             res.vias.append(Via(lay, x, y, alt))
+            if site.patch is not None:  # its bottom layer's copper made up to the minimum area
+                res.wires.append(Wire(layers[lay].name, site.patch, stub=True))
     for path in paths:
         if len(path) < 2:
             continue

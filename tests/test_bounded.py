@@ -91,3 +91,30 @@ def test_a_walled_in_goal_is_proved_unreachable_without_a_flood():
     router._release(0, True)  # the net's own pins free, as while it routes
     probe = router.searcher.find(np.array([0, 155, 155]), np.array([0, 10, 10]))
     assert probe.status == "unreachable" and probe.expanded <= pocket
+
+
+def _ring_design(walls: int) -> er.Design:
+    """The net's first pin (where its tree starts) inside a ring of obstacles, of which the
+    first `walls` of four sides stand."""
+    ring = [[150, 150, 160, 151], [150, 159, 160, 160], [150, 151, 151, 159], [159, 151, 160, 159]]
+    return er.load_design({
+        "name": "pocket", "die": [0, 0, 300, 300], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.4, "spacing": 0.4},
+        "obstacles": [{"rect": r} for r in ring[:walls]],
+        "nets": [{"name": "shut", "pins": [{"at": [155.5, 155.5]}, {"at": [10.5, 10.5]}]}],
+    })
+
+
+def test_a_walled_in_tree_is_proved_unreachable_at_the_cost_of_its_pocket():
+    """The search in the first window exhausts the tree's pocket without reaching the
+    window's edge, which proves that no wider search can help, so nothing else is searched
+    (before: the windows, a search from the goal over half the grid, then the whole grid)."""
+    router = Router(_ring_design(4))
+    res = router.route_net(0)
+    assert res.status == "failed" and "no path" in res.reason
+    pocket = 7 * 7
+    assert router.walled_in >= 1 and sum(router.window_searches) == 0
+    assert 0 < res.expanded <= 2 * pocket  # the pocket, searched once and once more from its escaping nodes
+    # with one wall gone the tree reaches the window's edge: not walled in, and it routes
+    router = Router(_ring_design(3))
+    assert router.route_net(0).status == "routed" and router.walled_in == 0

@@ -10,16 +10,18 @@ from era_route.router import Router
 from test_route import assert_consistent, grid_problems
 
 
-def crowded():
+def crowded(y0: float = 6.0, y1: float = 15.0, min_area: float | None = None):
     """Three tall M1 pads side by side at the M1 spacing, between the grid columns: no node
     lies inside any of them; the outer two reach a node outside by an M1 stub, the middle
-    one (pad a) has no M1 stub clear of its neighbours."""
-    pads = {"c": [10.02, 6.0, 10.32, 15.0], "a": [10.62, 6.0, 10.9, 15.0], "b": [11.2, 6.0, 11.48, 15.0]}
+    one (pad a) has no M1 stub clear of its neighbours. The pads span y0..y1; `min_area`
+    is M1's minimum area."""
+    pads = {"c": [10.02, y0, 10.32, y1], "a": [10.62, y0, 10.9, y1], "b": [11.2, y0, 11.48, y1]}
     far = {"c": [2.5, 20.5], "a": [20.5, 20.5], "b": [20.5, 2.5]}
+    m1 = {"name": "M1", "gds": [10, 0]} if min_area is None else {"name": "M1", "gds": [10, 0], "min_area": min_area}
     return er.load_design({
         "name": "crowded", "die": [0, 0, 24, 24], "grid": {"pitch": 1.0},
         "rules": {"wire_width": 0.2, "spacing": 0.3},
-        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "layers": [m1, {"name": "M2", "gds": [20, 0]}],
         "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2}],
         "nets": [{"name": n, "pins": [{"rect": pads[n], "layer": "M1"}, {"at": far[n], "layer": "M2"}]}
                  for n in ("a", "b", "c")],
@@ -43,11 +45,45 @@ def test_crowded_pads_are_reached_by_access_vias(tmp_path):
     assert dr.ok, dr.summary()
 
 
-def walled_in(alternates: bool):
+def test_an_access_via_on_a_pad_below_the_minimum_area_gets_a_patch(tmp_path):
+    """Pad a (0.28 x 1 um) and its access via's bottom metal fall short of M1's minimum
+    area of 0.5 um^2: a straight M1 wire from the via's centre makes the area up, along the
+    via's side, clear of pads b and c; both checkers then find no violation. Without the
+    patch the checkers report the pad."""
+    d = crowded(9.0, 10.0, min_area=0.5)
+    router = Router(d)
+    (site,) = [s for s in router.sites[0] if s.via is not None]
+    assert site.patch is not None and site.patch[0] == (site.via[1], site.via[2])
+    (x0, y0), (x1, y1) = site.patch
+    assert x0 == x1 and abs(y1 - y0) <= 2.0  # along the via's side: vertical
+    result = er.route(d)
+    assert [n.status for n in result.nets] == ["routed"] * 3
+    net_a = next(n for n in result.nets if n.name == "a")
+    patch = [w for w in net_a.wires if w.layer == "M1" and w.stub]
+    assert [w.points for w in patch] == [site.patch]
+    pad = 0.28 * 1.0
+    beyond = max(abs(y1 - y0) - 0.5, 0.0)  # the part outside the pad, 0.2 wide
+    assert pad + 0.2 * beyond >= 0.5
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    files = er.write_all(result, tmp_path, ["gds", "def"])
+    gds = er.check_gds(d, files["gds"])
+    assert gds.ok, gds.summary()
+    dr = er.check_def(d, files["def"], [files["lef"]])
+    assert dr.ok, dr.summary()
+    # the same layout without the patch: the pad is reported, in both checks
+    net_a.wires = [w for w in net_a.wires if not (w.layer == "M1" and w.stub)]
+    files = er.write_all(result, tmp_path / "bare", ["gds", "def"])
+    assert [v.net for v in er.check_gds(d, files["gds"]).min_area] == ["a"]
+    assert [v.net for v in er.check_def(d, files["def"], [files["lef"]]).min_area] == ["a"]
+
+
+def walled_in(alternates: bool, pocket: bool = False):
     """Pad a holds a column of grid nodes, but every move out of them is blocked: the columns
     beside it by its neighbours c and b, the nodes above and below by obstacles, and the via
     up by V1's wide bottom metal, which would come too close to c and b. V1's alternate
-    shape V1V runs along the pad and fits inside it."""
+    shape V1V runs along the pad and fits inside it. With `pocket`, the obstacle below the
+    pad sits one node lower: a wire can leave the pad into that node, and no further."""
     pads = {"c": [9.75, 4.0, 10.05, 17.0], "a": [10.35, 6.0, 10.65, 15.0], "b": [10.95, 4.0, 11.25, 17.0]}
     far = {"c": [2.5, 20.5], "a": [20.5, 20.5], "b": [20.5, 2.5]}
     via = {"name": "V1", "gds": [15, 0], "bottom": [-0.35, -0.1, 0.35, 0.1], "cut": [-0.1, -0.1, 0.1, 0.1],
@@ -60,7 +96,7 @@ def walled_in(alternates: bool):
         "rules": {"wire_width": 0.2, "spacing": 0.3},
         "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
         "vias": [via],
-        "obstacles": [{"rect": [10.2, 4.0, 10.8, 5.7], "layer": "M1"}, {"rect": [10.2, 15.3, 10.8, 17.0], "layer": "M1"}],
+        "obstacles": [{"rect": [10.2, 3.0, 10.8, 4.7] if pocket else [10.2, 4.0, 10.8, 5.7], "layer": "M1"}, {"rect": [10.2, 15.3, 10.8, 17.0], "layer": "M1"}],
         "nets": [{"name": n, "pins": [{"rect": pads[n], "layer": "M1"}, {"at": far[n], "layer": "M2"}]}
                  for n in ("a", "b", "c")],
     })
@@ -91,6 +127,26 @@ def test_walled_in_pad_is_reached_by_an_alternate_via(tmp_path):
     lef = files["lef"].read_text()
     assert "VIA V1V\n" in lef and "VIA V1 DEFAULT" in lef
     assert "( 10500 10500 ) V1V" in files["def"].read_text()
+    gds = er.check_gds(d, files["gds"])
+    assert gds.ok, gds.summary()
+    dr = er.check_def(d, files["def"], [files["lef"]])
+    assert dr.ok, dr.summary()
+
+
+def test_a_pad_whose_only_exit_is_a_pocket_is_reached_by_an_access_via(tmp_path):
+    """A step out of pad a is free, into a node walled in on every other side: the bounded
+    search from the pad exhausts that pocket, so a gets its access via (V1V) and routes."""
+    d = walled_in(True, pocket=True)
+    router = Router(d)
+    row, col = router.grid.nearest(10.5, 5.5)
+    assert not router.searcher.blocked[0, row, col] and router.searcher.blocked[0, row - 1, col]
+    a = router.sites[0][0]
+    assert a.via == (0, 10.5, 10.5, 1) and a.layer == 1
+    result = er.route(d)
+    assert [n.status for n in result.nets] == ["routed"] * 3
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    files = er.write_all(result, tmp_path, ["gds", "def"])
     gds = er.check_gds(d, files["gds"])
     assert gds.ok, gds.summary()
     dr = er.check_def(d, files["def"], [files["lef"]])

@@ -360,6 +360,29 @@ def test_unstamp_equals_restamp_from_scratch(raw, rnd):
             assert_state_exact(router)
 
 
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_designs(size=(80, 140), max_nets=10, pins=(2, 5), per_layer=True, eol=True),
+       st.randoms(use_true_random=False))
+def test_unstamp_on_a_die_of_many_tiles_equals_restamp_from_scratch(raw, rnd):
+    """On a die of several tiles each way, taking a net out stamps again only the parts of
+    the other nets' paths whose halos reach into its tiles; the grid still equals the
+    routed nets stamped onto the bare design."""
+    router = Router(er.load_design(raw))
+    _, R, C = router.shape
+    assert min(R, C) > 2 * router.tile
+    for i in router.order_idx:
+        router.route_net(i)
+    routed = [i for i, p in enumerate(router.paths) if p is not None]
+    for i in rnd.sample(routed, len(routed)):
+        paths = router.paths[i]
+        router._uncommit(i)
+        assert_state_exact(router)
+        if rnd.random() < 0.5:
+            router._commit(paths)
+            router._register(i, paths)
+            assert_state_exact(router)
+
+
 # --------------------------------------------------------------------------- orders
 
 

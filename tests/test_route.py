@@ -97,8 +97,9 @@ def grid_problems(design, result) -> list[str]:
     edge, no unit move along a wire is forbidden, no via sits where a via is forbidden;
     wires of different nets never share a node on a layer; stubs run from a point pin of
     the net (a point pin, or the centre of a pad without a free node), or from a pin-access
-    via of the net, to a node centre. A via off the grid is a pin-access via: it sits on a
-    shape of one of its net's pins on its lower layer.
+    via of the net, to a node centre; an area patch is a straight stub from a pin-access
+    via's centre on its lower layer, ending anywhere. A via off the grid is a pin-access
+    via: it sits on a shape of one of its net's pins on its lower layer.
     """
     g = GridGeometry.of(design)
     raster = rasterise(design, g)
@@ -154,9 +155,13 @@ def grid_problems(design, result) -> list[str]:
 
                 from_via = any(node(v.x, v.y) is None and v.index + 1 == lay and math.isclose(v.x, start[0])
                                and math.isclose(v.y, start[1]) for v in nr.vias)
-                if not from_via and not any(on_pin(pin) for pin in nets[nr.name].pins):
+                # an access via's area patch: straight, on the via's lower layer, from its centre
+                patch = len(wire.points) == 2 and any(
+                    node(v.x, v.y) is None and v.index == lay and math.isclose(v.x, start[0])
+                    and math.isclose(v.y, start[1]) for v in nr.vias)
+                if not (from_via or patch) and not any(on_pin(pin) for pin in nets[nr.name].pins):
                     problems.append(f"{nr.name}: stub {wire.points} does not start at a pin of the net")
-                if node(*end) is None:
+                if node(*end) is None and not patch:
                     problems.append(f"{nr.name}: stub {wire.points} does not end on a node")
                 continue
             if len(wire.points) < 2:
