@@ -1,13 +1,14 @@
 """Route N fuzzed designs and check each layout (GDS and DEF) with both engines.
 
-    python benchmarks/drc_agree.py [--n 200] [--seed 0] [--mutate] [--table]
+    python benchmarks/drc_agree.py [--n 200] [--seed 0] [--mutate] [--table] [--eol]
 
 Prints one line per design that the native checker (era_route.check) and the KLayout engine
 (era_route.drc) disagree on, and a total; exit 1 if any disagree. With --mutate, each routed
 GDS is also checked with two of its shapes moved off the grid or deleted (tests/agree.py
 `mutate_gds`): seeded violations of every kind. With --table, every layer gets a spacing
 table (`TABLE_WIDTH` um wide shapes need `TABLE_EXTRA` um more than the layer's spacing), so
-wide obstacles and wide polygons are judged by their width. Not part of pass/fail.
+wide obstacles and wide polygons are judged by their width. With --eol, layers may carry
+end-of-line rules (tests/designgen.py `eol=True`). Not part of pass/fail.
 """
 
 from __future__ import annotations
@@ -42,12 +43,13 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mutate", action="store_true", help="also check each GDS with two shapes moved or deleted")
     ap.add_argument("--table", action="store_true", help="give every layer a spacing table")
+    ap.add_argument("--eol", action="store_true", help="layers with end-of-line rules")
     args = ap.parse_args()
     bad = 0
     dirty = 0
     mutated_dirty = 0
     for k in range(args.seed, args.seed + args.n):
-        raw = random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2)
+        raw = random_design(seed=k, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2, eol=args.eol)
         d = er.load_design(with_table(raw) if args.table else raw)
         result = er.route(d)
         failed = [n.name for n in result.failed]

@@ -605,6 +605,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
         mbits[n].extend([np.full(len(v), UP), np.full(len(v), DOWN)])
 
     groups: dict[tuple, tuple[list, list]] = {}
+    front_groups: dict[int, tuple[list, list]] = {}  # layer -> (fronts, nets): batched like the rects
     inside = None  # _ForeignPinInteriors, made when a pin has end-of-line fronts
     for n, sites in enumerate(nets):
         for site in sites:
@@ -624,7 +625,13 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                 g = groups.setdefault((lay, tech.clear_centre(lay, width), tech.spacing(lay, width)), ([], []))
                 g[0].append(r)
                 g[1].append(n)
-            others += [(box(*f), None, lay) for lay, f in pin_fronts(design, site)]
+            for lay, f in pin_fronts(design, site):
+                if fast and f[2] > f[0] and f[3] > f[1]:
+                    g = front_groups.setdefault(lay, ([], []))
+                    g[0].append(f)
+                    g[1].append(n)
+                else:
+                    others.append((box(*f), None, lay))
             for gm, cl, lay in others:
                 vias = metal_sites[lay]  # vias with metal on this layer
                 if cl is None:  # an end-of-line front of the pin: no foreign copper overlaps it
@@ -677,8 +684,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
             keep = np.ones(len(got_f), dtype=bool)
             for jj in np.unique(got_f[:, 1]).tolist():
                 at = np.flatnonzero(got_f[:, 1] == jj)
-                for net_n in np.unique(owner[got_f[at, 0]]).tolist():
-                    sub = at[owner[got_f[at, 0]] == net_n]
+                for net_n, sub in _by_net(owner[got_f[at, 0]], at):
                     keep[sub] = ~inside.via_covered(lay, jj, got_f[sub, 2], got_f[sub, 3], net_n)
             got_s = np.concatenate([got_s, got_f[keep]])
         flat = got_n[:, 1] * RC + got_n[:, 2] * C + got_n[:, 3]
@@ -695,6 +701,33 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
             j, v = part // RC, part % RC
             for jj in np.unique(j).tolist():
                 add_sites(n, jj, v[j == jj])
+    for lay, (fronts, owner) in front_groups.items():  # what overlaps a front, as `near` finds it
+        owner = np.array(owner, dtype=np.int64)
+        if inside is None:
+            inside = _ForeignPinInteriors(design, grid, nets)
+        half = tech.layers[lay].half
+        items = local_items(np.array(fronts, dtype=float), np.full(len(fronts), lay), grid)
+        got_n, got_m, got_s = near_rects(items, grid, half + EOL_SHRINK,
+                                         [(j, rect, EOL_SHRINK) for j, rect, front in metal_sites[lay] if not front],
+                                         octagon=half)
+        # inside another net's pin, that net's wire or via adds no copper to the front
+        for n, at in _by_net(owner[got_n[:, 0]], np.arange(len(got_n))):
+            rr, cc = got_n[at, 2], got_n[at, 3]
+            keep = ~inside.nodes(lay, rr, cc, n)
+            nodes[n].append(lay * RC + rr[keep] * C + cc[keep])
+        for n, at in _by_net(owner[got_m[:, 0]], np.arange(len(got_m))):
+            mr, mc, mk = got_m[at, 2], got_m[at, 3], got_m[at, 4]
+            er, ec = mr + DIRS[mk, 0], mc + DIRS[mk, 1]
+            keep = ~(inside.nodes(lay, mr, mc, n) & inside.nodes(lay, er, ec, n, same_as=(mr, mc)))
+            mflat[n] += [lay * RC + mr[keep] * C + mc[keep], lay * RC + er[keep] * C + ec[keep]]
+            mbits[n] += [mk[keep], mk[keep] + 4]
+        for n, at in _by_net(owner[got_s[:, 0]], np.arange(len(got_s))):
+            pair = got_s[at, 1]
+            for jj in np.unique(pair).tolist():
+                sub = at[pair == jj]
+                vr, vc = got_s[sub, 2], got_s[sub, 3]
+                keep = ~inside.via_inside(lay, jj, vr, vc, n)
+                add_sites(n, jj, vr[keep] * C + vc[keep])
     out = []
     for n in range(N):
         node_idx = np.unique(np.concatenate(nodes[n])) if nodes[n] else np.zeros(0, np.int64)

@@ -413,11 +413,12 @@ class Router:
 
     def _walled_in_sites(self, near: np.ndarray | None = None) -> list[tuple[int, int]]:
         """(net, pin) of the pin sites that are walled in, once every net's pin reservations
-        are on the grid: the free space the net may use around the pin's entry nodes (a
-        planar step without cutting a corner, or a via) is a pocket of at most POCKET nodes
+        are on the grid: the free space the net may use around the pin's entry nodes (inside
+        the pin, or a stub's node; planar steps without cutting a corner, and vias) is a pocket of at most POCKET nodes
         beyond the pin that holds none of the net's other pins. A bounded search from the
         pin proves it by exhausting the pocket. Such a pin (a narrow one between the
-        neighbouring pins of its cell) is reached by an access via instead, where one fits.
+        neighbouring pins of its cell, or one whose stub ends in a pocket) is reached by an
+        access via instead, where one fits.
         `near`: (m, 2) rows and columns; only the pins within ACCESS_NEAR halo reaches of one
         of them are looked at (those that new access vias nearby may have walled in)."""
         walled = []
@@ -429,7 +430,7 @@ class Router:
 
         for i, sites in enumerate(self.sites):
             cand = [k for k, st in enumerate(sites)
-                    if st.via is None and st.stub is None and st.problem is None and len(st.nodes)
+                    if st.via is None and st.problem is None and len(st.nodes)
                     and (near is None or close(st.nodes))]
             if not cand:
                 continue
@@ -437,11 +438,11 @@ class Router:
             blocked = self.searcher.blocked
             free = [st.nodes[~blocked[tuple(st.nodes.T)]] for st in sites]  # shared nodes may be another's
             for k in cand:
-                goal = next((f[0] for o, f in enumerate(free) if o != k and len(f)), None)
-                if goal is None:
-                    break
                 if not len(free[k]):
                     walled.append((i, k))
+                    continue
+                goal = next((f[0] for o, f in enumerate(free) if o != k and len(f)), None)
+                if goal is None:  # no other pin of the net to search for: no proof either way
                     continue
                 got = self.searcher.find(free[k], goal, max_expansions=len(free[k]) + POCKET)
                 if got.status == "unreachable":

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from shapely.geometry import LineString, Point, Polygon, box
 
 from era_route.grid import DIRS, UP, DOWN, GridGeometry
-from era_route.model import Design, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
+from era_route.model import Design, EndOfLine, GridSpec, Layer, Net, Obstacle, Pin, Rules, SpacingTable, ViaDef
 from era_route.pins import PinSite, pin_reservation, pin_reservations
 from era_route.raster import (TOL, local_items, near, near_rects, rasterise, rect_mask, rect_of,
                               tile_items)
@@ -149,9 +149,10 @@ VIAS3 = [((-0.2, -0.15, 0.3, 0.15), (-0.2, -0.3, 0.2, 0.45), (-0.1, -0.1, 0.1, 0
          ((-0.25, -0.3, 0.35, 0.25), (-0.3, -0.25, 0.4, 0.3), (-0.15, -0.1, 0.15, 0.1), 0.0)]
 
 
-def design3(obstacles=(), nets=(), size=40, pitch=0.5, origin=(0.13, 0.07), table=True) -> Design:
+def design3(obstacles=(), nets=(), size=40, pitch=0.5, origin=(0.13, 0.07), table=True, eol=False) -> Design:
     layers = tuple(Layer(f"M{i + 1}", (10 * (i + 1), 0), width=w, spacing=s,
-                         spacing_table=TABLE if table and i < 2 else None, directions=d)
+                         spacing_table=TABLE if table and i < 2 else None, directions=d,
+                         end_of_line=EndOfLine(s + 0.1, w + 0.35, 0.05 * i) if eol else None)
                    for i, ((w, s), d) in enumerate(zip(RULES3, ["all", "manhattan", "all"])))
     vdefs = tuple(ViaDef(f"V{j + 1}", (10 * (j + 1) + 5, 0), 1.0, f"M{j + 1}", f"M{j + 2}",
                          bottom=b, top=t, cut=c, cut_spacing=cs) for j, (b, t, c, cs) in enumerate(VIAS3))
@@ -210,8 +211,10 @@ def test_rasterise_fast_equals_per_shape_exact_touches():
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(coord, coord, side, side, st.sampled_from(["M1", "M2", "M3"]), st.booleans()),
-                min_size=1, max_size=6))
-def test_pin_reservation_fast_equals_near(specs):
+                min_size=1, max_size=6), st.booleans())
+def test_pin_reservation_fast_equals_near(specs, eol):
+    """The batched rectangles (and, with end-of-line rules, the batched fronts) reserve
+    exactly what the per-shape path does."""
     pins = []
     for k, (x, y, w, h, layer, multi) in enumerate(specs):
         rect = (x, y, x + w, y + h)
@@ -220,20 +223,30 @@ def test_pin_reservation_fast_equals_near(specs):
     pins.append(Pin("M2", at=(5.0, 5.0), path="pt"))  # a point: the per-shape path
     stub = PinSite(Pin("M1", rect=(7.0, 7.0, 7.1, 7.1), path="st"), 0, np.zeros((0, 3), np.int64),
                    ((7.05, 7.05), (7.05, 7.5), (7.5, 7.5)))  # a rect with a stub: both paths
-    nets = [pins[0::2], pins[1::2]]
-    d = design3(nets=tuple(Net(f"n{i}", tuple(p)) for i, p in enumerate(nets) if p))
+    # a narrow pin inside another net's wide one: its fronts reach into that pin's interior
+    big, narrow = Pin("M1", rect=(10.0, 10.0, 13.0, 13.0), path="big"), Pin("M1", rect=(11.0, 11.0, 11.2, 11.8), path="nw")
+    nets = [pins[0::2] + [big], pins[1::2] + [narrow]]
+    d = design3(nets=tuple(Net(f"n{i}", tuple(p)) for i, p in enumerate(nets) if p), eol=eol)
     grid = GridGeometry.of(d)
     sites = [[PinSite(p, d.layer_index(p.layer), np.zeros((0, 3), np.int64), None) for p in ps] for ps in nets]
     sites[0].append(stub)
-    together = pin_reservations(d, grid, sites)
-    for net_sites, a in zip(sites, together):
-        b = pin_reservation(d, grid, net_sites, fast=False)
+    def same(a, b):
         assert np.array_equal(a[0], b[0])
         assert set(zip(a[1].tolist(), a[2].tolist())) == set(zip(b[1].tolist(), b[2].tolist()))
+
+    together = pin_reservations(d, grid, sites)
+    for net_sites, a, b in zip(sites, together, pin_reservations(d, grid, sites, fast=False)):
+        same(a, b)
         assert set(a[2].tolist()) <= set(range(8)) | {UP, DOWN}
-        c = pin_reservation(d, grid, net_sites)  # one net alone: the same (the order of moves aside)
-        assert np.array_equal(a[0], c[0])
-        assert set(zip(a[1].tolist(), a[2].tolist())) == set(zip(c[1].tolist(), c[2].tolist()))
+        # one net alone: fast and per-shape agree; it does not see the other net's pins, whose
+        # interiors exempt nodes from its fronts, so it equals the joint one without fronts
+        c = pin_reservation(d, grid, net_sites)
+        same(c, pin_reservation(d, grid, net_sites, fast=False))
+        if not eol:
+            same(a, c)
+    if eol:  # the narrow pin's front reaches into the wide pin: the nodes there are exempt
+        lone = pin_reservation(d, grid, sites[1])
+        assert len(np.setdiff1d(lone[0], together[1][0])) > 0
 
 
 # ------------------------------------------------------------------------------------
