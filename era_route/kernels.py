@@ -81,6 +81,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.core.extending import overload
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from .tables import CASE_OF_CODE, INC_P, INC_Q
 
@@ -107,6 +109,11 @@ GROUP_MASK = (1 << GROUP_SHIFT) - 1
 U1 = np.uint64(1)  # bitmap constants, unsigned so that no operation overflows (also under
 U10 = np.uint64(10)  # NUMBA_DISABLE_JIT, where they are numpy scalars)
 U1023 = np.uint64(1023)
+CHUNK_SHIFT = 4  # ERA*/RA* buckets: chunks of 2**CHUNK_SHIFT entries (the last links on)
+CHUNK = 1 << CHUNK_SHIFT
+CHUNK_LAST = CHUNK - 1
+ENTRY = 8  # an entry (int32): node, p, q, v, then layer, row, column and ERA*'s feature code
+QUEUE_FULL = 7  # the chunk pool ran out (never with `pool_size`'s bound)
 FEED_SCALE = 64.0  # granularity at which the starts join the queue (fixes the tie order)
 
 # node record fields, and the layout of mark = gen << MARK_SHIFT | closed << 4 | (pred + 1)
@@ -140,6 +147,13 @@ def n_buckets(window: float) -> int:
     while nb < need:
         nb *= 2
     return nb
+
+
+def pool_size(n: int, nb: int) -> int:
+    """Length of an ERA*/RA* chunk pool that can never run out on a grid of n nodes with nb
+    buckets: the queue holds each node at most once, and each bucket wastes at most two
+    chunks in part (its first, consumed from the front, and its last), plus chunk 0."""
+    return (n // (CHUNK - 1) + 2 * nb + 2) * CHUNK * ENTRY
 
 
 def new_node_state(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -210,6 +224,20 @@ def _era_code(dx, dy):
     sab = np.int64(a > b) - np.int64(a < b)
     code = ((sx + 1) * 3 + (sy + 1)) * 3 + (sab + 1)
     return ((code * 2 + np.int64(a == 1)) * 2 + np.int64(b == 1)) * 2 + np.int64(abs(a - b) == 1)
+
+
+def _tz(m):
+    """Index of the lowest set bit of an integer m > 0: one instruction (tzcnt) when compiled,
+    this plain Python under NUMBA_DISABLE_JIT."""
+    m = int(m)
+    return (m & -m).bit_length() - 1
+
+
+@overload(_tz, jit_options=dict(cache=True))
+def _tz_jit(m):
+    def impl(m):
+        return np.int64(trailing_zeros(m))
+    return impl
 
 
 @njit(**INLINE)
@@ -294,6 +322,70 @@ def _unlink(node, key, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc
         prv[b] = a
 
 
+@njit(**INLINE)
+def _ekey(node, p, q, v, era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """The queue key of an entry (node and counters)."""
+    if era:
+        return _key(p, q, v, via_cost)
+    return _octile_key(node, p, q, v, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+
+
+@njit(**NUMBA_OPTS)
+def _cpush(node, p, q, v, ly, r, c, code, key, s, pool, head, tail, tkey, gmask,
+           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+    """ERA*/RA*: insert the entry (node, p, q, v, ly, r, c, code) with `key` into the chunked
+    bucket s after every entry whose key is <= key. Returns False if the pool ran out. (The
+    common case, an append, is also written out in `search`.)"""
+    ent = np.empty(ENTRY, dtype=np.int32)
+    ent[0] = node
+    ent[1] = p
+    ent[2] = q
+    ent[3] = v
+    ent[4] = ly
+    ent[5] = r
+    ent[6] = c
+    ent[7] = code
+    t = tail[s]
+    if t != -1 and tkey[s] > key:
+        # keys in this bucket differ: find the first entry with a larger key, put ours there
+        # and shift the rest by one slot (the tail's key, the largest, stays the tail's)
+        j = head[s]
+        while _ekey(pool[j * ENTRY], pool[j * ENTRY + 1], pool[j * ENTRY + 2], pool[j * ENTRY + 3],
+                    era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr) <= key:
+            j += 1
+            if (j & CHUNK_LAST) == CHUNK_LAST:
+                j = pool[j * ENTRY] << CHUNK_SHIFT
+        while j != t:
+            for f in range(ENTRY):
+                x = pool[j * ENTRY + f]
+                pool[j * ENTRY + f] = ent[f]
+                ent[f] = x
+            j += 1
+            if (j & CHUNK_LAST) == CHUNK_LAST and j != t:
+                j = pool[j * ENTRY] << CHUNK_SHIFT
+    else:
+        tkey[s] = key
+    if t == -1 or (t & CHUNK_LAST) == CHUNK_LAST:  # a new chunk: the free list's, else a fresh one
+        c = pool[0]
+        if c != -1:
+            pool[0] = pool[((c << CHUNK_SHIFT) + CHUNK_LAST) * ENTRY]
+        else:
+            c = pool[1]
+            if (c + 1) * CHUNK * ENTRY > pool.shape[0]:
+                return False
+            pool[1] = c + 1
+        if t == -1:
+            head[s] = c << CHUNK_SHIFT
+            gmask[s >> GROUP_SHIFT] |= U1 << np.uint64(s & GROUP_MASK)
+        else:
+            pool[t * ENTRY] = c
+        t = c << CHUNK_SHIFT
+    for f in range(ENTRY):
+        pool[t * ENTRY + f] = ent[f]
+    tail[s] = t + 1
+    return True
+
+
 # --- the search ---------------------------------------------------------------------------
 
 def _make_search(alg: int, ib: bool):
@@ -350,6 +442,10 @@ def _make_search(alg: int, ib: bool):
                     head[b] = -1
                     tail[b] = -1
                 gmask[g] = 0
+        if not astar:
+            pool = prv  # ERA*/RA*: the chunk pool of the buckets; its free list and fresh chunks
+            pool[0] = -1  # (chunk 0 holds the free list's head and the next fresh chunk)
+            pool[1] = 1
 
         # the starts: drop repeats (the first occurrence stays: its mark has the stamp),
         # then order them by h (stable); each enters the queue with key h(start), with
@@ -386,9 +482,10 @@ def _make_search(alg: int, ib: bool):
         start_key = ukey
         for i in range(n_starts):
             s = ustart[i]
-            rec[s, F_P] = up[i] if era else 0
-            rec[s, F_Q] = uq[i] if era else 0
-            rec[s, F_V] = 0
+            if astar:
+                rec[s, F_P] = 0
+                rec[s, F_Q] = 0
+                rec[s, F_V] = 0
             if s == goal and not astar:
                 return FOUND, 0, 0
         next_start = 0
@@ -424,15 +521,32 @@ def _make_search(alg: int, ib: bool):
                     break
                 sk = start_key[next_start]
                 if qsize > 0:
-                    m = _key_of(head[_ix(cur & mask)], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    if astar:
+                        m = _key_of(head[_ix(cur & mask)], era, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                    else:
+                        e = head[_ix(cur & mask)] * ENTRY
+                        m = _ekey(pool[e], pool[e + 1], pool[e + 2], pool[e + 3], era, via_cost,
+                                  gr, gc, SL, SR, inv_sl, inv_sr)
                     if _bucket(sk, FEED_SCALE) > _bucket(m, FEED_SCALE):
                         break
                 if ib:
                     b = _ibucket(up[next_start], uq[next_start])
                 else:
                     b = _bucket(sk, BUCKET_SCALE)
-                _push(ustart[next_start], sk, b & mask, rec, head, tail, tkey, gmask, prv, astar,
-                      era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                if astar:
+                    _push(ustart[next_start], sk, b & mask, rec, head, tail, tkey, gmask, prv, astar,
+                          era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
+                else:
+                    s = ustart[next_start]
+                    ly = _div(s, inv_sl)
+                    t = s - ly * SL
+                    r = _div(t, inv_sr)
+                    c = t - r * SR
+                    if not _cpush(s, up[next_start] if era else 0, uq[next_start] if era else 0, 0,
+                                  ly, r, c, _era_code(gc - c, gr - r) if era else 0,
+                                  sk, b & mask, pool, head, tail, tkey, gmask,
+                                  era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+                        return QUEUE_FULL, expanded, pushed
                 if qsize == 0 or b < cur:
                     cur = b
                 qsize += 1
@@ -442,14 +556,40 @@ def _make_search(alg: int, ib: bool):
 
             # pop the head of bucket cur
             s = cur & mask
-            node = head[_ix(s)]
-            b = recf[_ix(node * REC_FIELDS + F_NEXT)]
-            head[_ix(s)] = b
-            if b == -1:
-                tail[_ix(s)] = -1
-                gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
-            elif astar:
-                prv[_ix(b)] = -1
+            if astar:
+                node = head[_ix(s)]
+                b = recf[_ix(node * REC_FIELDS + F_NEXT)]
+                head[_ix(s)] = b
+                if b == -1:
+                    tail[_ix(s)] = -1
+                    gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
+                else:
+                    prv[_ix(b)] = -1
+            else:
+                # the next slot of the bucket's chunks; an emptied chunk joins the free list
+                h = head[_ix(s)]
+                e = h * ENTRY
+                node = np.int64(pool[_ix(e)])
+                np_ = pool[_ix(e + 1)]
+                nq = pool[_ix(e + 2)]
+                nv = pool[_ix(e + 3)]
+                layer = np.int64(pool[_ix(e + 4)])
+                r = np.int64(pool[_ix(e + 5)])
+                c = np.int64(pool[_ix(e + 6)])
+                code = np.int64(pool[_ix(e + 7)])
+                h += 1
+                if h == tail[_ix(s)]:
+                    pool[_ix(((h - 1) | CHUNK_LAST) * ENTRY)] = pool[0]
+                    pool[0] = (h - 1) >> CHUNK_SHIFT
+                    head[_ix(s)] = -1
+                    tail[_ix(s)] = -1
+                    gmask[_ix(s >> GROUP_SHIFT)] &= ~(U1 << np.uint64(s & GROUP_MASK))
+                elif (h & CHUNK_LAST) == CHUNK_LAST:
+                    head[_ix(s)] = pool[_ix(h * ENTRY)] << CHUNK_SHIFT
+                    pool[_ix(h * ENTRY)] = pool[0]
+                    pool[0] = h >> CHUNK_SHIFT
+                else:
+                    head[_ix(s)] = h
             qsize -= 1
 
             if astar:
@@ -460,17 +600,18 @@ def _make_search(alg: int, ib: bool):
             if max_expansions > 0 and expanded > max_expansions:
                 return LIMIT, expanded, pushed
 
-            layer = 0
-            t = node
-            if has_v:
-                layer = _div(node, inv_sl)
-                t = node - layer * SL
-            r = _div(t, inv_sr)
-            c = t - r * SR
-            np_ = recf[_ix(node * REC_FIELDS + F_P)]
-            nq = recf[_ix(node * REC_FIELDS + F_Q)]
-            nv = recf[_ix(node * REC_FIELDS + F_V)]
-            code = _era_code(gc - c, gr - r) if era else 0
+            if astar:
+                layer = 0
+                t = node
+                if has_v:
+                    layer = _div(node, inv_sl)
+                    t = node - layer * SL
+                r = _div(t, inv_sr)
+                c = t - r * SR
+                np_ = recf[_ix(node * REC_FIELDS + F_P)]
+                nq = recf[_ix(node * REC_FIELDS + F_Q)]
+                nv = recf[_ix(node * REC_FIELDS + F_V)]
+                code = 0
 
             # the moves that lead to free cells, as bits 0..9
             moves = 0
@@ -498,7 +639,7 @@ def _make_search(alg: int, ib: bool):
                 moves &= ~seen_bits
 
             while moves != 0:
-                k = np.int64(low_bit[_ix(moves)])  # the moves in increasing order
+                k = _tz(moves)  # the moves in increasing order
                 moves &= moves - 1
                 n = node + delta[_ix(k)]
                 if astar:
@@ -549,9 +690,10 @@ def _make_search(alg: int, ib: bool):
                         kp = p2 + (max(a, bb) - lo) + v2 * ivia
                         kq = q2 + lo
                 mark[_ix(n)] = mark0 | (k + 1)
-                recf[_ix(n * REC_FIELDS + F_P)] = p2
-                recf[_ix(n * REC_FIELDS + F_Q)] = q2
-                recf[_ix(n * REC_FIELDS + F_V)] = v2
+                if astar:
+                    recf[_ix(n * REC_FIELDS + F_P)] = p2
+                    recf[_ix(n * REC_FIELDS + F_Q)] = q2
+                    recf[_ix(n * REC_FIELDS + F_V)] = v2
                 if n == goal and not astar:
                     return FOUND, expanded, pushed + 1
                 qsize += 1
@@ -565,6 +707,52 @@ def _make_search(alg: int, ib: bool):
                 else:
                     s = _bucket(key, BUCKET_SCALE) & mask
                 t = tail[_ix(s)]
+                if not astar:
+                    # the entry of n: its counters, cell and feature code (computed here, off
+                    # the path from one pop to the next)
+                    ly2 = layer
+                    if k < 8:
+                        rr = r + DR[_ix(k)]
+                        cc = c + DC[_ix(k)]
+                    else:
+                        rr = r
+                        cc = c
+                        ly2 = layer + 1 if k == 8 else layer - 1
+                    code2 = _era_code(gc - cc, gr - rr) if era else 0
+                    # append to the bucket's last chunk (a new chunk when that one is full);
+                    # keys that differ go through _cpush
+                    if t != -1 and tkey[_ix(s)] > key:
+                        if not _cpush(n, p2, q2, v2, ly2, rr, cc, code2, key, s, pool, head, tail, tkey, gmask,
+                                      era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
+                            return QUEUE_FULL, expanded, pushed
+                        continue
+                    if t == -1 or (t & CHUNK_LAST) == CHUNK_LAST:
+                        ck = pool[0]  # a chunk: the free list's head, else a fresh one
+                        if ck != -1:
+                            pool[0] = pool[_ix(((ck << CHUNK_SHIFT) + CHUNK_LAST) * ENTRY)]
+                        else:
+                            ck = pool[1]
+                            if (ck + 1) * CHUNK * ENTRY > pool.shape[0]:
+                                return QUEUE_FULL, expanded, pushed
+                            pool[1] = ck + 1
+                        if t == -1:
+                            head[_ix(s)] = ck << CHUNK_SHIFT
+                            gmask[_ix(s >> GROUP_SHIFT)] |= U1 << np.uint64(s & GROUP_MASK)
+                        else:
+                            pool[_ix(t * ENTRY)] = ck
+                        t = ck << CHUNK_SHIFT
+                    e = t * ENTRY
+                    pool[_ix(e)] = n
+                    pool[_ix(e + 1)] = p2
+                    pool[_ix(e + 2)] = q2
+                    pool[_ix(e + 3)] = v2
+                    pool[_ix(e + 4)] = ly2
+                    pool[_ix(e + 5)] = rr
+                    pool[_ix(e + 6)] = cc
+                    pool[_ix(e + 7)] = code2
+                    tail[_ix(s)] = t + 1
+                    tkey[_ix(s)] = key
+                    continue
                 if t != -1 and tkey[_ix(s)] > key:
                     _push(n, key, s, rec, head, tail, tkey, gmask, prv, astar,
                           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)

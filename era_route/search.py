@@ -217,6 +217,7 @@ class Searcher:
         self._mark, self._rec = K.new_node_state(n)
         self._prv: np.ndarray | None = None  # A*'s back links, allocated by the first A* query
         self._no_prv = np.zeros(1, dtype=np.int32)
+        self._pools: dict[int, np.ndarray] = {}  # ERA*/RA*: bucket chunk pools by bucket count
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._by_alg: list[tuple | None] = [None] * len(ALGORITHMS)  # _query_state by algorithm
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
@@ -348,7 +349,11 @@ class Searcher:
                     self._prv = np.full(self._mark.size, 0, dtype=np.int32)
                 prv = self._prv
             else:
-                prv = self._no_prv
+                # ERA*/RA*: the chunk pool of the buckets (np.empty: only the chunks a query
+                # uses are ever touched, a few for a small queue)
+                prv = self._pools.get(nb)
+                if prv is None:
+                    prv = self._pools[nb] = np.empty(K.pool_size(self._mark.size, nb), dtype=np.int32)
             kernel = K.SEARCH[alg]
             if alg != K.ALG_ASTAR and self.shape[0] > 1 and not self.via_cost.is_integer():
                 kernel = K.SEARCH_FLOAT[alg]  # integer buckets need an integer via cost
@@ -417,6 +422,8 @@ class Searcher:
                 starts, goal_flat, int(max_expansions),
                 self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
                 K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
+        if status == K.QUEUE_FULL:  # cannot happen: the pool is sized for every node at once
+            raise RuntimeError("era_route internal error: the bucket queue's chunk pool ran out")
         if status != K.FOUND:
             return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
                              algorithm, "limit" if status == K.LIMIT else "unreachable")
