@@ -23,9 +23,10 @@ proportional to the grid is cleared between queries), A*'s closed flag and the m
 reached n (pred = -1 at a start). It is the only per-node array read for every neighbour,
 so it is kept compact; ERA* and RA* test the stamps of all 8 planar neighbours without a
 branch (a bit mask of the undiscovered ones, ANDed with the free moves) and then walk only
-the remaining moves, in increasing order, with a lowest-set-bit table (`LOW_BIT`). The
-rest lives in a record of four int32 `rec[n] = (next, p, q, v)`, one cache line touched per
-push and per pop: `next` links n into its queue bucket, p, q, v are ERA*'s D or RA*/A*'s g.
+the remaining moves, in increasing order, by their lowest set bit (`_tz`, one instruction).
+A* keeps the rest in a record of four int32 `rec[n] = (next, p, q, v)`: `next` links n into
+its queue bucket, p, q, v are its g. ERA* and RA* never touch rec: a node is queued once and
+never updated, so its counters (ERA*'s D, RA*'s g) travel in its queue entry (below).
 
 Queue. Keys never decrease while a query runs and a push exceeds the last pop by at most
 `window` (2*sqrt(2) for ERA*/RA*, 4*sqrt(2) for A*, or the via cost), so the open list is a
@@ -44,7 +45,21 @@ query empties only the groups the previous one left non-empty (it stopped at the
 every bucket: with a large via cost there are many. (For non-integer via costs different
 keys can share a bucket more often; the walk keeps them in order.)
 A* also keeps `prv` (a doubly linked list) to unlink a node whose g
-improves. Pops take the head of the lowest non-empty bucket: O(1) amortised. The kernel
+improves. Pops take the head of the lowest non-empty bucket: O(1) amortised.
+
+ERA*/RA* queue entries. For ERA* and RA* a bucket is not a list linked through the node
+records but a FIFO of entries in chunks of CHUNK entries from a pool (`prv` is the pool for
+them, sized by `pool_size` so that it never runs out; a chunk's last entry links to the
+next chunk, emptied chunks go on a free list, and chunk 0 holds the free list's head and the
+next fresh chunk, reset per query). An entry is 8 int32: the node, its counters p, q, v, its
+layer, row and column and (ERA*) the feature code of its goal offset, all written by the
+push. `head[b]`/`tail[b]` are the first and the next free entry of bucket b. So a pop reads
+one entry from a line that the pops before it brought in, not the record of a node pushed
+long ago (a cache miss on large maps), the next node is known without waiting for that
+record, and the work on the popped node's cell (its coordinates and feature code) was done
+at its push, off the path from one pop to the next. Measured on the MovingAI queries: about
+10 % less time in sum (large queries 11 % less, queries under 10000 expansions up to 5 %
+more). The kernel
 drops repeated starts (the first occurrence stays), orders them by key h(start) (stable)
 and feeds them in lazily, so their keys may spread over any range; a start is fed as soon
 as the queue minimum reaches its FEED_SCALE bucket, which makes the order (and so the
@@ -402,7 +417,8 @@ def _make_search(alg: int, ib: bool):
         shape: padded (L, R, C). starts: flat indices of the start nodes in any order,
         repeats allowed (the first occurrence counts), all free; goal: flat index.
         mark, rec: the node state (see the module docstring); prv: A*'s back links (any
-        length-1 array otherwise); head/tail/tkey: the buckets; gmask: the occupancy
+        length-1 array otherwise; for ERA*/RA* the chunk pool of their queue entries, of
+        `pool_size` at least); head/tail/tkey: the buckets; gmask: the occupancy
         bitmap (uint64) of each group of 2**GROUP_SHIFT buckets. inc_p/inc_q: ERA*'s
         increments by feature code and move (INC_P_CODE, INC_Q_CODE; passed in rather than read
         as globals, which numba would freeze into its on-disk cache, stale if the tables module
