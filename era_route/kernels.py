@@ -49,7 +49,7 @@ improves. Pops take the head of the lowest non-empty bucket: O(1) amortised.
 
 ERA*/RA* queue entries. For ERA* and RA* a bucket is not a list linked through the node
 records but a FIFO of entries in chunks of CHUNK entries from a pool (`prv` is the pool for
-them, sized by `pool_size` so that it never runs out; a chunk's last entry links to the
+them, grown by `Searcher.find` up to `pool_size`, which never runs out; a chunk's last entry links to the
 next chunk, emptied chunks go on a free list, and chunk 0 holds the free list's head and the
 next fresh chunk, reset per query). An entry is 8 int32: the node, its counters p, q, v, its
 layer, row and column and (ERA*) the feature code of its goal offset, all written by the

@@ -42,6 +42,7 @@ WEIGHTED_ALGORITHMS = ("weighted", "weighted-dijkstra")  # the searches that tak
 MAX_MULTIPLIER = 1000  # a planar multiplier or integer via cost (keys stay far below KEY_LIMIT)
 PENALTY_DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.int32))
 MAX_VIA_COST = 1000.0  # the bucket queue spans the largest step cost
+POOL_START = 1 << 22  # int32 of an ERA*/RA* entry pool at first (16 MB, touched only as used)
 SQRT2 = math.sqrt(2.0)
 
 
@@ -349,11 +350,14 @@ class Searcher:
                     self._prv = np.full(self._mark.size, 0, dtype=np.int32)
                 prv = self._prv
             else:
-                # ERA*/RA*: the chunk pool of the buckets (np.empty: only the chunks a query
-                # uses are ever touched, a few for a small queue)
+                # ERA*/RA*: the chunk pool of the queue entries (np.empty: only the chunks a
+                # query uses are ever touched). Up to POOL_START int32 at first, enough for
+                # every node of a grid up to about 490k nodes and for any ordinary frontier
+                # on larger ones; `find` grows it if a query runs out (QUEUE_FULL)
                 prv = self._pools.get(nb)
                 if prv is None:
-                    prv = self._pools[nb] = np.empty(K.pool_size(self._mark.size, nb), dtype=np.int32)
+                    prv = self._pools[nb] = np.empty(min(K.pool_size(self._mark.size, nb), POOL_START),
+                                                     dtype=np.int32)
             kernel = K.SEARCH[alg]
             if alg != K.ALG_ASTAR and self.shape[0] > 1 and not self.via_cost.is_integer():
                 kernel = K.SEARCH_FLOAT[alg]  # integer buckets need an integer via cost
@@ -410,20 +414,19 @@ class Searcher:
         self._next_gen()
         head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
-        status, expanded, _pushed = kernel(
-            self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
-            starts, goal_flat, int(max_expansions),
-            self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
-            K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
-        if status == K.RANGE:  # a key too large for integer buckets: the same query with float ones
-            self._next_gen()
-            status, expanded, _pushed = K.SEARCH_FLOAT[alg](
+        while True:
+            status, expanded, _pushed = kernel(
                 self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
                 starts, goal_flat, int(max_expansions),
                 self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
                 K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
-        if status == K.QUEUE_FULL:  # cannot happen: the pool is sized for every node at once
-            raise RuntimeError("era_route internal error: the bucket queue's chunk pool ran out")
+            if status == K.RANGE:  # a key too large for integer buckets: the same query with float ones
+                kernel = K.SEARCH_FLOAT[alg]
+            elif status == K.QUEUE_FULL:  # the queue outgrew the entry pool: grow it, run again
+                prv = self._grow_pool(head.shape[0])
+            else:
+                break
+            self._next_gen()
         if status != K.FOUND:
             return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
                              algorithm, "limit" if status == K.LIMIT else "unreachable")
@@ -434,6 +437,17 @@ class Searcher:
         length = orth + diag * SQRT2  # as path_metrics computes it from the cells
         return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
 
+
+    def _grow_pool(self, nb: int) -> np.ndarray:
+        """The ERA*/RA* entry pool for nb buckets, 4x larger (at most `kernels.pool_size`,
+        which never runs out); the query states that hold it are renewed."""
+        old = self._pools[nb]
+        new = self._pools[nb] = np.empty(min(K.pool_size(self._mark.size, nb), 4 * old.size), dtype=np.int32)
+        for key, st in list(self._state.items()):
+            if st[4] is old:
+                self._state[key] = st[:4] + (new,) + st[5:]
+        self._by_alg = [None if st is not None and st[4] is old else st for st in self._by_alg]
+        return new
 
     def _next_gen(self) -> None:
         """A fresh query stamp (every node then counts as undiscovered)."""
