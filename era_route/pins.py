@@ -274,7 +274,9 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
     clear of other nets' copper), whose top metal keeps clear on the layer above, joined
     there by a stub of one or two orthogonal pieces to the nearest free node (within
     `reach` pitches). The pair's via is tried first, then its alternate shapes (a LEF's
-    other vias), at each shape. Records the via's metal, cut and stub in `foreign`."""
+    other vias), at each shape. A pin whose copper there falls short of its layer's minimum
+    area gets an area patch (`_area_patch`). Records the via's metal, cut, stub and patch in
+    `foreign`."""
     tech = Tech.of(design)
     die = box(*design.die).buffer(1e-6)
     shapes = pin_rects(design, pin)

@@ -414,9 +414,10 @@ class Router:
     def _walled_in_sites(self, near: np.ndarray | None = None) -> list[tuple[int, int]]:
         """(net, pin) of the pin sites that are walled in, once every net's pin reservations
         are on the grid: the free space the net may use around the pin's entry nodes (inside
-        the pin, or a stub's node; planar steps without cutting a corner, and vias) is a pocket of at most POCKET nodes
-        beyond the pin that holds none of the net's other pins. A bounded search from the
-        pin proves it by exhausting the pocket. Such a pin (a narrow one between the
+        the pin, or a stub's node; planar steps without cutting a corner, and vias) is a
+        pocket of at most POCKET nodes beyond the pin that holds none of the net's other
+        pins, or the pin has no free entry node at all. A bounded search from the pin proves
+        it by exhausting the pocket. Such a pin (a narrow one between the
         neighbouring pins of its cell, or one whose stub ends in a pocket) is reached by an
         access via instead, where one fits.
         `near`: (m, 2) rows and columns; only the pins within ACCESS_NEAR halo reaches of one
