@@ -1302,8 +1302,12 @@ def _stack_of(per_via: dict[int, list[tuple[int, db.Polygon]]]) -> dict[int, int
 
 def _opening(region: db.Region, h: int) -> db.Region:
     """The part of each net's (each property's) merged shapes at least ``2 h`` wide: shrunk
-    by `h`, grown back, clipped to the shapes, keeping the property (``&`` would drop it)."""
-    return region.sized(-h).sized(h).and_(region, _PC.SamePropertiesConstraint)
+    by `h`, grown back, clipped to the shapes, keeping the property (``&`` would drop it).
+    The shrunk shapes are clipped to the shapes too: KLayout's negative sizing of a polygon
+    with many short edges (a round path end's disc) can leave a sliver outside it, which
+    grown back would make a narrow wire "wide" (drc_agree --table, seed 337)."""
+    return region.sized(-h).and_(region, _PC.SamePropertiesConstraint).sized(h).and_(
+        region, _PC.SamePropertiesConstraint)
 
 
 def _box_coords(b: db.Box) -> tuple[int, int, int, int]:

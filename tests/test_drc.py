@@ -259,6 +259,19 @@ def test_engines_agree_on_fuzzed(tmp_path, seed):
     assert _route_and_compare(d, tmp_path) == []
 
 
+def test_engines_agree_on_a_round_end_beside_a_spacing_table(tmp_path):
+    """Fuzzed seed 337 with drc_agree's spacing table on every layer (0.3 um more from 1.5 um
+    wide): KLayout's negative sizing left a sliver outside a net's round-ended stub, which,
+    grown back, made that narrow net "wide" (0.80 < 0.85 um, reported by the KLayout engine
+    alone). The shrunk shapes are now clipped to the shapes."""
+    from designgen import random_design
+    raw = random_design(seed=337, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2)
+    for layer in raw["layers"]:
+        s = layer.get("spacing", raw["rules"]["spacing"])
+        layer["spacing_table"] = {"widths": [0, 1.5], "lengths": [0], "spacings": [[s], [s + 0.3]]}
+    assert _route_and_compare(er.load_design(raw), tmp_path) == []
+
+
 #: seeds whose mutated layouts once split the engines (a spacing the KLayout engine skipped in a
 #: shorted net, a via landing on a pin alone, an obstacle named wrong, a round path end drawn
 #: 0.5 % too big, a net's open hidden by the net it is shorted to: 193), and two more
