@@ -244,9 +244,22 @@ def test_pin_reservation_fast_equals_near(specs, eol):
         same(c, pin_reservation(d, grid, net_sites, fast=False))
         if not eol:
             same(a, c)
-    if eol:  # the narrow pin's front reaches into the wide pin: the nodes there are exempt
-        lone = pin_reservation(d, grid, sites[1])
-        assert len(np.setdiff1d(lone[0], together[1][0])) > 0
+
+
+def test_pin_reservation_of_fronts_into_another_nets_pin():
+    """A narrow pin's end-of-line front reaches into another net's wide pin: the nodes there
+    are exempt (that net's wire adds no copper in front of the line end), in the batched and
+    the per-shape reservation alike; one net alone cannot know it and reserves them."""
+    big, narrow = Pin("M1", rect=(10.0, 10.0, 13.0, 13.0), path="big"), Pin("M1", rect=(11.0, 11.0, 11.2, 11.8), path="nw")
+    d = design3(nets=(Net("n0", (big,)), Net("n1", (narrow,))), eol=True)
+    grid = GridGeometry.of(d)
+    sites = [[PinSite(p, 0, np.zeros((0, 3), np.int64), None)] for p in (big, narrow)]
+    fast, slow = pin_reservations(d, grid, sites), pin_reservations(d, grid, sites, fast=False)
+    for a, b in zip(fast, slow):
+        assert np.array_equal(a[0], b[0])
+        assert set(zip(a[1].tolist(), a[2].tolist())) == set(zip(b[1].tolist(), b[2].tolist()))
+    lone = pin_reservation(d, grid, sites[1])
+    assert len(np.setdiff1d(lone[0], fast[1][0])) > 0 and not len(np.setdiff1d(fast[1][0], lone[0]))
 
 
 # ------------------------------------------------------------------------------------
