@@ -309,8 +309,8 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
                 if pts is not None:
                     foreign.add_stub(up, LineString(pts), net)
                 foreign.cuts.append((lay, cut, net))
-                own = shapely.union_all([box(*q) for on, q in shapes if on == lay] + [bottom])
-                patch = _area_patch(tech, foreign, net, lay, x, y, bottom, own, die)
+                patch = _area_patch(tech, foreign, net, lay, x, y, bottom,
+                                    [box(*q) for on, q in shapes if on == lay], die)
                 return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt), patch=patch)
     return None
 
@@ -320,15 +320,16 @@ MAX_PATCH = 2.0  # um: the longest area patch tried
 
 
 def _area_patch(tech: Tech, foreign: StubClearance, net: int, lay: int, x: float, y: float, bottom,
-                own, die):
+                pads: list, die):
     """The centreline ((x, y), end) of the shortest straight wire of layer `lay` from an
-    access via's centre that brings the pin's copper there (`own`: its shapes on `lay` and
+    access via's centre that brings the pin's copper there (its shapes on `lay`, `pads`, and
     the via's bottom metal) up to the layer's minimum area, clear of other nets' copper and
     its end-of-line fronts; along the bottom metal's long side first. None when the copper
     already has the area, or when no such wire fits (the checker then reports it)."""
     if not tech.layers[lay].min_area:
         return None
     need = tech.layers[lay].min_area * MIN_AREA_MARGIN
+    own = shapely.union_all(pads + [bottom])
     if own.area >= need:
         return None
     h = tech.layers[lay].half

@@ -10,6 +10,19 @@ from era_route.router import Router
 from test_route import assert_consistent, grid_problems
 
 
+def assert_routed_clean(d, result, tmp_path) -> dict:
+    """The routed result is consistent and grid-valid, and its GDS and DEF both check clean
+    with the native checker; returns the written files."""
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    files = er.write_all(result, tmp_path, ["gds", "def"])
+    gds = er.check_gds(d, files["gds"])
+    assert gds.ok, gds.summary()
+    dr = er.check_def(d, files["def"], [files["lef"]])
+    assert dr.ok, dr.summary()
+    return files
+
+
 def crowded(y0: float = 6.0, y1: float = 15.0, min_area: float | None = None):
     """Three tall M1 pads side by side at the M1 spacing, between the grid columns: no node
     lies inside any of them; the outer two reach a node outside by an M1 stub, the middle
@@ -36,13 +49,7 @@ def test_crowded_pads_are_reached_by_access_vias(tmp_path):
     assert all(site.stub is not None for sites in router.sites for site in sites if site.pin.rect)
     result = er.route(d)
     assert [n.status for n in result.nets] == ["routed"] * 3
-    assert_consistent(d, result)
-    assert grid_problems(d, result) == []
-    files = er.write_all(result, tmp_path, ["gds", "def"])
-    gds = er.check_gds(d, files["gds"])
-    assert gds.ok, gds.summary()
-    dr = er.check_def(d, files["def"], [files["lef"]])
-    assert dr.ok, dr.summary()
+    assert_routed_clean(d, result, tmp_path)
 
 
 def test_an_access_via_on_a_pad_below_the_minimum_area_gets_a_patch(tmp_path):
@@ -64,13 +71,7 @@ def test_an_access_via_on_a_pad_below_the_minimum_area_gets_a_patch(tmp_path):
     pad = 0.28 * 1.0
     beyond = max(abs(y1 - y0) - 0.5, 0.0)  # the part outside the pad, 0.2 wide
     assert pad + 0.2 * beyond >= 0.5
-    assert_consistent(d, result)
-    assert grid_problems(d, result) == []
-    files = er.write_all(result, tmp_path, ["gds", "def"])
-    gds = er.check_gds(d, files["gds"])
-    assert gds.ok, gds.summary()
-    dr = er.check_def(d, files["def"], [files["lef"]])
-    assert dr.ok, dr.summary()
+    assert_routed_clean(d, result, tmp_path)
     # the same layout without the patch: the pad is reported, in both checks
     net_a.wires = [w for w in net_a.wires if not (w.layer == "M1" and w.stub)]
     files = er.write_all(result, tmp_path / "bare", ["gds", "def"])
@@ -144,13 +145,7 @@ def test_a_pad_whose_only_exit_is_a_pocket_is_reached_by_an_access_via(tmp_path)
     assert a.via == (0, 10.5, 10.5, 1) and a.layer == 1
     result = er.route(d)
     assert [n.status for n in result.nets] == ["routed"] * 3
-    assert_consistent(d, result)
-    assert grid_problems(d, result) == []
-    files = er.write_all(result, tmp_path, ["gds", "def"])
-    gds = er.check_gds(d, files["gds"])
-    assert gds.ok, gds.summary()
-    dr = er.check_def(d, files["def"], [files["lef"]])
-    assert dr.ok, dr.summary()
+    assert_routed_clean(d, result, tmp_path)
 
 
 def test_alternate_via_shapes_are_validated():
