@@ -894,6 +894,11 @@ def _check_cuts(items: _Items, report: CheckReport, uf: _UnionFind, trees, short
 
 
 AREA_TOL = 1e-6  # um^2: a piece may be short of the layer's AREA by this much
+# um: the pieces are merged on this grid, so that copper that touches in the layout (a DEF
+# wire whose flat end sits on a pin's edge) touches in floating point too (300400 * 0.0005
+# is 150.20000000000002, the pin's edge 150.2); far below any layout grid, and moving a
+# vertex by it changes an area by much less than AREA_TOL
+AREA_GRID = 1e-7
 EOL_TURN = 89.99  # degrees: a line end turns outward by at least this at both of its corners
 
 
@@ -901,13 +906,13 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
     """(8) minimum area and (9) end-of-line spacing, on the copper of each net merged per layer.
 
     A piece is the union of the net's copper on the layer (wires with their round ends,
-    via metal, pins) that touches; pieces with no routed copper (a pin alone) are the
-    design's and are not checked. A line end is an edge of a piece shorter than the rule's
-    `width` whose two corners both turn outward by 90 degrees or more (the flat end of a
-    wire, the side of a via pad or pin); the round ends of GDS paths and the chamfered ends
-    of 45-degree DEF wires have no such edge and are not line ends. No copper of another
-    net, and no obstacle, may overlap the area in front of it: the edge widened by
-    `within` on both sides and pushed out by `spacing - tol`.
+    via metal, pins) that touches (on the AREA_GRID); pieces with no routed copper (a pin
+    alone) are the design's and are not checked. A line end is an edge of a piece shorter
+    than the rule's `width` whose two corners both turn outward by 90 degrees or more (the
+    flat end of a wire, the side of a via pad or pin); the round ends of GDS paths and the
+    chamfered ends of 45-degree DEF wires have no such edge and are not line ends. No
+    copper of another net, and no obstacle, may overlap the area in front of it: the edge
+    widened by `within` on both sides and pushed out by `spacing - tol`.
     """
     for li, lt in enumerate(items.tech.layers):
         if not (lt.min_area or lt.end_of_line):
@@ -916,6 +921,7 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
         if not len(idx):
             continue
         geoms = [core[k] if radius[k] <= 0 else core[k].buffer(radius[k], quad_segs=16) for k in idx]
+        geoms = list(shapely.set_precision(np.array(geoms, dtype=object), AREA_GRID))
         by_net: dict[int, list[int]] = {}
         for pos, k in enumerate(idx):
             by_net.setdefault(int(net[k]), []).append(pos)

@@ -8,7 +8,8 @@ layer's preferred direction first, then the other ways, or through one of its no
 both ways, then along the 45-degree axes, over nodes and moves the net may use (the
 router's grid, with the net's own pins released), until the piece reaches the area. The stub is one more path of the net: the router commits it, stamps its halo and
 writes it like any wire, so it keeps every spacing rule by construction. A piece that no
-stub can grow is left as it is (the checker then reports it).
+stub can grow is returned as short: the router then routes the net again without the vias
+that made it (`short_vias`), and keeps the tree with the fewest short pieces.
 
 Areas are reckoned as the DEF draws the copper (wire segments with flat ends, via metal
 rectangles): the smaller reading, since the GDS ends a wire with half its width more.
@@ -76,15 +77,18 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
     return out
 
 
-def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndarray]) -> list[np.ndarray]:
-    """Stubs (grid paths) that bring every piece of a net's copper up to its layer's minimum
-    area, where the grid leaves room; call with the net's pins released on the router's grid."""
+def min_area_stubs(router: "Router", sites: list["PinSite"],
+                   paths: list[np.ndarray]) -> tuple[list[np.ndarray], list[tuple[int, np.ndarray]]]:
+    """(stubs, short): the stubs (grid paths) that bring the pieces of a net's copper up to
+    their layer's minimum area where the grid leaves room, and (layer, node cells) of each
+    piece no stub could grow. Call with the net's pins released on the router's grid."""
     tech = router.tech
     layers = {int(lay) for p in paths for lay in np.unique(p[:, 0])}
     need = [lay for lay in sorted(layers) if tech.layers[lay].min_area]
     if not need or not any(len(np.unique(p[:, 0])) > 1 for p in paths):
-        return []  # no via: every piece touches a pin or is a wire of its own length
+        return [], []  # no via: every piece touches a pin or is a wire of its own length
     stubs: list[np.ndarray] = []
+    short: list[tuple[int, np.ndarray]] = []
     for lay in need:
         lt = tech.layers[lay]
         area = lt.min_area * MIN_AREA_MARGIN
@@ -93,6 +97,7 @@ def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndar
             if part.area >= area or not len(cells):
                 continue
             k = int(np.ceil((area - part.area) / step_area))
+            grown = False
             while k <= MAX_STUB:  # the stub overlaps the via pads: lengthen it until the piece is big enough
                 stub = _stub(router, cells, lay, k)
                 if stub is None:
@@ -101,9 +106,33 @@ def min_area_stubs(router: "Router", sites: list["PinSite"], paths: list[np.ndar
                 wire = LineString(np.column_stack([xs, ys])).buffer(lt.width / 2.0, cap_style="flat")
                 if part.union(wire).area >= area:
                     stubs.append(stub)
+                    grown = True
                     break
                 k += 1
-    return stubs
+            if not grown:
+                short.append((lay, cells))
+    return stubs, short
+
+
+def short_vias(paths: list[np.ndarray], short: list[tuple[int, np.ndarray]]) -> np.ndarray:
+    """(lower layer, row, col) of the vias that make the short pieces: at each node of a
+    piece where the paths change layer, the via above the piece's layer if they take one
+    there, else the via below. Forbidding them makes the next tree leave the piece's layer
+    elsewhere, or run along it for longer."""
+    vias = set()
+    for path in paths:
+        ks = np.flatnonzero(path[1:, 0] != path[:-1, 0])
+        for k in ks.tolist():
+            j = int(min(path[k, 0], path[k + 1, 0]))
+            vias.add((j, int(path[k, 1]), int(path[k, 2])))
+    out = set()
+    for lay, cells in short:
+        for r, c in {(int(a), int(b)) for a, b in cells[:, 1:]}:
+            if (lay, r, c) in vias:
+                out.add((lay, r, c))
+            elif (lay - 1, r, c) in vias:
+                out.add((lay - 1, r, c))
+    return np.array(sorted(out), dtype=np.int64).reshape(-1, 3)
 
 
 def _stub(router: "Router", cells: np.ndarray, lay: int, k: int) -> np.ndarray | None:

@@ -42,9 +42,10 @@ import numpy as np
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import reach as halo_reach
+from .floodk import escaping
 from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .minarea import min_area_stubs
+from .minarea import min_area_stubs, short_vias
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
                    pin_site)
 from .raster import Stencils, rasterise
@@ -76,6 +77,7 @@ POCKET = 1024  # nodes: a pin whose free space beyond it ends within this is wal
 ACCESS_ROUNDS = 3  # rounds of access vias: a round's vias may wall in the pins beside them
 ACCESS_NEAR = 4  # halo reaches (`halo.reach`) around a new access via where pins are looked at again
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
+MIN_AREA_RETRIES = 3  # trees grown again without the vias of pieces below their minimum area
 SQRT2 = math.sqrt(2.0)
 
 
@@ -172,6 +174,16 @@ def _mst_length(points: list[np.ndarray]) -> float:
         total += best[0]
         inside.add(best[1])
     return total
+
+
+def _forbid_vias(searcher: Searcher, js, rr, cc, saved: list) -> None:
+    """Forbid the vias between layers js and js + 1 at nodes (rr, cc), both ways, saving
+    the bits into `saved` for `_restore`."""
+    js, rr, cc = (np.asarray(a, dtype=np.int64) for a in (js, rr, cc))
+    for lay, bit in ((js, _UP_BIT), (js + 1, _DOWN_BIT)):
+        ix = (lay, rr, cc)
+        saved.append((ix, searcher.forbidden[ix].copy()))
+        searcher.forbidden[ix] |= bit
 
 
 def _restore(searcher: Searcher, saved: list) -> None:
@@ -567,9 +579,7 @@ class Router:
         self._release(i, True)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
-            paths, expanded, reason = self._grow_tree(net, sites)
-            if reason is None:  # pieces below their layer's minimum area grown by stubs
-                paths = paths + min_area_stubs(self, sites, paths)
+            paths, expanded, reason = self._route_tree(net, sites)
         finally:
             self._corridor = None
             self._release(i, False)
@@ -599,34 +609,45 @@ class Router:
         L, R, C = self.shape
         r0, r1 = max(int(nodes[:, 1].min()) - margin, 0), min(int(nodes[:, 1].max()) + margin + 1, R)
         c0, c1 = max(int(nodes[:, 2].min()) - margin, 0), min(int(nodes[:, 2].max()) + margin + 1, C)
-        free = ~searcher.blocked[:, r0:r1, c0:c1]
-        fb = searcher.forbidden[:, r0:r1, c0:c1]
-        reach = np.zeros_like(free)
-        reach[:, [0, -1], :] = free[:, [0, -1], :]
-        reach[:, :, [0, -1]] |= free[:, :, [0, -1]]
-        h, w = free.shape[1:]
-        while True:
-            new = reach.copy()
-            for k in range(8):  # n is reached if its move k is allowed and leads to a reached node
-                dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
-                src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
-                dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
-                new[src] |= reach[dst] & free[src] & (((fb[src] >> k) & 1) == 0)
-            new[:-1] |= reach[1:] & free[:-1] & (((fb[:-1] >> UP) & 1) == 0)
-            new[1:] |= reach[:-1] & free[1:] & (((fb[1:] >> DOWN) & 1) == 0)
-            if (new == reach).all():
-                break
-            reach = new
+        free = np.ascontiguousarray(~searcher.blocked[:, r0:r1, c0:c1])
+        reach = escaping(free, np.ascontiguousarray(searcher.forbidden[:, r0:r1, c0:c1]))
         ok = reach[nodes[:, 0], nodes[:, 1] - r0, nodes[:, 2] - c0]
         return nodes[ok] if ok.any() else nodes
 
+    def _route_tree(self, net: Net, sites: list[PinSite]):
+        """(paths, expanded, reason or None): net's tree and the stubs that bring its pieces up
+        to their layer's minimum area. A piece no stub can grow (a via stack walled in by
+        other nets' wires) is made by vias: the tree is grown again without them, at most
+        MIN_AREA_RETRIES times, and the tree with the fewest short pieces is kept (the first
+        of equals), so a net routes no worse than its first tree."""
+        no_vias = np.zeros((0, 3), dtype=np.int64)
+        best, expanded = None, 0
+        for _ in range(MIN_AREA_RETRIES + 1):
+            paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias)
+            expanded += exp
+            if reason is not None:
+                break
+            stubs, short = min_area_stubs(self, sites, paths)
+            if best is None or len(short) < best[1]:
+                best = (paths + stubs, len(short))
+            if not short:
+                break
+            more = np.unique(np.concatenate([no_vias, short_vias(paths, short)]), axis=0)
+            if len(more) == len(no_vias):
+                break
+            no_vias = more
+        if best is None:
+            return paths, expanded, reason
+        return best[0], expanded, None
+
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
-                   entries: list[np.ndarray] | None = None):
+                   entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None):
         """(paths, expanded, reason or None) of net's tree on `searcher` (default: the
         router's grid, with wires; a searcher passed explicitly is a grid without other nets'
         wires, see `wire_free_routes`, and the reasons say so).
         `entries`: the pins' entry nodes (default: their free nodes); when a search fails,
-        the tree is grown once more from the entry nodes a wire can leave (`_escaping`)."""
+        the tree is grown once more from the entry nodes a wire can leave (`_escaping`).
+        `no_vias`: (lower layer, row, col) of vias the tree may not take."""
         wires = searcher is None
         searcher = self.searcher if searcher is None else searcher
         retry = entries is None
@@ -639,11 +660,13 @@ class Router:
         saved: list = []  # the searcher's via bits this net's own cut spacing changed
         try:
             self._own_cuts(searcher, sites, None, saved)
-            return self._grow(net, sites, searcher, entries, wires, retry, saved)
+            if no_vias is not None and len(no_vias):
+                _forbid_vias(searcher, no_vias[:, 0], no_vias[:, 1], no_vias[:, 2], saved)
+            return self._grow(net, sites, searcher, entries, wires, retry, saved, no_vias)
         finally:
             _restore(searcher, saved)
 
-    def _grow(self, net, sites, searcher, entries, wires, retry, saved):
+    def _grow(self, net, sites, searcher, entries, wires, retry, saved, no_vias):
         tree = entries[0]
         done = [False] * len(sites)
         done[0] = True
@@ -674,9 +697,7 @@ class Router:
                 jj, later, earlier = bad
                 for site in (later, earlier):
                     mark = len(saved)
-                    for lay, bit in ((jj, _UP_BIT), (jj + 1, _DOWN_BIT)):
-                        saved.append(((lay, *site), searcher.forbidden[(lay, *site)].copy()))
-                        searcher.forbidden[(lay, *site)] |= bit
+                    _forbid_vias(searcher, [jj], [site[0]], [site[1]], saved)
                     path, exp = self._find(searcher, tree, goal)
                     expanded += exp
                     if path.found:
@@ -695,7 +716,7 @@ class Router:
                 kept = [self._escaping(e, searcher) for e in entries]
                 if any(len(k) != len(e) for k, e in zip(kept, entries)):
                     _restore(searcher, saved)
-                    again = self._grow_tree(net, sites, None if wires else searcher, kept)
+                    again = self._grow_tree(net, sites, None if wires else searcher, kept, no_vias)
                     return again[0], expanded + again[1], again[2]
             if not path.found and cut_failed:
                 return paths, expanded, (f"no path from the routed part of the net to pin "
@@ -755,10 +776,7 @@ class Router:
                     ok = (rr >= 0) & (rr < R) & (cc >= 0) & (cc < C)
                     found.append((j, rr[ok], cc[ok]))
         for j, rr, cc in found:
-            for lay, bit in ((j, _UP_BIT), (j + 1, _DOWN_BIT)):
-                ix = (np.full(len(rr), lay), rr, cc)
-                saved.append((ix, searcher.forbidden[ix].copy()))
-                searcher.forbidden[ix] |= bit
+            _forbid_vias(searcher, np.full(len(rr), j), rr, cc, saved)
 
     def _find(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray):
         """(path, nodes expanded) from the tree to the goal, searched first in a window

@@ -262,6 +262,47 @@ def test_gds_from_another_tool_seeded_short(tmp_path):
     assert [(s.net_a, s.net_b, s.layer) for s in rep.shorts] == [("a", "b", "M1")], rep.summary()
 
 
+def test_a_wire_ending_on_a_pin_edge_joins_the_pin_for_minimum_area(tmp_path):
+    """A flat wire end exactly on a pin's edge (as ispd18_test1's stubs end): read back from
+    the layout, 150200 dbu is 150.20000000000002 um, the design's pin edge 150.2; the piece
+    is the pin and the wire together, above AREA, not the wire and via pad alone (0.0109)."""
+    layers = (Layer("M1", (1, 0), width=0.06, spacing=0.06, min_area=0.02),
+              Layer("M2", (2, 0), width=0.07, spacing=0.07))
+    via = ViaDef("V1", (3, 0), 0.07, "M1", "M2", bottom=(-0.065, -0.035, 0.065, 0.035),
+                 cut=(-0.035, -0.035, 0.035, 0.035), top=(-0.035, -0.065, 0.035, 0.065))
+    net = Net("a", (Pin(rect=(149.86, 83.085, 150.2, 83.165), layer="M1", path="a.p0"),
+                    Pin(rect=(150.2, 85.0, 150.4, 85.2), layer="M2", path="a.p1")), path="a")
+    d = Design("edge", "um", (140.0, 80.0, 160.0, 90.0), GridSpec(0.095, (140.0, 80.0)), Rules(0.06, 0.06, 1.0),
+               layers, (via,), (), (net,))
+    ly = db.Layout()
+    ly.dbu = 0.001
+    top = ly.create_cell("edge")
+    m1, m2, cut = ly.layer(1, 0), ly.layer(2, 0), ly.layer(3, 0)
+
+    def put(li, shape):
+        top.shapes(li).insert(shape).set_property(1, "a")
+
+    put(m1, db.DPath([db.DPoint(150.2, 83.125), db.DPoint(150.295, 83.125)], 0.06, 0.0, 0.0))
+    put(m1, db.DBox(150.23, 83.09, 150.36, 83.16))
+    put(cut, db.DBox(150.26, 83.09, 150.33, 83.16))
+    put(m2, db.DBox(150.26, 83.06, 150.33, 83.19))
+    put(m2, db.DPath([db.DPoint(150.295, 83.125), db.DPoint(150.295, 85.1)], 0.07, 0.0, 0.0))
+    ly.write(str(tmp_path / "edge.gds"))
+    assert 150200 * ly.dbu != 150.2  # the float the layout reads back is not the design's
+    rep = check_gds(d, tmp_path / "edge.gds")
+    assert rep.ok, rep.summary()
+    # the same wire a little short of the pin is a piece of its own, below the area
+    top.clear()
+    put(m1, db.DPath([db.DPoint(150.21, 83.125), db.DPoint(150.295, 83.125)], 0.06, 0.0, 0.0))
+    put(m1, db.DBox(150.23, 83.09, 150.36, 83.16))
+    put(cut, db.DBox(150.26, 83.09, 150.33, 83.16))
+    put(m2, db.DBox(150.26, 83.06, 150.33, 83.19))
+    put(m2, db.DPath([db.DPoint(150.295, 83.125), db.DPoint(150.295, 85.1)], 0.07, 0.0, 0.0))
+    ly.write(str(tmp_path / "gap.gds"))
+    rep = check_gds(d, tmp_path / "gap.gds")
+    assert [(v.net, v.layer) for v in rep.min_area] == [("a", "M1")], rep.summary()
+
+
 def test_several_top_cells_need_cell(tmp_path):
     d = two_layer_design()
     path = other_tool_gds(tmp_path / "two.gds", extra_top=True)

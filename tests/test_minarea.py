@@ -47,14 +47,31 @@ def test_a_via_stack_is_grown_to_the_minimum_area(tmp_path):
         assert report.ok, report.summary()
 
 
-def test_without_room_the_piece_stays_small_and_the_checker_says_so(tmp_path):
-    # M2 walled in around the stack: no stub fits
-    walls = [{"rect": [3.0, 3.0, 7.5, 4.9], "layer": "M2"}, {"rect": [3.0, 5.6, 7.5, 7.5], "layer": "M2"},
-             {"rect": [3.0, 4.9, 4.9, 5.6], "layer": "M2"}, {"rect": [5.6, 4.9, 7.5, 5.6], "layer": "M2"}]
+_WALLS = [[3.0, 3.0, 7.5, 4.9], [3.0, 5.6, 7.5, 7.5], [3.0, 4.9, 4.9, 5.6], [5.6, 4.9, 7.5, 5.6]]  # round (5.25, 5.25)
+
+
+def test_without_room_the_net_is_routed_again_without_that_stack(tmp_path):
+    # M2 walled in around the stack: no stub fits there, so the tree is grown again
+    # without the stack's via and takes one where M2 has room for a stub
+    d = _stack(1.0, [{"rect": r, "layer": "M2"} for r in _WALLS])
+    result = er.route(d)
+    n = result.nets[0]
+    assert n.status == "routed"
+    assert all((v.x, v.y) != (5.25, 5.25) for v in n.vias)
+    assert any(w.layer == "M2" for w in n.wires)
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    for report in _checks(d, result, tmp_path):
+        assert report.ok, report.summary()
+
+
+def test_without_room_anywhere_the_piece_stays_small_and_the_checker_says_so(tmp_path):
+    # all three layers walled in around the pins: the stack is the only way, and no stub fits
+    walls = [{"rect": r, "layer": lay} for r in _WALLS for lay in ("M1", "M2", "M3")]
     d = _stack(1.0, walls)
     result = er.route(d)
     n = result.nets[0]
-    assert n.status == "routed" and n.wires == []
+    assert n.status == "routed" and n.wires == [] and len(n.vias) == 2
     for report in _checks(d, result, tmp_path):
         assert [(v.net, v.layer) for v in report.min_area] == [("n", "M2")]
     assert minarea.MAX_STUB >= 10

@@ -1,0 +1,60 @@
+"""Numba flood fill of a window's free space (not user API): which nodes of a window a wire
+can leave it from, for `Router._escaping`.
+
+Imports numpy and numba only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+NUMBA_OPTS = dict(cache=True, nogil=True)
+# the planar moves of era_route.grid.DIRS and the via move bits, as literals of this module:
+# numba freezes globals into its on-disk cache, which is refreshed when this file changes
+_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+UP, DOWN = 8, 9
+
+
+@njit(**NUMBA_OPTS)
+def escaping(free: np.ndarray, forb: np.ndarray) -> np.ndarray:
+    """(layers, h, w) bool: the free nodes of the window from which a chain of allowed moves
+    over free nodes reaches a free node on the window's rim (its first or last row or
+    column). A node n is reached when its move k is allowed (bit k of forb[n] clear) and
+    leads to a reached node; vias count as moves. Breadth first from the rim, backwards
+    along the moves: work proportional to the window."""
+    L, h, w = free.shape
+    reach = np.zeros((L, h, w), dtype=np.bool_)
+    queue = np.empty(L * h * w, dtype=np.int64)
+    tail = 0
+    for lay in range(L):
+        for r in range(h):
+            for c in range(w):
+                if (r == 0 or r == h - 1 or c == 0 or c == w - 1) and free[lay, r, c]:
+                    reach[lay, r, c] = True
+                    queue[tail] = (lay * h + r) * w + c
+                    tail += 1
+    head = 0
+    while head < tail:
+        m = queue[head]
+        head += 1
+        lay, rc = m // (h * w), m % (h * w)
+        r, c = rc // w, rc % w
+        for k in range(8):  # n = m - d_k reaches m by move k
+            nr, nc = r - _DR[k], c - _DC[k]
+            if 0 <= nr < h and 0 <= nc < w and free[lay, nr, nc] and not reach[lay, nr, nc] \
+                    and not (forb[lay, nr, nc] >> k) & 1:
+                reach[lay, nr, nc] = True
+                queue[tail] = (lay * h + nr) * w + nc
+                tail += 1
+        if lay > 0 and free[lay - 1, r, c] and not reach[lay - 1, r, c] and not (forb[lay - 1, r, c] >> UP) & 1:
+            reach[lay - 1, r, c] = True
+            queue[tail] = ((lay - 1) * h + r) * w + c
+            tail += 1
+        if lay < L - 1 and free[lay + 1, r, c] and not reach[lay + 1, r, c] \
+                and not (forb[lay + 1, r, c] >> DOWN) & 1:
+            reach[lay + 1, r, c] = True
+            queue[tail] = ((lay + 1) * h + r) * w + c
+            tail += 1
+    return reach

@@ -1,0 +1,57 @@
+"""The escape flood fill (`floodk.escaping`, used by `Router._escaping`) against the plain
+numpy fixpoint it replaced, on random windows with random obstacles and forbidden moves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from era_route.floodk import escaping
+from era_route.grid import DIRS, DOWN, UP
+
+
+def escaping_reference(free: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """The rim's free nodes, then every free node whose allowed move leads to a reached
+    node, until nothing changes (whole-array shifts)."""
+    reach = np.zeros_like(free)
+    reach[:, [0, -1], :] = free[:, [0, -1], :]
+    reach[:, :, [0, -1]] |= free[:, :, [0, -1]]
+    h, w = free.shape[1:]
+    while True:
+        new = reach.copy()
+        for k in range(8):
+            dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
+            src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
+            dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
+            new[src] |= reach[dst] & free[src] & (((fb[src] >> k) & 1) == 0)
+        new[:-1] |= reach[1:] & free[:-1] & (((fb[:-1] >> UP) & 1) == 0)
+        new[1:] |= reach[:-1] & free[1:] & (((fb[1:] >> DOWN) & 1) == 0)
+        if (new == reach).all():
+            return reach
+        reach = new
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_escaping_matches_the_fixpoint(seed):
+    rng = np.random.default_rng(seed)
+    L, h, w = int(rng.integers(1, 4)), int(rng.integers(1, 14)), int(rng.integers(1, 14))
+    free = rng.random((L, h, w)) > rng.uniform(0.2, 0.7)
+    fb = (rng.integers(0, 1 << 10, size=(L, h, w)) & rng.integers(0, 1 << 10, size=(L, h, w))).astype(np.uint16)
+    got = escaping(free, fb)
+    want = escaping_reference(free, fb)
+    assert got.dtype == np.bool_ and got.shape == free.shape
+    assert (got == want).all()
+    assert not (got & ~free).any()
+
+
+def test_a_walled_pocket_does_not_escape():
+    free = np.ones((2, 7, 7), dtype=bool)
+    free[0, 1:6, 1:6] = False
+    free[0, 3, 3] = True  # a pocket on layer 0, walled in
+    fb = np.zeros(free.shape, dtype=np.uint16)
+    fb[0, 3, 3] = 1 << UP  # and its via up is forbidden
+    fb[1, 3, 3] = 1 << DOWN
+    assert not escaping(free, fb)[0, 3, 3]
+    fb[0, 3, 3] = 0  # the via up allowed: out through layer 1
+    assert escaping(free, fb)[0, 3, 3]
+    assert escaping(free, fb)[1].all()
