@@ -429,7 +429,9 @@ def check_command(
     design: Path = typer.Argument(..., help="The design the layout was routed from (JSON, or a DEF with --lef)."),
     routed: Path = typer.Argument(..., help="The routed layout: .gds / .gds2 / .oas, or .def (with --lef)."),
     lef: Optional[list[Path]] = typer.Option(
-        None, "--lef", help="LEF file(s) for a DEF layout [default: <DEF stem>.lef beside it]."),
+        None, "--lef", help="LEF file(s) of a DEF design and of a DEF layout (a DEF design and a DEF layout "
+                            "read the same ones) [default for a DEF layout of a JSON design: <DEF stem>.lef "
+                            "beside it]."),
     report_file: Optional[Path] = typer.Option(
         None, "--report", help="The router's report.json: nets it lists as failed are not counted as opens."),
     limit: int = typer.Option(20, "--limit", min=0, help="Violations listed per kind."),
@@ -473,8 +475,8 @@ def _check(design: Path, routed: Path, lef: list[Path], report_file: Path | None
             _fail(f"--report {report_file}: not an era-route report.json ({exc})")
     is_def = routed.suffix.lower() == ".def"
     lefs = (lef or [routed.with_suffix(".lef")]) if is_def else []
-    if lef and not is_def:
-        _fail("--lef is only for a DEF layout")
+    if lef and not is_def and design.suffix.lower() != ".def":
+        _fail("--lef is for a DEF design or a DEF layout")
     for f in lefs:
         if not f.is_file():
             _fail(f"--lef {f}: no such file (a DEF layout needs its LEF)")

@@ -17,6 +17,7 @@ rectangles): the smaller reading, since the GDS ends a wire with half its width 
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,18 +32,69 @@ if TYPE_CHECKING:
     from .router import Router
 
 MAX_STUB = 64  # nodes: the longest stub tried
+SQRT2 = math.sqrt(2.0)
 
 
-def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], layer: int):
-    """(polygon, node cells on `layer`) of each connected piece of the net's copper on `layer`."""
+def _run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int):
+    """The copper of the nodes path[run] (consecutive, on `layer`): the wire through them
+    (flat ends) and the via metal where the path changes layer at one of them."""
     tech, g = router.tech, router.grid
     w = tech.layers[layer].width
+    rc = path[run]
+    xs, ys = g.xy(rc[:, 1], rc[:, 2])
+    parts = []
+    if len(rc) >= 2:
+        parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="flat", join_style="mitre"))
+    for k, idx in enumerate(run):
+        for nb in (idx - 1, idx + 1):
+            if 0 <= nb < len(path) and path[nb, 0] != layer:
+                lo = min(layer, int(path[nb, 0]))
+                rect = tech.via(lo).metal(layer)
+                parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
+    return shapely.union_all(parts) if parts else None
+
+
+def _pad_reach(router: "Router", layer: int) -> float:
+    """How far the metal of a via on `layer` reaches from the via centre, at most."""
+    return max((max(abs(v) for v in via.metal(layer)) for _, via in router.tech.vias_on(layer)), default=0.0)
+
+
+def _straight_length(rc: np.ndarray, pitch: float) -> float:
+    """The length (um) of the longest straight stretch of the planar moves along rc."""
+    if len(rc) < 2:
+        return 0.0
+    d = np.diff(rc[:, 1:], axis=0)
+    code = (d[:, 0] + 1) * 3 + (d[:, 1] + 1)
+    ends = np.flatnonzero(np.diff(code) != 0)
+    bounds = np.concatenate([[-1], ends, [len(code) - 1]])
+    lengths = np.diff(bounds)
+    starts = bounds[:-1] + 1
+    diag = (d[starts, 0] != 0) & (d[starts, 1] != 0)
+    return float((lengths * np.where(diag, SQRT2, 1.0)).max() * pitch)
+
+
+def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], layer: int, need: float):
+    """(polygon, node cells on `layer`) of each connected piece of the net's copper on
+    `layer` that may hold less than `need` um^2. Copper that alone holds `need` (a pin's
+    shape, or a wire run whose longest straight stretch does: a rectangle of the layer's
+    width) is big: a piece that touches it is big enough, so only the rest is merged into
+    pieces, and a piece is kept when it touches no big copper (the big copper's geometry
+    is built only where a piece's bounds meet it)."""
+    w = router.tech.layers[layer].width
     geoms, cells = [], []
+    big: list[tuple[tuple[float, float, float, float], object]] = []  # (bounds, geometry or (path, run))
     for site in sites:  # pin copper on this layer joins the pieces it touches
         for gm, centreline, lay in site_copper(router.design, site):
             if lay == layer:
-                geoms.append(gm.buffer(w / 2.0, cap_style="flat") if centreline else gm)
-                cells.append(np.zeros((0, 3), dtype=np.int64))
+                gm = gm.buffer(w / 2.0, cap_style="flat") if centreline else gm
+                if gm.area >= need:
+                    big.append((gm.bounds, gm))
+                else:
+                    geoms.append(gm)
+                    cells.append(np.zeros((0, 3), dtype=np.int64))
+    # beyond a run's nodes: its wire with mitred bends (shapely's mitre limit, 5 half-widths)
+    # and its via pads
+    reach = 2.5 * w + _pad_reach(router, layer)
     for path in paths:
         on = np.flatnonzero(path[:, 0] == layer)
         if not len(on):
@@ -50,19 +102,13 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
         splits = np.flatnonzero(np.diff(on) != 1) + 1
         for run in np.split(on, splits):
             rc = path[run]
-            xs, ys = g.xy(rc[:, 1], rc[:, 2])
-            parts = []
-            if len(rc) >= 2:
-                parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="flat",
-                                                                          join_style="mitre"))
-            for k, idx in enumerate(run):  # via metal where the path changes layer at this node
-                for nb in (idx - 1, idx + 1):
-                    if 0 <= nb < len(path) and path[nb, 0] != layer:
-                        lo = min(layer, int(path[nb, 0]))
-                        rect = tech.via(lo).metal(layer)
-                        parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
-            if parts:
-                geoms.append(shapely.union_all(parts))
+            if _straight_length(rc, router.grid.pitch) * w >= need:
+                xs, ys = router.grid.xy(rc[:, 1], rc[:, 2])
+                big.append(((xs.min() - reach, ys.min() - reach, xs.max() + reach, ys.max() + reach), (path, run)))
+                continue
+            copper = _run_copper(router, path, run, layer)
+            if copper is not None:
+                geoms.append(copper)
                 cells.append(rc)
     if not geoms:
         return []
@@ -71,6 +117,19 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
     out = []
     tree = shapely.STRtree(geoms)
     for part in parts:
+        x0, y0, x1, y1 = part.bounds
+        touches = False
+        for k, (bb, gm) in enumerate(big):
+            if bb[0] > x1 or bb[2] < x0 or bb[1] > y1 or bb[3] < y0:
+                continue
+            if isinstance(gm, tuple):  # built on first need
+                gm = _run_copper(router, gm[0], gm[1], layer)
+                big[k] = (bb, gm)
+            if gm is not None and part.intersects(gm):
+                touches = True
+                break
+        if touches:
+            continue
         hit = tree.query(part, predicate="intersects")
         own = [cells[k] for k in hit if len(cells[k])]
         out.append((part, np.concatenate(own) if own else np.zeros((0, 3), dtype=np.int64)))
@@ -93,7 +152,7 @@ def min_area_stubs(router: "Router", sites: list["PinSite"],
         lt = tech.layers[lay]
         area = lt.min_area * MIN_AREA_MARGIN
         step_area = lt.width * router.grid.pitch
-        for part, cells in _pieces(router, sites, paths + stubs, lay):
+        for part, cells in _pieces(router, sites, paths + stubs, lay, area):
             if part.area >= area or not len(cells):
                 continue
             k = int(np.ceil((area - part.area) / step_area))

@@ -140,17 +140,14 @@ def _octile(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (hi - lo) + lo * SQRT2
 
 
-def _nearest(points: np.ndarray, targets: np.ndarray) -> tuple[float, int]:
-    """(octile distance, index into points) of the point nearest to any target, (row, col)
-    pairs; in chunks, so that two large pads never build a huge distance matrix."""
-    best, where = math.inf, 0
+def _min_octile(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Per point ((row, col) pairs), the octile distance to the nearest target; in chunks,
+    so that two large pads never build a huge distance matrix."""
+    out = np.empty(len(points))
     step = max(1, 1_000_000 // max(len(targets), 1))
     for i0 in range(0, len(points), step):
-        d = _octile(points[i0:i0 + step, None, :], targets[None, :, :]).min(axis=1)
-        k = int(np.argmin(d))
-        if d[k] < best:
-            best, where = float(d[k]), i0 + k
-    return best, where
+        out[i0:i0 + step] = _octile(points[i0:i0 + step, None, :], targets[None, :, :]).min(axis=1)
+    return out
 
 
 def _mst_length(points: list[np.ndarray]) -> float:
@@ -668,21 +665,15 @@ class Router:
 
     def _grow(self, net, sites, searcher, entries, wires, retry, saved, no_vias):
         tree = entries[0]
-        done = [False] * len(sites)
-        done[0] = True
         paths: list[np.ndarray] = []
         expanded = 0
+        # per pin not yet joined, per entry node: its octile distance (layer ignored) to the
+        # nearest node of the tree, kept up to date as the tree grows
+        near = {j: _min_octile(entries[j][:, 1:], tree[:, 1:]) for j in range(1, len(sites))}
         for _ in range(len(sites) - 1):
-            # the next pin: nearest (octile, layer ignored) to any node of the tree
-            best = None
-            for j in range(len(sites)):
-                if done[j]:
-                    continue
-                d, a = _nearest(entries[j][:, 1:], tree[:, 1:])
-                key = (d, j)
-                if best is None or key < best[0]:
-                    best = (key, j, a)
-            _, j, a = best
+            # the next pin: nearest to any node of the tree (the first of equals)
+            j = min(near, key=lambda o: (float(near[o].min()), o))
+            a = int(np.argmin(near.pop(j)))
             goal = entries[j][a]
             path, exp = self._find(searcher, tree, goal)
             expanded += exp
@@ -727,10 +718,12 @@ class Router:
                                          f"{sites[j].pin.path} (every way is blocked by obstacles"
                                          f"{WITH_WIRES if wires else WITHOUT_WIRES})")
             cells = path.cells
-            done[j] = True
             paths.append(cells)
             self._own_cuts(searcher, None, cells, saved)
-            tree = np.concatenate([tree, cells, entries[j]])
+            grown = np.concatenate([cells, entries[j]])
+            tree = np.concatenate([tree, grown])
+            for o in near:
+                np.minimum(near[o], _min_octile(entries[o][:, 1:], grown[:, 1:]), out=near[o])
         return paths, expanded, None
 
     def _cut_conflict(self, cells: np.ndarray):

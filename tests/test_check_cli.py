@@ -347,3 +347,20 @@ def test_summary_counts_violations_per_net(routed, tmp_path):
     assert per[edit.pair[0]] >= 1 and per[edit.pair[1]] >= 1
     assert "nets with violations:" in rep.summary() and edit.pair[1] in rep.summary()
     assert er.check_gds(design, out / "board2.gds").per_net() == {}
+
+
+def test_def_design_checked_on_its_gds_and_def(tmp_path):
+    """A DEF design's routed GDS is checked with the design's LEF files (--lef is the
+    design's here), its routed DEF with the same ones."""
+    data = ROOT / "tests" / "data" / "lefdef"
+    lefs = ["--lef", data / "tech.lef", "--lef", data / "cells.lef"]
+    r = invoke("route", data / "fixture.def", *lefs, "-o", tmp_path, "-q")
+    assert r.exit_code in (0, 1), r.output
+    report = tmp_path / "fixture.report.json"
+    layouts = sorted(tmp_path.glob("*.gds")) + sorted(tmp_path.glob("*.def"))
+    assert [p.suffix for p in layouts] == [".gds", ".def"]
+    for layout in layouts:
+        r = invoke("check", data / "fixture.def", layout, *lefs, "--report", report, "--no-rdb")
+        assert r.exit_code == 0 and "check: OK" in r.output, (layout.name, r.output)
+    r = invoke("check", data / "fixture.def", next(tmp_path.glob("*.gds")), "--no-rdb")
+    assert r.exit_code == 2 and "needs its LEF" in r.stderr

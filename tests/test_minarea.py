@@ -4,6 +4,8 @@ the grid, and the independent checker, on GDS and DEF, finds no violation."""
 
 from __future__ import annotations
 
+import pytest
+
 import era_route as er
 from era_route import minarea
 from test_route import assert_consistent, grid_problems
@@ -94,3 +96,72 @@ def test_a_stub_through_the_stack_when_neither_side_has_room(tmp_path):
     assert grid_problems(d, result) == []
     for report in _checks(d, result, tmp_path):
         assert report.ok, report.summary()
+
+
+def _reference_short(router, sites, paths, layer, need):
+    """The pieces below `need`: every run's and pin's copper merged at once."""
+    import numpy as np
+    import shapely
+    from era_route.pins import site_copper
+    w = router.tech.layers[layer].width
+    geoms, cells = [], []
+    for site in sites:
+        for gm, centreline, lay in site_copper(router.design, site):
+            if lay == layer:
+                geoms.append(gm.buffer(w / 2.0, cap_style="flat") if centreline else gm)
+                cells.append(np.zeros((0, 3), dtype=np.int64))
+    for path in paths:
+        on = np.flatnonzero(path[:, 0] == layer)
+        for run in np.split(on, np.flatnonzero(np.diff(on) != 1) + 1) if len(on) else []:
+            copper = minarea._run_copper(router, path, run, layer)
+            if copper is not None:  # a lone node: no wire, no via
+                geoms.append(copper)
+                cells.append(path[run])
+    if not geoms:
+        return []
+    merged = shapely.union_all(geoms)
+    out = []
+    for part in shapely.get_parts(merged):
+        if part.area < need:
+            own = [c for g, c in zip(geoms, cells) if g.intersects(part) and len(c)]
+            out.append((round(part.area, 9), sorted(map(tuple, np.concatenate(own).tolist())) if own else []))
+    return sorted(out)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_pieces_skip_big_copper_and_find_the_same_short_pieces(seed):
+    """`_pieces` merges only the copper that is not big by itself: the pieces it finds below
+    the area are those of merging everything, on random walks with vias and stacks."""
+    import numpy as np
+    from era_route.grid import DIRS
+    from era_route.router import Router
+    rng = np.random.default_rng(seed)
+    d = _stack(0.3)
+    router = Router(d)
+    L, R, C = router.shape
+    paths = []
+    for _ in range(int(rng.integers(1, 5))):
+        node = [int(rng.integers(0, L)), int(rng.integers(2, R - 2)), int(rng.integers(2, C - 2))]
+        cells, last = [tuple(node)], int(rng.integers(0, 8))
+        for _ in range(int(rng.integers(0, 24))):
+            if rng.random() < 0.3:  # a via
+                node[0] = node[0] + 1 if node[0] == 0 or (node[0] < L - 1 and rng.random() < 0.5) else node[0] - 1
+            else:
+                k = int(rng.integers(0, 8)) if rng.random() < 0.2 else last
+                r, c = node[1] + int(DIRS[k, 0]), node[2] + int(DIRS[k, 1])
+                if not (0 <= r < R and 0 <= c < C):
+                    continue
+                node[1], node[2], last = r, c, k
+            cells.append(tuple(node))
+        paths.append(np.array(cells, dtype=np.int64))
+    need = 0.3 * minarea.MIN_AREA_MARGIN
+    got = sorted((round(p.area, 9), sorted(map(tuple, c.tolist())))
+                 for p, c in minarea._pieces(router, router.sites[0], paths, 1, need) if p.area < need)
+    assert got == _reference_short(router, router.sites[0], paths, 1, need)
+
+
+def test_straight_length():
+    import numpy as np
+    rc = np.array([[1, 0, 0], [1, 0, 1], [1, 0, 2], [1, 1, 3], [1, 2, 4], [1, 3, 5], [1, 3, 6]])
+    assert minarea._straight_length(rc, 0.5) == pytest.approx(3 * 0.5 * 2 ** 0.5)
+    assert minarea._straight_length(rc[:1], 0.5) == 0.0
