@@ -43,8 +43,10 @@ Rules checked (``tol`` = 0.001 um, the GDS grid), each with the rules of its own
    (the table's longest parallel-run column). The width of a shape is its shorter side
    for a rectangle and the wire's width for a wire; any other polygon's width is local:
    a table row for width w applies to the part of it where a rectangle w wide fits
-   inside (`_wide_part`, an opening), not to all of it by its bounding box. Pairs made only
-   of design pins and obstacles are the design's business and are not reported;
+   inside (`_wide_part`, an opening), not to all of it by its bounding box; and the same
+   on each net's merged copper (`_merged_wide`: a wire beside its own pin is as wide as
+   both). Pairs made only of design pins and obstacles are the design's business and are
+   not reported;
 3. width: wires no narrower than their layer's width, boxes and polygons nowhere narrower;
 4. enclosure: every via cut covered by copper of its net on both of its layers;
 5. cut spacing: cuts of different vias on one cut layer at least ``ViaTech.cut_spacing -
@@ -735,8 +737,12 @@ def _check_items(items: _Items, report: CheckReport, failed_nets: Iterable[str])
     if items.cut_geom:
         _check_cuts(items, report, uf, trees, shorts, core, radius, net, is_obst)
 
-    if any(lt.min_area or lt.end_of_line for lt in items.tech.layers):
-        _check_area_eol(items, report, core, radius, layer, net, routed, is_obst)
+    if any(lt.min_area or lt.end_of_line or lt.table for lt in items.tech.layers):
+        wide_viol = _check_area_eol(items, report, core, radius, layer, net, routed, is_obst, trees)
+        for key, v, loc in wide_viol:  # spacing-table rows on merged copper: the worst per pair
+            old = viol.get(key)
+            if old is None or v.distance - v.required < old[0].distance - old[0].required:
+                viol[key] = (v, loc)
         shorted = {frozenset((s.net_a, s.net_b)) for s in shorts.values()}
         report.end_of_line[:] = [v for v in report.end_of_line if frozenset((v.net, v.other)) not in shorted]
 
@@ -902,8 +908,11 @@ AREA_GRID = 1e-7
 EOL_TURN = 89.99  # degrees: a line end turns outward by at least this at both of its corners
 
 
-def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net, routed, is_obst) -> None:
-    """(8) minimum area and (9) end-of-line spacing, on the copper of each net merged per layer.
+def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net, routed, is_obst,
+                    trees: dict) -> list:
+    """(8) minimum area and (9) end-of-line spacing, on the copper of each net merged per
+    layer; and the spacing table on it (`_merged_wide`), whose violations it returns as
+    ((net, net or obstacle, layer), Spacing, location) for the caller's spacing list.
 
     A piece is the union of the net's copper on the layer (wires with their round ends,
     via metal, pins) that touches (on the AREA_GRID); pieces with no routed copper (a pin
@@ -914,8 +923,9 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
     copper of another net, and no obstacle, may overlap the area in front of it: the edge
     widened by `within` on both sides and pushed out by `spacing - tol`.
     """
+    wide_viol: list = []
     for li, lt in enumerate(items.tech.layers):
-        if not (lt.min_area or lt.end_of_line):
+        if not (lt.min_area or lt.end_of_line or lt.table):
             continue
         idx = np.flatnonzero((layer == li) & (net >= 0))
         if not len(idx):
@@ -947,6 +957,52 @@ def _check_area_eol(items: _Items, report: CheckReport, core, radius, layer, net
                                                    float(lt.min_area), (round(p.x, 6), round(p.y, 6))))
         if lt.end_of_line:
             _check_eol(items, report, li, lt, pieces, idx, geoms, routed, is_obst, net, wired_of, pins_of)
+        if lt.table and li in trees:
+            wide_viol += _merged_wide(items, li, pieces, pins_of, core, radius, net, routed, is_obst, trees[li])
+    return wide_viol
+
+
+def _merged_wide(items: _Items, li: int, pieces: list, pins_of: dict, core, radius, net, routed, is_obst,
+                 tree) -> list:
+    """The spacing table on each net's merged copper on layer `li`, as DRC decks apply it: a
+    row (width wi, spacing s) applies between the part of a merged piece at least wi wide
+    (`_wide_part`: a wire overlapping its own pin side by side, say, is wider than either)
+    and any other net's copper or obstacle, unless both are the design's (a wide part that
+    lies within the net's pins, and another net's pin or an obstacle). Returns ((net,
+    other, layer), Spacing, location) of each violation."""
+    rules = items.rules
+    t, base, lname = rules.table[li], rules.base[li], items.layer_names[li]
+    idx, tr = tree
+    out = []
+    rad_max = float(radius[idx].max()) if len(idx) else 0.0
+    for wi, row in zip(t.widths, t.spacings):
+        s = max(base, max(row))
+        if wi <= 0 or s <= base:
+            continue
+        cand = [(ni, part, wired) for ni, part, wired in pieces
+                if min(part.bounds[2] - part.bounds[0], part.bounds[3] - part.bounds[1]) >= wi - 2 * TOL]
+        if not cand:
+            continue
+        wide = _wide_part(np.array([part for _, part, _ in cand], dtype=object), wi)
+        for (ni, _, wired), w in zip(cand, wide):
+            if w.is_empty:
+                continue
+            pins = pins_of.get(ni)
+            routed_part = wired and (pins is None or pins.is_empty or w.difference(pins).area > AREA_TOL)
+            for q in idx[tr.query(w, predicate="dwithin", distance=s + rad_max)]:
+                q = int(q)
+                if net[q] == ni or not (routed_part or routed[q]):
+                    continue
+                d = float(shapely.distance(w, core[q])) - radius[q]
+                if d <= TOUCH or d >= s - TOL:  # touching: a short, reported as one
+                    continue
+                ca = items.net_names[ni]
+                cb = items.label[q] if is_obst[q] else items.net_names[net[q]]
+                if not is_obst[q] and cb < ca:
+                    ca, cb = cb, ca
+                loc = _location(w, core[q].buffer(radius[q]) if radius[q] > 0 else core[q])
+                out.append(((ca, cb, lname), Spacing(ca, cb, lname, max(d, 0.0), float(s)), loc))
+    return out
 
 
 def _line_ends(part: Polygon, max_len: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:

@@ -38,7 +38,8 @@ Rules, each with its layer's own values (``tol`` = 0.001 um, at least 1 dbu):
   by KLayout's width check (projection metrics);
 * spacing between different nets (the layer's spacing, and each spacing-table row for
   the part of the copper at least that row's width wide, found by opening each net's merged
-  copper by the width), and to obstacles (opened the same way, each on its own); pairs of
+  copper by the width), and to obstacles (the nets' merged copper opened the same way,
+  where it reaches beyond the net's pins, and the obstacles, each on its own); pairs of
   design pins alone are not reported (the design's business);
 * via enclosure: each cut inside its net's copper on both of its layers;
 * cut spacing on each cut layer;
@@ -946,7 +947,7 @@ class _Engine:
                 continue
             if wi > 0:
                 h = self.d(wi / 2.0) - self.tol
-                wide_r, wide_o = _opening(R, h), _opening(O, h)
+                wide_r, wide_o = self._routed_wide(li, _opening(A, h)), _opening(O, h)
                 cands = [(wide_r, O), (R, wide_o)]
             else:
                 cands = [(R, O)]
@@ -977,6 +978,24 @@ class _Engine:
             dist, req, loc = worst[(a, b)]
             self.report.spacing.append(Spacing(a, b, lt.name, round(dist, 6), req))
             self.report.spacing_locations.append(loc)
+
+    def _routed_wide(self, li: int, wide: db.Region) -> db.Region:
+        """The polygons of `wide` (each net's merged copper opened by a table row's width)
+        that reach beyond the net's own pins: wide copper that routing made (a wire beside
+        its own pin); a wide part within the pins is the design's, as the obstacles are."""
+        beyond: dict[int, list[db.Polygon]] = {}
+        for poly in wide.not_(self.P[li], _PC.SamePropertiesConstraint).each():
+            if poly.area() > 0:
+                beyond.setdefault(_prop(poly), []).append(db.Polygon(poly))
+        out = db.Region()
+        for poly in wide.each():
+            mine = beyond.get(_prop(poly))
+            if not mine:
+                continue
+            box, here = poly.bbox(), db.Region(db.Polygon(poly))
+            if any(b.bbox().overlaps(box) and not here.interacting(db.Region(b)).is_empty() for b in mine):
+                out.insert(poly)
+        return out
 
     def _both(self, fwd, bwd):
         """Edge pairs with the net of both sides: `fwd` carries the first shape's property,

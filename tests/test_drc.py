@@ -228,6 +228,38 @@ def test_spacing_table_width_of_a_copper_polygon(tmp_path, case, expect):
     assert differences(a, b) == [], (a.summary(), b.summary())
 
 
+@pytest.mark.parametrize("case,expect", [
+    # A's wire overlaps the side of A's 1.9 um pin: merged, they are 2.05 um wide, 0.8 um from
+    # the obstacle, where the table's row for 2 um wants 1.0 um (each alone is narrow)
+    ("obstacle", "<obstacle obstacles[0]>"),
+    ("pin", "B"),  # the same with B's pin there instead of the obstacle
+    ("inside", None),  # the wire within A's pin: merged, still 1.9 um wide
+])
+def test_spacing_table_width_of_merged_copper(tmp_path, case, expect):
+    """The spacing table by the width of each net's merged copper, as DRC decks apply it: a
+    wire beside its own pin is as wide as the two together."""
+    from shapely.geometry import box
+    x0 = 5.0 if case == "inside" else 5.85
+    a_pins = [("M1", (4.0, 5.0, 5.9, 7.0)), ("M1", (x0, 10.0, x0 + W, 10.2))]
+    other = (6.85, 5.0, 7.5, 7.0)
+    nets = {"A": a_pins}
+    boxes = [("A", "M1", (x0, 5.0, x0 + W, 10.2))]
+    obstacles = []
+    if case == "pin":
+        nets["B"] = [("M1", other), ("M1", (9.0, 5.0, 9.2, 5.2))]
+        boxes.append(("B", "M1", (7.5, 5.0, 9.2, 5.2)))
+    else:
+        obstacles = [Obstacle(box(*other), "M1", "obstacles[0]")]
+    d = table_design(nets, obstacles=obstacles)
+    a, b = both(d, layout(tmp_path / f"{case}.gds", d, boxes=boxes))
+    want = set() if expect is None else {(frozenset({"A", expect}), "M1")}
+    assert keys(a)["spacing"] == want, a.summary()
+    assert keys(b)["spacing"] == want, b.summary()
+    assert differences(a, b) == [], (a.summary(), b.summary())
+    for v in a.spacing + b.spacing:
+        assert v.required == 1.0 and abs(v.distance - 0.8) < 0.002
+
+
 # --------------------------------------------------------------------------- routed designs
 
 
