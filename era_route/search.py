@@ -56,7 +56,7 @@ class Path:
     length: float  # planar length in grid steps, recomputed from cells
     vias: int  # layer changes along the path
     cost: float  # length + vias * via_cost
-    expanded: int  # nodes taken off the open list
+    expanded: int  # nodes taken off the open list (by every run of a query whose entry pool was grown)
     algorithm: str
     status: str  # "found", "unreachable" or "limit"
 
@@ -379,6 +379,9 @@ class Searcher:
         suits) to `goal`. Unreachable goals give `found=False`. `cleanup=True` shortens the
         found path with `era_route.cleanup` (same end nodes, never costlier); the length,
         vias and cost are then the cleaned path's, `expanded` the search's alone.
+        `max_expansions` bounds, and `expanded` counts, the query's whole work: with ERA*/RA*
+        that includes a run that outgrew the entry pool (QUEUE_FULL), run again with a larger
+        one (the rerun may expand only what the aborted runs left of the limit).
 
         `algorithm="weighted"` / `"weighted-dijkstra"` take `costs` (a `MoveCosts`, default unit
         costs) and `penalty` (an integer array of the grid's shape, added on entering a
@@ -414,19 +417,28 @@ class Searcher:
         self._next_gen()
         head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
+        cap = int(max_expansions)
+        spent = 0  # expansions of the runs that outgrew the entry pool: work done all the same
         while True:
             status, expanded, _pushed = kernel(
                 self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
-                starts, goal_flat, int(max_expansions),
+                starts, goal_flat, cap,
                 self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
                 K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
             if status == K.RANGE:  # a key too large for integer buckets: the same query with float ones
                 kernel = K.SEARCH_FLOAT[alg]
             elif status == K.QUEUE_FULL:  # the queue outgrew the entry pool: grow it, run again
                 prv = self._grow_pool(head.shape[0])
+                spent += expanded  # counted in `expanded` and against max_expansions
+                if cap:
+                    cap = int(max_expansions) - spent
+                    if cap <= 0:  # the limit used up by the aborted runs (a cap of 0 means none)
+                        status, expanded = K.LIMIT, 0
+                        break
             else:
                 break
             self._next_gen()
+        expanded += spent
         if status != K.FOUND:
             return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
                              algorithm, "limit" if status == K.LIMIT else "unreachable")

@@ -166,18 +166,74 @@ def test_kernel_order_equals_plain_python(seed, alg):
             assert [tuple(x) for x in cells.tolist()] == [tuple(x) for x in rcells]
 
 
-def test_pool_that_starts_small_is_grown(monkeypatch):
-    """A pool of one chunk overflows on the first query; find grows it and reruns the query:
-    the same results as with the full pool."""
+def _pool_grid() -> np.ndarray:
     rng = np.random.default_rng(7)
     g = rng.random((70, 90)) < 0.15
     g[0, 0] = g[-1, -1] = g[35, 45] = False
+    return g
+
+
+def test_pool_that_starts_small_is_grown(monkeypatch):
+    """A pool of one chunk overflows on the first query; find grows it and reruns the query:
+    the same paths as with the full pool (`expanded` also counts the aborted runs: see
+    test_grown_pool_counts_the_aborted_runs)."""
+    g = _pool_grid()
     full = Searcher(g)
     monkeypatch.setattr(S, "POOL_START", 2 * K.CHUNK * K.ENTRY)
     small = Searcher(g)
     for alg in ("era", "ra"):
         for s, t in (((0, 0), (69, 89)), ((35, 45), (0, 0)), ((69, 89), (35, 45))):
             a, b = full.find(s, t, algorithm=alg), small.find(s, t, algorithm=alg)
-            assert (a.found, a.expanded, a.length) == (b.found, b.expanded, b.length)
+            assert (a.found, a.length) == (b.found, b.length)
+            assert b.expanded >= a.expanded
             np.testing.assert_array_equal(a.cells, b.cells)
     assert all(p.size > 2 * K.CHUNK * K.ENTRY for p in small._pools.values())
+
+
+@pytest.mark.parametrize("alg", ["era", "ra"])
+def test_grown_pool_counts_the_aborted_runs(monkeypatch, alg):
+    """The expansions of a run that ends QUEUE_FULL are work done: `find` reports them in
+    `expanded` and counts them against `max_expansions` (the rerun gets what is left), so a
+    caller's work limit (the router's `work_left`) is never overrun. The kernel runs are
+    recorded by wrapping the kernel."""
+    g = _pool_grid()
+    s, t = (0, 0), (69, 89)
+    ref = Searcher(g).find(s, t, algorithm=alg)
+    assert ref.found and ref.expanded > 100
+    kernel = K.SEARCH[S.ALGORITHMS[alg]]
+    runs = []  # (status, expanded, max_expansions) of each kernel run
+
+    def recorded(*args):
+        out = kernel(*args)
+        runs.append((int(out[0]), int(out[1]), int(args[7])))
+        return out
+
+    monkeypatch.setitem(K.SEARCH, S.ALGORITHMS[alg], recorded)
+    monkeypatch.setattr(S, "POOL_START", 2 * K.CHUNK * K.ENTRY)
+
+    # no limit: the same path, and every run's expansions counted
+    got = Searcher(g).find(s, t, algorithm=alg)
+    aborted = [e for st, e, _ in runs[:-1]]
+    assert len(runs) >= 2 and all(st == K.QUEUE_FULL for st, _, _ in runs[:-1]) and sum(aborted) > 0
+    assert runs[-1][:2] == (K.FOUND, ref.expanded)
+    assert got.expanded == ref.expanded + sum(aborted)
+    np.testing.assert_array_equal(got.cells, ref.cells)
+    assert got.cost == ref.cost
+
+    # a limit below the query's work: all runs together stop at the kernel's cap + 1
+    cap = sum(aborted) + ref.expanded // 2
+    runs.clear()
+    lim = Searcher(g).find(s, t, algorithm=alg, max_expansions=cap)
+    assert lim.status == "limit" and not lim.found
+    assert lim.expanded == sum(e for _, e, _ in runs) == cap + 1
+    left = cap
+    for st, e, m in runs:  # each run may expand only what the runs before it left
+        assert m == left
+        left -= e
+
+    # a limit that the aborted runs use up exactly: no run with the kernel's "0 = no limit"
+    cap = sum(aborted)
+    runs.clear()
+    lim = Searcher(g).find(s, t, algorithm=alg, max_expansions=cap)
+    assert lim.status == "limit" and lim.expanded == cap
+    assert [st for st, _, _ in runs] == [K.QUEUE_FULL] * len(aborted) and all(m > 0 for _, _, m in runs)
