@@ -211,11 +211,52 @@ def _div(t, inv):
 
 
 @njit(**INLINE)
+def _cell(node, has_v, SL, SR, inv_sl, inv_sr):
+    """(layer, row, col) of the padded flat index `node` (SL nodes a layer, SR a row; inv_sl,
+    inv_sr their reciprocals); without has_v (one layer) the layer is 0 and not divided out."""
+    layer = 0
+    t = node
+    if has_v:
+        layer = _div(node, inv_sl)
+        t = node - layer * SL
+    r = _div(t, inv_sr)
+    return layer, r, t - r * SR
+
+
+@njit(**INLINE)
+def _step(layer, r, c, k):
+    """(layer, row, col) after move k from (layer, r, c): planar moves 0..7 by DR, DC, 8 up a
+    layer, 9 down. (Written with one return: so the kernels compile to the instructions of
+    these lines written out; with two, ERA*'s differed and RA* with a separate layer test ran
+    4 % slower.)"""
+    ly = layer
+    if k < 8:
+        rr = r + DR[_ix(k)]
+        cc = c + DC[_ix(k)]
+    else:
+        rr = r
+        cc = c
+        ly = layer + 1 if k == 8 else layer - 1
+    return ly, rr, cc
+
+
+@njit(**INLINE)
+def _offsets(SR, SL):
+    """The flat index offsets of moves 0..9 (8 planar by DR, DC; up, down a layer) on a grid
+    of SR nodes a row and SL a layer."""
+    delta = np.empty(10, dtype=np.int64)
+    for k in range(8):
+        delta[k] = DR[k] * SR + DC[k]
+    delta[8] = SL
+    delta[9] = -SL
+    return delta
+
+
+@njit(**INLINE)
 def _octile_key(node, p, q, v, via_cost, gr, gc, SL, SR, inv_sl, inv_sr):
     """g + h(node) for g = (p, q, v): the RA*/A* key."""
-    t = node - _div(node, inv_sl) * SL
-    r = _div(t, inv_sr)
-    a = abs(gc - (t - r * SR))
+    _layer, r, c = _cell(node, True, SL, SR, inv_sl, inv_sr)
+    a = abs(gc - c)
     b = abs(gr - r)
     lo = min(a, b)
     return _key(p + (max(a, b) - lo), q + lo, v, via_cost)
@@ -441,14 +482,8 @@ def _make_search(alg: int, ib: bool):
         incp = inc_p.reshape(-1)
         incq = inc_q.reshape(-1)
 
-        delta = np.empty(10, dtype=np.int64)
-        for k in range(8):
-            delta[k] = DR[k] * SR + DC[k]
-        delta[8] = SL
-        delta[9] = -SL
-        goal_t = goal - _div(goal, inv_sl) * SL
-        gr = _div(goal_t, inv_sr)
-        gc = goal_t - gr * SR
+        delta = _offsets(SR, SL)
+        _gl, gr, gc = _cell(goal, True, SL, SR, inv_sl, inv_sr)
 
         # buckets left non-empty by the last query (it stopped at the goal): empty them. Only
         # groups with nodes are touched, so this costs O(buckets / 64), not O(buckets)
@@ -478,9 +513,8 @@ def _make_search(alg: int, ib: bool):
             if (mark[s] >> MARK_SHIFT) == gen:
                 continue
             mark[s] = mark0  # pred = -1
-            t = s - _div(s, inv_sl) * SL
-            r = _div(t, inv_sr)
-            a = abs(gc - (t - r * SR))
+            _ly, r, c = _cell(s, True, SL, SR, inv_sl, inv_sr)
+            a = abs(gc - c)
             b = abs(gr - r)
             lo = min(a, b)
             hp = max(a, b) - lo
@@ -554,10 +588,7 @@ def _make_search(alg: int, ib: bool):
                           era, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                 else:
                     s = ustart[next_start]
-                    ly = _div(s, inv_sl)
-                    t = s - ly * SL
-                    r = _div(t, inv_sr)
-                    c = t - r * SR
+                    ly, r, c = _cell(s, True, SL, SR, inv_sl, inv_sr)
                     if not _cpush(s, up[next_start] if era else 0, uq[next_start] if era else 0, 0,
                                   ly, r, c, _era_code(gc - c, gr - r) if era else 0,
                                   sk, b & mask, pool, head, tail, tkey, gmask,
@@ -617,19 +648,15 @@ def _make_search(alg: int, ib: bool):
                 return LIMIT, expanded, pushed
 
             if astar:
-                layer = 0
-                t = node
-                if has_v:
-                    layer = _div(node, inv_sl)
-                    t = node - layer * SL
-                r = _div(t, inv_sr)
-                c = t - r * SR
+                layer, r, c = _cell(node, has_v, SL, SR, inv_sl, inv_sr)
                 np_ = recf[_ix(node * REC_FIELDS + F_P)]
                 nq = recf[_ix(node * REC_FIELDS + F_Q)]
                 nv = recf[_ix(node * REC_FIELDS + F_V)]
                 code = 0
 
-            # the moves that lead to free cells, as bits 0..9
+            # the moves that lead to free cells, as bits 0..9 (written out here and in
+            # weighted_search: as an inlined helper its array arguments brought reference
+            # counting into the hot loop, ERA*/RA* ~10 % slower per query)
             moves = 0
             for k in range(8):
                 moves |= (1 - np.int64(blocked[_ix(node + delta[k])])) << k
@@ -692,12 +719,7 @@ def _make_search(alg: int, ib: bool):
                         okey = _key_of(n, False, rec, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                         _unlink(n, okey, rec, head, tail, tkey, gmask, prv, mask, via_cost, gr, gc, SL, SR, inv_sl, inv_sr)
                         qsize -= 1
-                    if k < 8:
-                        rr = r + DR[_ix(k)]
-                        cc = c + DC[_ix(k)]
-                    else:
-                        rr = r
-                        cc = c
+                    _ly2, rr, cc = _step(layer, r, c, k)
                     a = abs(gc - cc)
                     bb = abs(gr - rr)
                     lo = min(a, bb)
@@ -726,14 +748,7 @@ def _make_search(alg: int, ib: bool):
                 if not astar:
                     # the entry of n: its counters, cell and feature code (computed here, off
                     # the path from one pop to the next)
-                    ly2 = layer
-                    if k < 8:
-                        rr = r + DR[_ix(k)]
-                        cc = c + DC[_ix(k)]
-                    else:
-                        rr = r
-                        cc = c
-                        ly2 = layer + 1 if k == 8 else layer - 1
+                    ly2, rr, cc = _step(layer, r, c, k)
                     code2 = _era_code(gc - cc, gr - rr) if era else 0
                     # append to the bucket's last chunk (a new chunk when that one is full);
                     # keys that differ go through _cpush
@@ -936,6 +951,8 @@ def weighted_search(blocked, forbidden, shape, corner_cutting, via_cost, starts,
     mark0 = np.int32(gen << MARK_SHIFT)
     recf = rec.reshape(-1)
 
+    # `_offsets` of both grids in one loop (as two `_offsets` calls, the compiled kernel
+    # differed beyond this: median 1.005x per query against 0.997x for this loop, interleaved)
     delta = np.empty(10, dtype=np.int64)
     udelta = np.empty(10, dtype=np.int64)  # the same moves in the unpadded penalty array
     for k in range(8):
@@ -958,9 +975,7 @@ def weighted_search(blocked, forbidden, shape, corner_cutting, via_cost, starts,
         recf[_ix(s * REC_FIELDS + F_P)] = 0
         recf[_ix(s * REC_FIELDS + F_Q)] = 0
         recf[_ix(s * REC_FIELDS + F_V)] = 0
-        t = s - _div(s, inv_sl) * SL
-        r = _div(t, inv_sr)
-        c = t - r * SR
+        _ly, r, c = _cell(s, True, SL, SR, inv_sl, inv_sr)
         dy = max(gr0 - r, r - gr1, 0)
         dx = max(gc0 - c, c - gc1, 0)
         lo = min(dx, dy)
@@ -1028,13 +1043,7 @@ def weighted_search(blocked, forbidden, shape, corner_cutting, via_cost, starts,
         if max_expansions > 0 and expanded > max_expansions:
             return LIMIT, expanded, pushed, -1
 
-        layer = 0
-        t = node
-        if has_v:
-            layer = _div(node, inv_sl)
-            t = node - layer * SL
-        r = _div(t, inv_sr)
-        c = t - r * SR
+        layer, r, c = _cell(node, has_v, SL, SR, inv_sl, inv_sr)
         un = layer * UL + (r - 1) * UC + (c - 1)  # the node in the unpadded penalty array
         na = recf[_ix(node * REC_FIELDS + F_P)]
         nb = recf[_ix(node * REC_FIELDS + F_Q)]
@@ -1066,12 +1075,8 @@ def weighted_search(blocked, forbidden, shape, corner_cutting, via_cost, starts,
             a2 = na + inc_a[_ix(base + k)]
             b2 = nb + inc_b[_ix(base + k)]
             v2 = nv
-            if k < 8:
-                rr = r + DR[_ix(k)]
-                cc = c + DC[_ix(k)]
-            else:
-                rr = r
-                cc = c
+            _ly2, rr, cc = _step(layer, r, c, k)
+            if k >= 8:
                 v2 += 1
             if has_pen:
                 pen = penalty[_ix(un + udelta[_ix(k)])]
