@@ -832,10 +832,13 @@ def breakdown(maps, repeat=3, before=None):
 def load_kernels_at(rev: str):
     """era_route/kernels.py (and tables.py) of git revision `rev`, imported as a package of
     its own from a temporary folder (read with `git show`: nothing is downloaded)."""
+    import atexit
     import importlib
+    import shutil
     import subprocess
     import tempfile
     root = Path(tempfile.mkdtemp(prefix="era_kernels_"))
+    atexit.register(shutil.rmtree, root, True)  # the folder (and numba's cache in it) goes at exit
     pkg = root / "era_kernels_before"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
