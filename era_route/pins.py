@@ -9,7 +9,6 @@ which the router then blocks for every other net.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -752,96 +751,3 @@ def _by_net(net: np.ndarray, values: np.ndarray):
     cut = np.nonzero(np.diff(net))[0] + 1
     for part_net, part in zip(net[np.concatenate([[0], cut])].tolist(), np.split(values, cut)):
         yield part_net, part
-
-
-# a wire beside its own pin: copper this much narrower than a table row's width already
-# counts as that wide (the checker's tolerance, and 1 nm more)
-MERGE_TOL = 0.002
-
-
-def _opening(geoms, h: float):
-    """The part of each geometry at least 2 h wide (shrunk by h, grown back, mitred)."""
-    shrunk = shapely.buffer(geoms, -h, join_style="mitre", mitre_limit=1.42)
-    return shapely.intersection(shapely.buffer(shrunk, h, join_style="mitre", mitre_limit=1.42), geoms)
-
-
-def merge_forbids(design: Design, grid: GridGeometry, site: PinSite, cache: dict | None = None) -> np.ndarray:
-    """(layer, row, col, move) of the planar moves near a pin's shapes that the pin's own
-    net may not take: on a layer whose spacing table asks more than the layer's spacing
-    from a width w on, a wire running on beside the pin (two moves through a node, with
-    square ends: more than the GDS's round ones) would merge with a pin narrower than w into
-    copper w wide, which then needs the table's spacing from every other net's copper (the
-    checkers take the width of each net's merged copper, `check._merged_wide`). Both moves
-    of such a run, each from both of its ends. `cache`: results by the pin's shapes relative
-    to the grid (cells placed on the same grid phase have the same), shared across pins."""
-    tech = Tech.of(design)
-    shapes: dict[int, list] = {}
-    for gm, centreline, lay in site_copper(design, site):
-        if not centreline:
-            shapes.setdefault(lay, []).append(gm)
-    out = []
-    L, R, C = grid.shape
-    p = grid.pitch
-    for lay, geoms in sorted(shapes.items()):
-        lt = tech.layers[lay]
-        t = lt.table
-        if t is None:
-            continue
-        rows = [wi for wi, row in zip(t.widths, t.spacings) if wi > 0 and max(row) > lt.spacing]
-        if not rows:
-            continue
-        h = min(rows) / 2.0 - MERGE_TOL
-        pin = shapely.union_all(geoms)
-        x0, y0, x1, y1 = pin.bounds
-        if min(x1 - x0, y1 - y0) + 2 * (p + lt.width) < 2 * h:
-            continue  # no run reaches that far beside the pin (a table for wide straps only)
-        m = lt.width / 2.0 + p  # a run's copper reaches this far from its middle node
-        r0 = int(math.floor((y0 - m - grid.origin[1]) / p))
-        c0 = int(math.floor((x0 - m - grid.origin[0]) / p))
-        ox, oy = grid.xy(r0, c0)
-        key = (lay, round(p, 9), round(lt.width, 9), round(h, 9),
-               tuple(sorted(tuple(round(v, 6) for v in (g.bounds[0] - ox, g.bounds[1] - oy, g.bounds[2] - ox,
-                                                        g.bounds[3] - oy)) for g in geoms)))
-        rel = None if cache is None else cache.get(key)
-        if rel is None:
-            rel = _merge_runs(pin, float(ox), float(oy), p, lt.width, h, x1 + m, y1 + m)
-            if cache is not None:
-                cache[key] = rel
-        for dr0, dc0, move in rel:
-            a, b = r0 + dr0, c0 + dc0
-            if 0 <= a < R and 0 <= b < C:
-                out.append((lay, a, b, move))
-    return np.array(sorted(set(out)), dtype=np.int64).reshape(-1, 4)
-
-
-def _merge_runs(pin, ox: float, oy: float, p: float, width: float, h: float, xmax: float, ymax: float):
-    """(row, col, move) relative to the node at (ox, oy) of the moves `merge_forbids`
-    forbids beside `pin`, for the runs through the nodes up to (xmax, ymax). Copper is
-    wide where a square of side 2 h fits in it: its erosion by h (mitred) is not empty. A
-    square in the pin and the run that neither holds alone meets their overlap (it is
-    connected), so each union is cut to the overlap's box grown by 2 h first."""
-    core = shapely.buffer(pin, -h, join_style="mitre", mitre_limit=1.42)  # where the pin alone is wide
-    nr = int(math.floor((ymax - oy) / p)) + 1
-    nc = int(math.floor((xmax - ox) / p)) + 1
-    rr, cc = (a.ravel() for a in np.mgrid[0:nr, 0:nc])
-    xs, ys = ox + cc * p, oy + rr * p
-    out = []
-    for k in range(4):  # E, NE, N, NW: a run along the axis, and the opposite move
-        dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
-        ends = np.stack([np.column_stack([xs - dc * p, ys - dr * p]), np.column_stack([xs + dc * p, ys + dr * p])],
-                        axis=1)
-        copper = shapely.buffer(shapely.linestrings(ends), width / 2.0, cap_style="square", join_style="mitre")
-        touch = np.flatnonzero(shapely.intersects(copper, pin))
-        if not len(touch):
-            continue
-        run = copper[touch]
-        b = shapely.bounds(shapely.intersection(run, pin))
-        near = shapely.box(b[:, 0] - 2 * h, b[:, 1] - 2 * h, b[:, 2] + 2 * h, b[:, 3] + 2 * h)
-        union = shapely.intersection(shapely.union(run, pin), near)
-        eroded = shapely.buffer(union, -h, join_style="mitre", mitre_limit=1.42)
-        if not core.is_empty:
-            eroded = shapely.difference(eroded, core)
-        for j in touch[~shapely.is_empty(eroded) & (shapely.area(eroded) > 1e-12)]:
-            r, c = int(rr[j]), int(cc[j])
-            out += [(r, c, k), (r, c, k + 4), (r + dr, c + dc, k + 4), (r - dr, c - dc, k)]
-    return out

@@ -46,8 +46,8 @@ from .floodk import escaping
 from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
 from .minarea import min_area_stubs, short_vias
-from .pins import (PinSite, StubClearance, access_cut_sites, access_via, merge_forbids, pin_reservation,
-                   pin_reservations, pin_site)
+from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
+                   pin_site)
 from .raster import Stencils, rasterise
 from .tech import Tech, check_vias
 from . import diagnose
@@ -349,9 +349,6 @@ class Router:
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
-        self._net_index = {id(net): k for k, net in enumerate(design.nets)}
-        self._merge_forb: dict[int, np.ndarray] = {}  # net -> `_merge_forbids`
-        self._merge_cache: dict = {}  # `pins.merge_forbids` by pin shapes relative to the grid
         # rip-up's limits (era_route.ripup, `limits`): the nodes every search may still expand
         # (None: no limit), and the windows a search may take (None: all, then the whole grid)
         self.work_left: int | None = None
@@ -614,16 +611,6 @@ class Router:
         ok = reach[nodes[:, 0], nodes[:, 1] - r0, nodes[:, 2] - c0]
         return nodes[ok] if ok.any() else nodes
 
-    def _merge_forbids(self, net: Net) -> np.ndarray:
-        """(layer, row, col, move) the net may not take beside its own pins
-        (`pins.merge_forbids`), computed at the net's first route."""
-        i = self._net_index[id(net)]
-        got = self._merge_forb.get(i)
-        if got is None:
-            parts = [merge_forbids(self.design, self.grid, site, self._merge_cache) for site in self.sites[i]]
-            got = self._merge_forb[i] = np.concatenate(parts) if parts else np.zeros((0, 4), dtype=np.int64)
-        return got
-
     def _route_tree(self, net: Net, sites: list[PinSite]):
         """(paths, expanded, reason or None): net's tree and the stubs that bring its pieces up
         to their layer's minimum area. A piece no stub can grow (a via stack walled in by
@@ -670,11 +657,6 @@ class Router:
         saved: list = []  # the searcher's via bits this net's own cut spacing changed
         try:
             self._own_cuts(searcher, sites, None, saved)
-            own = self._merge_forbids(net)
-            if len(own):  # runs beside the net's own pins that would make wide copper
-                ix = (own[:, 0], own[:, 1], own[:, 2])
-                saved.append((ix, searcher.forbidden[ix].copy()))
-                np.bitwise_or.at(searcher.forbidden, ix, (1 << own[:, 3]).astype(np.uint16))
             if no_vias is not None and len(no_vias):
                 _forbid_vias(searcher, no_vias[:, 0], no_vias[:, 1], no_vias[:, 2], saved)
             return self._grow(net, sites, searcher, entries, wires, retry, saved, no_vias)
