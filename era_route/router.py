@@ -39,7 +39,7 @@ from typing import Callable
 
 import numpy as np
 
-from .grid import DIRS, DOWN, UP, GridGeometry
+from .grid import DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import reach as halo_reach
 from .floodk import escaping
