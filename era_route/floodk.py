@@ -1,7 +1,7 @@
 """Numba flood fill of a window's free space (not user API): which nodes of a window a wire
 can leave it from, for `Router._escaping`.
 
-Imports numpy and numba only.
+Imports numpy, numba and the move table of `era_route.grid`.
 """
 
 from __future__ import annotations
@@ -9,12 +9,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import grid
+
 NUMBA_OPTS = dict(cache=True, nogil=True)
-# the planar moves of era_route.grid.DIRS and the via move bits, as literals of this module:
-# numba freezes globals into its on-disk cache, which is refreshed when this file changes
-_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+_DR = np.ascontiguousarray(grid.DIRS[:, 0])
+_DC = np.ascontiguousarray(grid.DIRS[:, 1])
+# the via move bits as literals of this module (as in halo.py): numba freezes globals into
+# its on-disk cache, which is refreshed when this file changes, not when grid.py does
 UP, DOWN = 8, 9
+assert (UP, DOWN) == (grid.UP, grid.DOWN)
 
 
 @njit(**NUMBA_OPTS)

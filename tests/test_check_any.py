@@ -274,32 +274,26 @@ def test_a_wire_ending_on_a_pin_edge_joins_the_pin_for_minimum_area(tmp_path):
                     Pin(rect=(150.2, 85.0, 150.4, 85.2), layer="M2", path="a.p1")), path="a")
     d = Design("edge", "um", (140.0, 80.0, 160.0, 90.0), GridSpec(0.095, (140.0, 80.0)), Rules(0.06, 0.06, 1.0),
                layers, (via,), (), (net,))
-    ly = db.Layout()
-    ly.dbu = 0.001
-    top = ly.create_cell("edge")
-    m1, m2, cut = ly.layer(1, 0), ly.layer(2, 0), ly.layer(3, 0)
 
-    def put(li, shape):
-        top.shapes(li).insert(shape).set_property(1, "a")
+    def layout(name: str, x0: float):
+        """The M1 wire from x0 to the via at 150.295, the via, and M2 up to the other pin."""
+        ly = db.Layout()
+        ly.dbu = 0.001
+        top = ly.create_cell("edge")
+        m1, m2, cut = ly.layer(1, 0), ly.layer(2, 0), ly.layer(3, 0)
+        for li, shape in ((m1, db.DPath([db.DPoint(x0, 83.125), db.DPoint(150.295, 83.125)], 0.06, 0.0, 0.0)),
+                          (m1, db.DBox(150.23, 83.09, 150.36, 83.16)), (cut, db.DBox(150.26, 83.09, 150.33, 83.16)),
+                          (m2, db.DBox(150.26, 83.06, 150.33, 83.19)),
+                          (m2, db.DPath([db.DPoint(150.295, 83.125), db.DPoint(150.295, 85.1)], 0.07, 0.0, 0.0))):
+            top.shapes(li).insert(shape).set_property(1, "a")
+        ly.write(str(tmp_path / name))
+        return tmp_path / name
 
-    put(m1, db.DPath([db.DPoint(150.2, 83.125), db.DPoint(150.295, 83.125)], 0.06, 0.0, 0.0))
-    put(m1, db.DBox(150.23, 83.09, 150.36, 83.16))
-    put(cut, db.DBox(150.26, 83.09, 150.33, 83.16))
-    put(m2, db.DBox(150.26, 83.06, 150.33, 83.19))
-    put(m2, db.DPath([db.DPoint(150.295, 83.125), db.DPoint(150.295, 85.1)], 0.07, 0.0, 0.0))
-    ly.write(str(tmp_path / "edge.gds"))
-    assert 150200 * ly.dbu != 150.2  # the float the layout reads back is not the design's
-    rep = check_gds(d, tmp_path / "edge.gds")
+    assert 150200 * 0.001 != 150.2  # the float the layout reads back is not the design's
+    rep = check_gds(d, layout("edge.gds", 150.2))
     assert rep.ok, rep.summary()
     # the same wire a little short of the pin is a piece of its own, below the area
-    top.clear()
-    put(m1, db.DPath([db.DPoint(150.21, 83.125), db.DPoint(150.295, 83.125)], 0.06, 0.0, 0.0))
-    put(m1, db.DBox(150.23, 83.09, 150.36, 83.16))
-    put(cut, db.DBox(150.26, 83.09, 150.33, 83.16))
-    put(m2, db.DBox(150.26, 83.06, 150.33, 83.19))
-    put(m2, db.DPath([db.DPoint(150.295, 83.125), db.DPoint(150.295, 85.1)], 0.07, 0.0, 0.0))
-    ly.write(str(tmp_path / "gap.gds"))
-    rep = check_gds(d, tmp_path / "gap.gds")
+    rep = check_gds(d, layout("gap.gds", 150.21))
     assert [(v.net, v.layer) for v in rep.min_area] == [("a", "M1")], rep.summary()
 
 
