@@ -379,9 +379,12 @@ class Searcher:
         suits) to `goal`. Unreachable goals give `found=False`. `cleanup=True` shortens the
         found path with `era_route.cleanup` (same end nodes, never costlier); the length,
         vias and cost are then the cleaned path's, `expanded` the search's alone.
-        `max_expansions` bounds, and `expanded` counts, the query's whole work: with ERA*/RA*
-        that includes a run that outgrew the entry pool (QUEUE_FULL), run again with a larger
-        one (the rerun may expand only what the aborted runs left of the limit).
+        `max_expansions` bounds, and `expanded` counts, the query's whole work, including a
+        run that was aborted and run again: with ERA*/RA*, one that outgrew the entry pool
+        (QUEUE_FULL: again with a larger one) or whose keys outgrew the integer buckets
+        (RANGE: again with float ones); with the weighted search, one that outgrew its heap
+        (HEAP_FULL: again with one twice the size). A rerun may expand only what the aborted
+        runs left of the limit.
 
         `algorithm="weighted"` / `"weighted-dijkstra"` take `costs` (a `MoveCosts`, default unit
         costs) and `penalty` (an integer array of the grid's shape, added on entering a
@@ -429,14 +432,14 @@ class Searcher:
                 kernel = K.SEARCH_FLOAT[alg]
             elif status == K.QUEUE_FULL:  # the queue outgrew the entry pool: grow it, run again
                 prv = self._grow_pool(head.shape[0])
-                spent += expanded  # counted in `expanded` and against max_expansions
-                if cap:
-                    cap = int(max_expansions) - spent
-                    if cap <= 0:  # the limit used up by the aborted runs (a cap of 0 means none)
-                        status, expanded = K.LIMIT, 0
-                        break
             else:
                 break
+            spent += expanded  # the aborted run's work: counted in `expanded` and against max_expansions
+            if cap:
+                cap = int(max_expansions) - spent
+                if cap <= 0:  # the limit used up by the aborted runs (a cap of 0 means none)
+                    status, expanded = K.LIMIT, 0
+                    break
             self._next_gen()
         expanded += spent
         if status != K.FOUND:
@@ -526,17 +529,26 @@ class Searcher:
             raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
         pen = self._no_penalty if penalty is None else self._penalty_flat(penalty)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
+        cap = int(max_expansions)
+        spent = 0  # expansions of the runs that outgrew the heap: work done all the same
         while True:
             self._next_gen()
             hkey, hval = self._heap
             status, expanded, _pushed, node = K.weighted_search(
                 self._flat_blocked, forb, self.padded_shape, self.corner_cutting, via_cost, starts, goals, gbox,
-                hmul, inc_a, inc_b, ban, pen, penalty is not None, int(max_expansions),
+                hmul, inc_a, inc_b, ban, pen, penalty is not None, cap,
                 self._gen, self._mark, self._rec, hkey, hval, K.LOW_BIT)
             if status != K.HEAP_FULL:
                 break
             n = 2 * len(hkey)  # the open list outgrew the heap: double it, run the query again
             self._heap = (np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int64))
+            spent += expanded  # counted in `expanded` and against max_expansions
+            if cap:
+                cap = int(max_expansions) - spent
+                if cap <= 0:  # the limit used up by the aborted runs (a cap of 0 means none)
+                    status, expanded = K.LIMIT, 0
+                    break
+        expanded += spent
         if status == K.BAD_PENALTY:
             cell = self._unpadded(node)
             raise SearchError(f"penalty must be >= 0, got {int(pen[self._unpadded_flat(node)])} at cell {cell}")

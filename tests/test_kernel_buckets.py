@@ -156,13 +156,42 @@ def test_range_falls_back_to_float_buckets(start_col):
     fg = int(srch.flat_index(np.array([[0, 0, width - 1]]))[0])
     for alg, name in ((K.ALG_ERA, "era"), (K.ALG_RA, "ra")):
         bi, prv = _buckets(srch, alg)
-        assert _run(K.SEARCH[alg], srch, bi, prv, fs, fg)[0] == K.RANGE
+        aborted = _run(K.SEARCH[alg], srch, bi, prv, fs, fg)
+        assert aborted[0] == K.RANGE
         bf, _ = _buckets(srch, alg)
         ref = _run(K.SEARCH_FLOAT[alg], srch, bf, prv, fs, fg)
         p = srch.find((0, start_col), (0, width - 1), algorithm=name)
         assert p.found and p.length == width - 1 - start_col
-        assert p.expanded == ref[1]
+        assert p.expanded == ref[1] + aborted[1]
         np.testing.assert_array_equal(p.cells[:, 1], np.arange(start_col, width))
+
+
+def test_range_after_expansions_counts_the_aborted_run():
+    """A wall 5 cells right of the start: the search first takes the cells before it, then
+    goes left, each step 2 more in P, until a key passes IKEY_LIMIT after ~500 expansions.
+    `find` reruns with float buckets and counts the aborted run's expansions as well, in
+    `expanded` and against `max_expansions`."""
+    width = K.IKEY_LIMIT + 4
+    g = np.zeros((1, width), dtype=bool)
+    start = 1000
+    g[0, start + 5] = True
+    srch = Searcher(g)
+    fs = srch.flat_index(np.array([[0, 0, start]]))
+    fg = int(srch.flat_index(np.array([[0, 0, width - 1]]))[0])
+    for alg, name in ((K.ALG_ERA, "era"), (K.ALG_RA, "ra")):
+        bi, prv = _buckets(srch, alg)
+        aborted = _run(K.SEARCH[alg], srch, bi, prv, fs, fg)
+        assert aborted[0] == K.RANGE and 400 < aborted[1] < 600
+        bf, _ = _buckets(srch, alg)
+        ref = _run(K.SEARCH_FLOAT[alg], srch, bf, prv, fs, fg)
+        assert ref[0] == K.NOT_FOUND and ref[1] == start + 5
+        p = srch.find((0, start), (0, width - 1), algorithm=name)
+        assert not p.found and p.status == "unreachable"
+        assert p.expanded == ref[1] + aborted[1]
+        cap = aborted[1] + 100  # the rerun may expand only the 100 left
+        lim = srch.find((0, start), (0, width - 1), algorithm=name, max_expansions=cap)
+        assert lim.status == "limit" and lim.expanded == cap + 1
+        assert srch.find((0, start), (0, width - 1), algorithm=name, max_expansions=aborted[1]).status == "limit"
 
 
 # --- MovingAI ---------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from era_route import kernels as K
 from era_route.errors import SearchError
 from era_route.search import MoveCosts, Searcher, find_path
 from reference import dijkstra, weighted_dijkstra
@@ -224,18 +225,64 @@ def test_limit_and_unreachable():
     assert s.find((1, 0), (1, 19), algorithm="weighted-dijkstra").found
 
 
-def test_heap_growth_gives_the_same_result():
+def _heap_case():
     rng = np.random.default_rng(3)
     g = rng.random((2, 30, 30)) < 0.2
     g[:, 0, 0] = g[:, 29, 29] = False
     pen = rng.integers(0, 5, size=g.shape).astype(np.int32)
-    costs = MoveCosts(((1, 2, 3), (2, 1, 1)), via=(3,))
-    big = Searcher(g).find((0, 0, 0), (1, 29, 29), algorithm="weighted-dijkstra", costs=costs, penalty=pen)
+    return g, pen, MoveCosts(((1, 2, 3), (2, 1, 1)), via=(3,))
+
+
+def _tiny_heap(g) -> Searcher:
     s = Searcher(g)
     s._heap = tuple(a[:2].copy() for a in s._heap)  # a tiny heap: the query must grow it
+    return s
+
+
+def _recorded(monkeypatch) -> list:
+    """(status, expanded, max_expansions) of each weighted kernel run from now on."""
+    kernel = K.weighted_search
+    runs = []
+
+    def recorded(*args):
+        out = kernel(*args)
+        runs.append((int(out[0]), int(out[1]), int(args[14])))
+        return out
+
+    monkeypatch.setattr(K, "weighted_search", recorded)
+    return runs
+
+
+def test_heap_growth_gives_the_same_result(monkeypatch):
+    """The same path and cost with a heap grown from two entries; `expanded` is the last
+    run's plus the aborted runs' (work done all the same)."""
+    g, pen, costs = _heap_case()
+    big = Searcher(g).find((0, 0, 0), (1, 29, 29), algorithm="weighted-dijkstra", costs=costs, penalty=pen)
+    s = _tiny_heap(g)
+    runs = _recorded(monkeypatch)
     small = s.find((0, 0, 0), (1, 29, 29), algorithm="weighted-dijkstra", costs=costs, penalty=pen)
     assert len(s._heap[0]) > 2
-    assert np.array_equal(big.cells, small.cells) and big.expanded == small.expanded and big.cost == small.cost
+    assert len(runs) >= 2 and all(st == K.HEAP_FULL for st, _, _ in runs[:-1])
+    assert runs[-1][:2] == (K.FOUND, big.expanded)
+    assert small.expanded == big.expanded + sum(e for _, e, _ in runs[:-1]) > big.expanded
+    assert np.array_equal(big.cells, small.cells) and big.cost == small.cost
+
+
+def test_heap_growth_counts_against_the_limit(monkeypatch):
+    """A limit below the query's work: all runs together stop at the kernel's cap + 1, each
+    rerun allowed only what the runs before it left."""
+    g, pen, costs = _heap_case()
+    whole = _tiny_heap(g).find((0, 0, 0), (1, 29, 29), algorithm="weighted-dijkstra", costs=costs, penalty=pen)
+    runs = _recorded(monkeypatch)
+    cap = whole.expanded // 2
+    lim = _tiny_heap(g).find((0, 0, 0), (1, 29, 29), algorithm="weighted-dijkstra", costs=costs, penalty=pen,
+                             max_expansions=cap)
+    assert lim.status == "limit" and not lim.found
+    assert len(runs) >= 2 and lim.expanded == sum(e for _, e, _ in runs) == cap + 1
+    left = cap
+    for st, e, m in runs:
+        assert m == left
+        left -= e
 
 
 def test_exact_costs_on_long_paths():
