@@ -80,7 +80,7 @@ from shapely.geometry.base import BaseGeometry
 
 from .errors import CheckError
 from .model import Design
-from .tech import Tech, ViaTech
+from .tech import Tech, ViaTech, wide_part
 
 TOL = 0.001  # um: GDS database unit; spacing may be short by this much
 TOUCH = 1e-6  # um: copper closer than this touches (connects, or shorts)
@@ -387,18 +387,8 @@ def _geom_width(geom: BaseGeometry) -> float:
 
 
 def _wide_part(geoms: np.ndarray, w: float) -> np.ndarray:
-    """The part of each polygon that is at least `w` wide (less TOL each side): where a
-    rectangle with shorter side `w` fits inside it, found by an opening (shrunk by ``w / 2``,
-    grown back, edges offset with mitred corners up to right angles). For a rectangle it is
-    all of it or nothing; for an L of thin arms with a wide foot, the foot. Empty geometries
-    where nothing is that wide."""
-    h = w / 2.0 - TOL
-    shrunk = shapely.buffer(geoms, -h, join_style="mitre", mitre_limit=_MITRE)
-    grown = shapely.buffer(shrunk, h, join_style="mitre", mitre_limit=_MITRE)
-    return shapely.intersection(grown, geoms)
-
-
-_MITRE = 1.42  # corners turning by up to 90 degrees stay sharp in `_wide_part` (sqrt 2 = 1.414)
+    """`tech.wide_part` at the checker's tolerance."""
+    return wide_part(geoms, w, TOL)
 
 
 # --------------------------------------------------------------------------- copper items

@@ -39,12 +39,13 @@ from typing import Callable
 
 import numpy as np
 
-from .grid import DOWN, UP, GridGeometry
+from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Net
 from .halo import reach as halo_reach
 from .floodk import escaping
 from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
+from .merged import SetupCopper, too_wide
 from .minarea import min_area_stubs, short_vias
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
                    pin_site)
@@ -77,7 +78,7 @@ POCKET = 1024  # nodes: a pin whose free space beyond it ends within this is wal
 ACCESS_ROUNDS = 3  # rounds of access vias: a round's vias may wall in the pins beside them
 ACCESS_NEAR = 4  # halo reaches (`halo.reach`) around a new access via where pins are looked at again
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
-MIN_AREA_RETRIES = 3  # trees grown again without the vias of pieces below their minimum area
+RULE_RETRIES = 3  # trees grown again without what broke minimum area or merged-width spacing
 SQRT2 = math.sqrt(2.0)
 
 
@@ -179,6 +180,31 @@ def _forbid_vias(searcher: Searcher, js, rr, cc, saved: list) -> None:
     js, rr, cc = (np.asarray(a, dtype=np.int64) for a in (js, rr, cc))
     for lay, bit in ((js, _UP_BIT), (js + 1, _DOWN_BIT)):
         ix = (lay, rr, cc)
+        saved.append((ix, searcher.forbidden[ix].copy()))
+        searcher.forbidden[ix] |= bit
+
+
+def _among(cells: np.ndarray, of: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """Per row of `cells` (n, 3): whether it is one of the rows of `of`."""
+    _, R, C = shape
+    return np.isin((cells[:, 0] * R + cells[:, 1]) * C + cells[:, 2], (of[:, 0] * R + of[:, 1]) * C + of[:, 2])
+
+
+def _forbid_entering(searcher: Searcher, nodes: np.ndarray, saved: list) -> None:
+    """Forbid every move into the (layer, row, col) `nodes`: the planar moves of their
+    neighbours towards them and the vias from the layers above and below, saving the bits
+    into `saved` for `_restore`."""
+    L, R, C = searcher.blocked.shape
+    lay, rr, cc = nodes[:, 0], nodes[:, 1], nodes[:, 2]
+    for k in range(8):
+        r0, c0 = rr - int(DIRS[k, 0]), cc - int(DIRS[k, 1])
+        ok = (r0 >= 0) & (r0 < R) & (c0 >= 0) & (c0 < C)
+        ix = (lay[ok], r0[ok], c0[ok])
+        saved.append((ix, searcher.forbidden[ix].copy()))
+        searcher.forbidden[ix] |= np.uint16(1 << k)
+    for dl, bit in ((-1, _UP_BIT), (1, _DOWN_BIT)):
+        ok = (lay + dl >= 0) & (lay + dl < L)
+        ix = (lay[ok] + dl, rr[ok], cc[ok])
         saved.append((ix, searcher.forbidden[ix].copy()))
         searcher.forbidden[ix] |= bit
 
@@ -349,6 +375,7 @@ class Router:
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
+        self.setup_copper = SetupCopper(design)  # other nets' pins and obstacles, for `merged.too_wide`
         # rip-up's limits (era_route.ripup, `limits`): the nodes every search may still expand
         # (None: no limit), and the windows a search may take (None: all, then the whole grid)
         self.work_left: int | None = None
@@ -576,7 +603,7 @@ class Router:
         self._release(i, True)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
-            paths, expanded, reason = self._route_tree(net, sites)
+            paths, expanded, reason = self._route_tree(i, sites)
         finally:
             self._corridor = None
             self._release(i, False)
@@ -611,45 +638,60 @@ class Router:
         ok = reach[nodes[:, 0], nodes[:, 1] - r0, nodes[:, 2] - c0]
         return nodes[ok] if ok.any() else nodes
 
-    def _route_tree(self, net: Net, sites: list[PinSite]):
-        """(paths, expanded, reason or None): net's tree and the stubs that bring its pieces up
-        to their layer's minimum area. A piece no stub can grow (a via stack walled in by
-        other nets' wires) is made by vias: the tree is grown again without them, at most
-        MIN_AREA_RETRIES times, and the tree with the fewest short pieces is kept (the first
-        of equals), so a net routes no worse than its first tree."""
+    def _route_tree(self, i: int, sites: list[PinSite]):
+        """(paths, expanded, reason or None): net i's tree and the stubs that bring its
+        pieces up to their layer's minimum area. Where the tree falls short of a rule it
+        cannot keep by construction, it is grown again, at most RULE_RETRIES times, without
+        what broke the rule, and the tree with the fewest problems is kept (the first of
+        equals), so a net routes no worse than its first tree:
+        - a piece no stub can grow (a via stack walled in by other nets' wires) is made by
+          vias: the next tree may not take them (`minarea.short_vias`);
+        - copper merged with the net's pins into a width whose spacing-table row the copper
+          next to it does not keep (`merged.too_wide`): the next tree may not take the path
+          nodes that make it."""
+        net = self.design.nets[i]
         no_vias = np.zeros((0, 3), dtype=np.int64)
+        no_nodes = np.zeros((0, 3), dtype=np.int64)
         best, expanded = None, 0
-        for _ in range(MIN_AREA_RETRIES + 1):
-            paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias)
+        for _ in range(RULE_RETRIES + 1):
+            paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias, no_nodes=no_nodes)
             expanded += exp
             if reason is not None:
                 break
             stubs, short = min_area_stubs(self, sites, paths)
-            if best is None or len(short) < best[1]:
-                best = (paths + stubs, len(short))
-            if not short:
+            wide, makers = too_wide(self, i, sites, paths + stubs, self.setup_copper)
+            if best is None or len(short) + wide < best[1]:
+                best = (paths + stubs, len(short) + wide)
+            if not short and not wide:
                 break
-            more = np.unique(np.concatenate([no_vias, short_vias(paths, short)]), axis=0)
-            if len(more) == len(no_vias):
+            more_vias = np.unique(np.concatenate([no_vias, short_vias(paths, short)]), axis=0)
+            more_nodes = np.unique(np.concatenate([no_nodes, makers]), axis=0)
+            if len(more_vias) == len(no_vias) and len(more_nodes) == len(no_nodes):
                 break
-            no_vias = more
+            no_vias, no_nodes = more_vias, more_nodes
         if best is None:
             return paths, expanded, reason
         return best[0], expanded, None
 
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
-                   entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None):
+                   entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None,
+                   no_nodes: np.ndarray | None = None):
         """(paths, expanded, reason or None) of net's tree on `searcher` (default: the
         router's grid, with wires; a searcher passed explicitly is a grid without other nets'
         wires, see `wire_free_routes`, and the reasons say so).
         `entries`: the pins' entry nodes (default: their free nodes); when a search fails,
         the tree is grown once more from the entry nodes a wire can leave (`_escaping`).
-        `no_vias`: (lower layer, row, col) of vias the tree may not take."""
+        `no_vias`: (lower layer, row, col) of vias the tree may not take; `no_nodes`: (layer,
+        row, col) of nodes it may not enter (nor start from: a pin that would keep no entry
+        node keeps its own). They stay free: a 45-degree move past one is no corner cut."""
         wires = searcher is None
         searcher = self.searcher if searcher is None else searcher
         retry = entries is None
         if entries is None:
             entries = [self._free(site.nodes, searcher) for site in sites]
+            if no_nodes is not None and len(no_nodes):  # a pin that would keep no entry keeps its own
+                kept = [e[~_among(e, no_nodes, self.shape)] for e in entries]
+                entries = [k if len(k) else e for k, e in zip(kept, entries)]
         for site, free in zip(sites, entries):
             if len(free) == 0:
                 return [], 0, (f"pin {site.pin.path} is too close to another net's pin"
@@ -659,11 +701,13 @@ class Router:
             self._own_cuts(searcher, sites, None, saved)
             if no_vias is not None and len(no_vias):
                 _forbid_vias(searcher, no_vias[:, 0], no_vias[:, 1], no_vias[:, 2], saved)
-            return self._grow(net, sites, searcher, entries, wires, retry, saved, no_vias)
+            if no_nodes is not None and len(no_nodes):
+                _forbid_entering(searcher, no_nodes, saved)
+            return self._grow(net, sites, searcher, entries, wires, retry, saved, no_vias, no_nodes)
         finally:
             _restore(searcher, saved)
 
-    def _grow(self, net, sites, searcher, entries, wires, retry, saved, no_vias):
+    def _grow(self, net, sites, searcher, entries, wires, retry, saved, no_vias, no_nodes):
         tree = entries[0]
         paths: list[np.ndarray] = []
         expanded = 0
@@ -707,7 +751,7 @@ class Router:
                 kept = [self._escaping(e, searcher) for e in entries]
                 if any(len(k) != len(e) for k, e in zip(kept, entries)):
                     _restore(searcher, saved)
-                    again = self._grow_tree(net, sites, None if wires else searcher, kept, no_vias)
+                    again = self._grow_tree(net, sites, None if wires else searcher, kept, no_vias, no_nodes)
                     return again[0], expanded + again[1], again[2]
             if not path.found and cut_failed:
                 return paths, expanded, (f"no path from the routed part of the net to pin "

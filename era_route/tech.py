@@ -29,6 +29,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+import shapely
+
 from .errors import DesignError
 from .model import Design, EndOfLine, Layer, Rect, SpacingTable, ViaDef
 
@@ -102,6 +105,22 @@ def centre_clearance(width: float, spacing: float) -> float:
 def centre_to_centre(width: float, spacing: float) -> float:
     """How far apart two wire centrelines of `width` stay to be `spacing` apart."""
     return width + spacing
+
+
+def wide_part(geoms: np.ndarray, w: float, tol: float) -> np.ndarray:
+    """The part of each polygon that is at least `w` wide (less `tol` each side): where a
+    rectangle with shorter side `w` fits inside it, found by an opening (shrunk by ``w / 2``,
+    grown back, edges offset with mitred corners up to right angles): what a spacing table
+    calls a shape's width, read on a net's merged copper by the checkers and the router
+    (`era_route.merged`). For a rectangle it is all of it or nothing; for an L of thin arms
+    with a wide foot, the foot. Empty geometries where nothing is that wide."""
+    h = w / 2.0 - tol
+    shrunk = shapely.buffer(geoms, -h, join_style="mitre", mitre_limit=WIDE_MITRE)
+    grown = shapely.buffer(shrunk, h, join_style="mitre", mitre_limit=WIDE_MITRE)
+    return shapely.intersection(grown, geoms)
+
+
+WIDE_MITRE = 1.42  # corners turning by up to 90 degrees stay sharp in `wide_part` (sqrt 2 = 1.414)
 
 
 def rect_width(r: Rect) -> float:

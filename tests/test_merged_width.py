@@ -1,0 +1,173 @@
+"""A wire beside its own pin (issue 11): on a layer whose spacing table asks more from a
+width on, a wire running along a narrower pin of its net, half over its side, merges with
+it into copper that wide, which the checkers (both engines, by each net's merged copper)
+then hold to the table's spacing from every other net's copper. The router finds such
+copper next to other nets' pins (`merged.too_wide`) and routes the net again without the
+nodes that make it (`Router._route_tree`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+import era_route as er
+from era_route import check, merged
+from era_route.drc import klayout_check
+from era_route.merged import SetupCopper, too_wide
+from era_route.model import Design, GridSpec, Layer, Net, Pin, Rules, SpacingTable, ViaDef
+from era_route.result import NetResult, RoutingResult
+from era_route.router import Router
+from era_route.wires import fill_geometry
+
+#: ispd18_test1's Metal1: 0.06 um wires, 0.06 um spacing, 0.1 um from a width of 0.1 um
+TABLE = SpacingTable(lengths=(0.0,), widths=(0.0, 0.1), spacings=((0.06,), (0.1,)))
+W, P = 0.06, 0.095
+COL_OFF, COL_IN = 24, 25  # x 2.28 (0.01 over A's pin: 0.13 um of copper), 2.375 (0.105 um)
+
+
+def design(gap: float = 0.09, a1: tuple[float, float] = (2.30, 3.6)) -> Design:
+    """A's pin p0 (0.08 um wide, x 2.30-2.38) sits `gap` from B's pin to its left; the
+    grid's columns cut it off its centre (column 25, x 2.375, is its only column: a wire
+    along it there is 0.105 um of copper with the pin). A's p1 has its lower left corner at
+    `a1` (default: straight above p0)."""
+    layers = (Layer("M1", (1, 0), width=W, spacing=0.06, spacing_table=TABLE),
+              Layer("M2", (2, 0), width=0.07, spacing=0.07))
+    via = ViaDef("V1", (3, 0), 0.07, "M1", "M2", bottom=(-0.035, -0.035, 0.035, 0.035),
+                 cut=(-0.035, -0.035, 0.035, 0.035), top=(-0.035, -0.035, 0.035, 0.035))
+    bx = 2.30 - gap - 0.08
+    nets = (Net("A", (Pin(layer="M1", rect=(2.30, 2.0, 2.38, 2.5), path="A.p0"),
+                      Pin(layer="M1", rect=(a1[0], a1[1], a1[0] + 0.08, a1[1] + 0.1), path="A.p1")), path="A"),
+            Net("B", (Pin(layer="M1", rect=(bx, 2.0, bx + 0.08, 2.5), path="B.p0"),
+                      Pin(layer="M1", rect=(0.5, 2.2, 0.58, 2.3), path="B.p1")), path="B"))
+    return Design("merged", "um", (0.0, 0.0, 5.0, 5.0), GridSpec(P, (0.0, 0.0)), Rules(W, 0.06, 1.0),
+                  layers, (via,), (), nets)
+
+
+def _path(col: int) -> np.ndarray:
+    """A's wire: up `col` from beside p0 to p1's row, then into p1 (column 25)."""
+    cells = [(0, r, col) for r in range(21, 39)]
+    if col != COL_IN:
+        cells.append((0, 38, COL_IN))
+    return np.array(cells, dtype=np.int64)
+
+
+@pytest.mark.parametrize("col, gap, wide", [
+    (COL_IN, 0.09, True),  # 0.105 um beside B at 0.09 um: too close
+    (COL_IN, 0.10, False),  # ... at 0.10 um: the row's spacing, kept
+    (COL_OFF, 0.10, True),  # 0.13 um of copper reaching 0.05 um from B
+    (COL_OFF, 1.00, False),  # ... with B far away
+])
+def test_too_wide_finds_what_the_checker_finds(tmp_path, col, gap, wide):
+    """A's wire up a column along its pin p0: `too_wide` counts a wide part, and names the
+    wire's nodes along the pin, exactly when the checkers (the GDS and the DEF, by merged
+    copper) report a spacing violation for it between A and B."""
+    d = design(gap)
+    router = Router(d)
+    path = _path(col)
+    count, nodes = too_wide(router, 0, router.sites[0], [path], SetupCopper(d))
+    assert (count > 0) == wide
+    if wide:
+        assert len(nodes) and {tuple(n) for n in nodes.tolist()} <= {tuple(n) for n in path.tolist()}
+        ys = router.grid.xy(nodes[:, 1], nodes[:, 2])[1]
+        assert ys.min() >= 2.0 - W and ys.max() <= 2.5 + W  # beside the pin, not the whole wire
+    else:
+        assert not len(nodes)
+    net = NetResult("A", "routed", 2)
+    fill_geometry(net, d, router.grid, router.sites[0], [path])
+    res = RoutingResult(d, [net, NetResult("B", "failed", 2, reason="not routed here")], "era", "given")
+    files = er.write_all(res, tmp_path, ["gds", "def"])
+    for report in (er.check_gds(d, files["gds"]), er.check_def(d, files["def"], [files["lef"]])):
+        assert bool(report.spacing) == wide, report.summary()
+        assert all({v.what_a, v.what_b} == {"A", "B"} for v in report.spacing)
+
+
+def test_constants_are_the_checkers():
+    assert (merged.TOL, merged.AREA_TOL) == (check.TOL, check.AREA_TOL)
+
+
+def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch):
+    """A's p1 lies below and to the right of p0: its first tree leaves p0 down column 25,
+    one move along the pin before it turns (the octile path's straight step first, as on
+    ispd18_test1's Metal1), 0.09 um from B's pin: too wide there. The router grows it again
+    without those nodes: as short a tree, with no wide part next to B; without retries
+    (RULE_RETRIES 0) the first tree stays."""
+    from era_route import router as R
+
+    d = design(0.09, a1=(3.06, 1.18))
+    monkeypatch.setattr(R, "RULE_RETRIES", 0)
+    first = Router(d)
+    one = first.route_net(0)
+    assert one.status == "routed"
+    assert too_wide(first, 0, first.sites[0], first.paths[0], SetupCopper(d))[0] > 0
+    monkeypatch.setattr(R, "RULE_RETRIES", 3)
+    again = Router(d)
+    two = again.route_net(0)
+    assert two.status == "routed" and abs(two.length - one.length) < 1e-9
+    assert too_wide(again, 0, again.sites[0], again.paths[0], SetupCopper(d))[0] == 0
+
+
+def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
+    """Where the tree grown without the nodes of the wide parts fails (here: every node of
+    the first tree called "too wide"), the net still routes, by its first tree."""
+    from era_route import router as R
+
+    d = design(0.09, a1=(3.06, 1.18))
+    monkeypatch.setattr(R, "RULE_RETRIES", 0)
+    plain = Router(d)
+    plain.route_net(0)
+    monkeypatch.setattr(R, "RULE_RETRIES", 3)
+    router = Router(d)
+    grown = []
+    real = router._grow_tree
+
+    def counted(*args, **kw):
+        out = real(*args, **kw)
+        grown.append(out[2])
+        return out
+
+    monkeypatch.setattr(router, "_grow_tree", counted)
+    monkeypatch.setattr(R, "too_wide", lambda r, i, sites, paths, setup: (1, np.concatenate(paths)))
+    res = router.route_net(0)
+    assert res.status == "routed" and len(grown) == 2 and grown[0] is None and grown[1] is not None
+    assert len(router.paths[0]) == len(plain.paths[0])
+    for a, b in zip(router.paths[0], plain.paths[0]):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("gap, a1", [(0.09, (3.06, 1.18)), (0.075, (3.06, 1.18)), (0.09, (2.30, 3.6))])
+def test_routes_clean_by_merged_width_on_both_engines(tmp_path, gap, a1):
+    d = design(gap, a1)
+    result = er.route(d)
+    assert not result.failed, [n.reason for n in result.failed]
+    files = er.write_all(result, tmp_path, ["gds", "def"])
+    for report in (er.check_gds(d, files["gds"]), er.check_def(d, files["def"], [files["lef"]]),
+                   klayout_check(d, files["gds"]), klayout_check(d, files["def"], [files["lef"]])):
+        assert report.ok, report.summary()
+
+
+def test_area_bound_holds_the_copper_built():
+    """`_area_bound` (which lets `too_wide` skip a layer) is never below the area of the
+    copper `_layer_copper` builds: random walks of 8-moves and vias on the example's grid."""
+    from era_route.merged import _area_bound, _layer_copper
+
+    d = design(0.09)
+    router = Router(d)
+    rng = np.random.default_rng(11)
+    moves = [(0, 1, 0), (0, 1, 1), (0, 0, 1), (0, -1, 1), (0, -1, 0), (0, -1, -1), (0, 0, -1), (0, 1, -1),
+             (1, 0, 0), (-1, 0, 0)]
+    for _ in range(40):
+        cells = [(0, 22, 25)]
+        for _ in range(int(rng.integers(1, 30))):
+            for _try in range(10):
+                m = moves[int(rng.integers(len(moves)))]
+                nxt = tuple(a + b for a, b in zip(cells[-1], m))
+                if 0 <= nxt[0] < 2 and nxt not in cells:
+                    cells.append(nxt)
+                    break
+        path = np.array(cells, dtype=np.int64)
+        for lay in (0, 1):
+            pins, wired = _layer_copper(router, router.sites[0], [path], lay)
+            parts = pins + [gm for gm, _, _ in wired]
+            area = shapely.union_all(parts).area if parts else 0.0
+            assert _area_bound(router, router.sites[0], [path], lay) >= area - 1e-12
