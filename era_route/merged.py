@@ -86,16 +86,47 @@ def table_rows(router: "Router", lay: int) -> list[tuple[float, float]]:
     return [(wi, max(row)) for wi, row in zip(t.widths, t.spacings) if wi > 0 and max(row) > lt.spacing]
 
 
+def _path_copper(router: "Router", path: np.ndarray, lay: int, keep: np.ndarray | None = None) -> list:
+    """(geometry, node slice) of each run of `path` on layer `lay` (of its nodes where `keep`
+    is true, if given, with their neighbours along the path): the wire with square ends and
+    mitred bends, and the metal of the vias where the path leaves the layer."""
+    tech, g = router.tech, router.grid
+    w = tech.layers[lay].width
+    on = path[:, 0] == lay
+    if keep is not None:
+        near = keep.copy()
+        near[1:] |= keep[:-1]
+        near[:-1] |= keep[1:]
+        on &= near
+    idx = np.flatnonzero(on)
+    out = []
+    if not len(idx):
+        return out
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) != 1) + 1):
+        rc = path[run]
+        xs, ys = g.xy(rc[:, 1], rc[:, 2])
+        parts = []
+        if len(rc) >= 2:
+            parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="square", join_style="mitre"))
+        for k, ix in enumerate(run.tolist()):
+            for nb in (ix - 1, ix + 1):
+                if 0 <= nb < len(path) and path[nb, 0] != lay:
+                    rect = tech.via(min(lay, int(path[nb, 0]))).metal(lay)
+                    parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
+        if not parts:  # a lone node of the layer between two vias on the same side cannot be: a point
+            parts.append(shapely.Point(float(xs[0]), float(ys[0])).buffer(w / 2.0, cap_style="square"))
+        out.append((shapely.union_all(parts), run))
+    return out
+
+
 def _layer_copper(router: "Router", sites: list[PinSite], paths: list[np.ndarray], lay: int):
     """(pins' copper, routed copper as (geometry, path index, node slice) pieces) of one net
-    on layer `lay`: its pins' shapes and access-via metal; its wires with square ends and
-    mitred bends (which hold the DEF's flat ends and the GDS's round ones), its stubs, and
-    the metal of its vias."""
-    tech, g, design = router.tech, router.grid, router.design
-    w = tech.layers[lay].width
+    on layer `lay`: its pins' shapes and access-via metal; its wires (`_path_copper`) and
+    stubs (path index -1)."""
+    w = router.tech.layers[lay].width
     pins, wired = [], []
     for site in sites:
-        for gm, centreline, on in site_copper(design, site):
+        for gm, centreline, on in site_copper(router.design, site):
             if on != lay:
                 continue
             if centreline:  # a stub: routed copper of the pin's net
@@ -103,23 +134,7 @@ def _layer_copper(router: "Router", sites: list[PinSite], paths: list[np.ndarray
             else:
                 pins.append(gm)
     for pi, path in enumerate(paths):
-        on = np.flatnonzero(path[:, 0] == lay)
-        if not len(on):
-            continue
-        for run in np.split(on, np.flatnonzero(np.diff(on) != 1) + 1):
-            rc = path[run]
-            xs, ys = g.xy(rc[:, 1], rc[:, 2])
-            parts = []
-            if len(rc) >= 2:
-                parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="square",
-                                                                          join_style="mitre"))
-            for k, idx in enumerate(run.tolist()):
-                for nb in (idx - 1, idx + 1):
-                    if 0 <= nb < len(path) and path[nb, 0] != lay:
-                        rect = tech.via(min(lay, int(path[nb, 0]))).metal(lay)
-                        parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
-            if parts:
-                wired.append((shapely.union_all(parts), pi, run))
+        wired += [(gm, pi, run) for gm, run in _path_copper(router, path, lay)]
     return pins, wired
 
 
@@ -150,57 +165,194 @@ def _area_bound(router: "Router", sites: list[PinSite], paths: list[np.ndarray],
     return total
 
 
-def too_wide(router: "Router", i: int, sites: list[PinSite], paths: list[np.ndarray],
-             setup: SetupCopper) -> tuple[int, np.ndarray]:
-    """(count, nodes) for net i routed along `paths`: the wide parts of its merged copper,
-    per layer with a spacing table and per row of it, that reach beyond the net's pins and
-    lie closer than the row's spacing to another net's pin or an obstacle; and the (layer,
-    row, col) path nodes whose copper makes them (within half a wire width of them; of a
-    run, those outside the net's pins where there are any: the run may still start at its
-    pin's entry node, and leave it another way)."""
-    found = 0
-    nodes: list[np.ndarray] = []
-    layers = sorted({int(v) for p in paths for v in np.unique(p[:, 0])})
-    for lay in layers:
-        rows = table_rows(router, lay)
-        if not rows or _area_bound(router, sites, paths, lay) < (min(wi for wi, _ in rows) - 2 * TOL) ** 2:
-            continue
+class WideCopper:
+    """Merged-width spacing for the router: the wide parts of each routed net's merged
+    copper (by layer and tile of the router's net index), and the check a net's new tree
+    must pass (`check`): each wide part of the tree, beyond the net's pins, at least a
+    row's spacing from other nets' pins and obstacles (`SetupCopper`) and from other nets'
+    routed copper; and the tree's copper that far from the wide parts of the nets routed
+    before it."""
+
+    def __init__(self, router: "Router") -> None:
+        self.router = router
+        self.setup = SetupCopper(router.design)
+        self._paths: dict[int, tuple[list, list]] = {}  # routed net -> (paths, [(layer, wide part, spacing)])
+        self._removed: dict[int, tuple[list, list]] = {}  # the same of nets taken out, for `known`
+        self._tiles: dict[tuple[int, int], set[int]] = {}  # router tile -> nets with wide parts there
+
+    def _tiles_of(self, bounds, margin: float) -> list[tuple[int, int]]:
+        g, T = self.router.grid, self.router.tile
+        _, R, C = self.router.shape
+        x0, y0, x1, y1 = bounds
+        p = g.pitch
+        ox, oy = g.origin
+        ra = min(max(int(np.floor((y0 - margin - oy) / p)), 0), R - 1) // T
+        rb = min(max(int(np.ceil((y1 + margin - oy) / p)), 0), R - 1) // T
+        ca = min(max(int(np.floor((x0 - margin - ox) / p)), 0), C - 1) // T
+        cb = min(max(int(np.ceil((x1 + margin - ox) / p)), 0), C - 1) // T
+        return [(tr, tc) for tr in range(ra, rb + 1) for tc in range(ca, cb + 1)]
+
+    def commit(self, i: int, paths: list[np.ndarray], parts: list[tuple[int, object, float]]) -> None:
+        """Net i is routed along `paths` with these wide parts (`check`'s or `parts_of`)."""
+        self._removed.pop(i, None)
+        self._paths[i] = (paths, parts)
+        for lay, gm, s in parts:
+            for t in self._tiles_of(gm.bounds, s):
+                self._tiles.setdefault(t, set()).add(i)
+
+    def remove(self, i: int) -> None:
+        """Net i's copper is taken out (its wide parts are kept for `known` while its paths
+        may come back, as rip-up's trials put them)."""
+        paths, parts = self._paths.pop(i, (None, []))
+        for lay, gm, s in parts:
+            for t in self._tiles_of(gm.bounds, s):
+                got = self._tiles.get(t)
+                if got is not None:
+                    got.discard(i)
+        if paths is not None:
+            self._removed[i] = (paths, parts)
+
+    def known(self, i: int, sites: list[PinSite], paths: list[np.ndarray]) -> list[tuple[int, object, float]]:
+        """`parts_of` net i along `paths`: those it had when these same path arrays were
+        last removed, else computed."""
+        old = self._removed.pop(i, None)
+        if old is not None and len(old[0]) == len(paths) and all(a is b for a, b in zip(old[0], paths)):
+            return old[1]
+        return self.parts_of(sites, paths)
+
+    def _routed_near(self, i: int, lay: int, gm, s: float) -> list:
+        """Other nets' routed copper on `lay` that may lie closer than s to `gm`."""
+        router = self.router
+        router._ensure_index()
+        x0, y0, x1, y1 = gm.bounds
+        reach = s + router.tech.layers[lay].width + router.grid.pitch
+        out = []
+        for j in router._nets_in(self._tiles_of(gm.bounds, reach)):
+            if j == i or router.paths[j] is None:
+                continue
+            for path in router.paths[j]:
+                xs, ys = router.grid.xy(path[:, 1], path[:, 2])
+                keep = (path[:, 0] == lay) & (xs > x0 - reach) & (xs < x1 + reach) & (ys > y0 - reach) & (ys < y1 + reach)
+                if keep.any():
+                    out += [cop for cop, _ in _path_copper(router, path, lay, keep)]
+        return out
+
+    def _wide(self, sites: list[PinSite], paths: list[np.ndarray], lay: int, rows):
+        """(pins, wired, pin union, [(wide parts, spacing) per row]) of a net's copper on
+        layer `lay` with table rows `rows`: the parts of its merged copper at least a row's
+        width wide that reach beyond its pins. The geometry is built only where the
+        copper's area could hold one (`_area_bound`); pins and wired are None if not."""
+        router = self.router
+        if _area_bound(router, sites, paths, lay) < (min(wi for wi, _ in rows) - 2 * TOL) ** 2:
+            return None, None, None, []
         pins, wired = _layer_copper(router, sites, paths, lay)
-        if not wired:
-            continue
         pin_union = shapely.union_all(pins) if pins else None
-        merged = shapely.union_all([gm for gm, _, _ in wired] + pins)
-        pieces = np.array(list(merged.geoms) if hasattr(merged, "geoms") else [merged], dtype=object)
-        w = router.tech.layers[lay].width
-        for wi, s in rows:
+        out = []
+        if wired:
+            merged = shapely.union_all([gm for gm, _, _ in wired] + pins)
+            pieces = np.array(list(merged.geoms) if hasattr(merged, "geoms") else [merged], dtype=object)
             b = shapely.bounds(pieces)
-            cand = pieces[np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= wi - 2 * TOL]
-            if not len(cand):
-                continue
-            wide = shapely.get_parts(wide_part(cand, wi, TOL))
-            wide = wide[~shapely.is_empty(wide)]
-            if not len(wide):
-                continue
-            if pin_union is not None:  # a wide part within the net's pins is the design's
-                beyond = shapely.area(shapely.difference(wide, pin_union)) > AREA_TOL
-                wide = wide[beyond]
-            bad = wide[setup.foreign_within(lay, wide, s - TOL, i)]
-            if not len(bad):
-                continue
-            found += len(bad)
-            grown = shapely.buffer(bad, w / 2.0 + TOL)
-            for gm, pi, run in wired:
-                if pi < 0 or not shapely.intersects(gm, grown).any():
+            for wi, s in rows:
+                cand = pieces[np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= wi - 2 * TOL]
+                if not len(cand):
                     continue
-                rc = paths[pi][run]
-                xs, ys = router.grid.xy(rc[:, 1], rc[:, 2])
-                pts = shapely.points(xs, ys)
-                hit = np.zeros(len(rc), dtype=bool)
-                for gb in grown:
-                    hit |= shapely.intersects(gb, pts)
-                if pin_union is not None:  # a node in the pin is an entry: leave it if others make the part
-                    outside = hit & ~shapely.intersects(pin_union, pts)
-                    hit = outside if outside.any() else hit
-                nodes.append(rc[hit])
-    out = np.unique(np.concatenate(nodes), axis=0) if nodes else np.zeros((0, 3), dtype=np.int64)
-    return found, out.astype(np.int64).reshape(-1, 3)
+                wide = shapely.get_parts(wide_part(cand, wi, TOL))
+                wide = wide[~shapely.is_empty(wide)]
+                if pin_union is not None and len(wide):  # a wide part within the net's pins is the design's
+                    wide = wide[shapely.area(shapely.difference(wide, pin_union)) > AREA_TOL]
+                if len(wide):
+                    out.append((wide, s))
+        return pins, wired, pin_union, out
+
+    def parts_of(self, sites: list[PinSite], paths: list[np.ndarray]) -> list[tuple[int, object, float]]:
+        """(layer, wide part, spacing) of a net's copper along `paths` (`commit` takes them)."""
+        out = []
+        for lay in sorted({int(v) for p in paths for v in np.unique(p[:, 0])}):
+            rows = table_rows(self.router, lay)
+            if rows:
+                out += [(lay, gm, s) for wide, s in self._wide(sites, paths, lay, rows)[3] for gm in wide]
+        return out
+
+    def check(self, i: int, sites: list[PinSite], paths: list[np.ndarray]):
+        """(count, nodes, parts) for net i routed along `paths`: how many wide parts of its
+        merged copper (per layer with a spacing table and per row of it) reach beyond the
+        net's pins and lie closer than the row's spacing to another net's pin, obstacle or
+        routed copper, plus how many wide parts of other routed nets its copper comes that
+        close to; the (layer, row, col) path nodes whose copper makes each (within half a
+        wire width of the wide part, or within the spacing and half a wire width of the
+        other net's; of a run, those outside the net's pins where there are any: the run
+        may still start at its pin's entry node, and leave it another way); and its wide
+        parts (`parts_of`, for `commit`)."""
+        router = self.router
+        found = 0
+        nodes: list[np.ndarray] = []
+        mine: list[tuple[int, object, float]] = []
+        for lay in sorted({int(v) for p in paths for v in np.unique(p[:, 0])}):
+            rows = table_rows(router, lay)
+            if not rows:
+                continue
+            w = router.tech.layers[lay].width
+            pins, wired, pin_union, per_row = self._wide(sites, paths, lay, rows)
+            for wide, s in per_row:
+                mine += [(lay, gm, s) for gm in wide]
+                bad = self.setup.foreign_within(lay, wide, s - TOL, i)
+                for k in np.flatnonzero(~bad):
+                    near = self._routed_near(i, lay, wide[k], s)
+                    if near and float(shapely.distance(wide[k], shapely.union_all(near))) < s - TOL:
+                        bad[k] = True
+                if bad.any():
+                    found += int(bad.sum())
+                    nodes.append(_makers(router, paths, wired, pin_union, wide[bad], w / 2.0 + TOL))
+            theirs = self._theirs_near(i, lay, paths)  # other nets' wide parts near this tree
+            if not theirs:
+                continue
+            if wired is None:
+                pins, wired = _layer_copper(router, sites, paths, lay)
+                pin_union = shapely.union_all(pins) if pins else None
+            own = [(gm, pi, run) for gm, pi, run in wired if pi >= 0]
+            if not own:
+                continue
+            cop = np.array([gm for gm, _, _ in own], dtype=object)
+            for gm, s in theirs:
+                if (shapely.distance(cop, gm) < s - TOL).any():
+                    found += 1
+                    nodes.append(_makers(router, paths, own, pin_union, np.array([gm], dtype=object), s + w / 2.0))
+        out = np.unique(np.concatenate(nodes), axis=0) if nodes else np.zeros((0, 3), dtype=np.int64)
+        return found, out.astype(np.int64).reshape(-1, 3), mine
+
+    def _theirs_near(self, i: int, lay: int, paths: list[np.ndarray]) -> list[tuple[object, float]]:
+        """(wide part, spacing) of other routed nets on `lay` in the tiles of this tree."""
+        if not self._tiles:
+            return []
+        T = self.router.tile
+        tiles = set()
+        for p in paths:
+            on = p[p[:, 0] == lay]
+            tiles |= {(int(a), int(b)) for a, b in np.unique(on[:, 1:] // T, axis=0).tolist()}
+        nets = set()
+        for t in tiles:
+            nets |= self._tiles.get(t, set())
+        nets.discard(i)
+        return [(gm, s) for j in sorted(nets) for la, gm, s in self._paths[j][1] if la == lay]
+
+
+def _makers(router: "Router", paths: list[np.ndarray], wired: list, pin_union, parts: np.ndarray,
+            reach: float) -> np.ndarray:
+    """The path nodes within `reach` of the geometries `parts`: of each run, those outside
+    the net's pins where there are any."""
+    grown = shapely.buffer(parts, reach)
+    out = []
+    for gm, pi, run in wired:
+        if pi < 0 or not shapely.intersects(gm, grown).any():
+            continue
+        rc = paths[pi][run]
+        xs, ys = router.grid.xy(rc[:, 1], rc[:, 2])
+        pts = shapely.points(xs, ys)
+        hit = np.zeros(len(rc), dtype=bool)
+        for gb in grown:
+            hit |= shapely.intersects(gb, pts)
+        if pin_union is not None:  # a node in the pin is an entry: leave it if others make the part
+            outside = hit & ~shapely.intersects(pin_union, pts)
+            hit = outside if outside.any() else hit
+        out.append(rc[hit])
+    return np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)

@@ -45,7 +45,7 @@ from .halo import reach as halo_reach
 from .floodk import escaping
 from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
-from .merged import SetupCopper, too_wide
+from .merged import WideCopper
 from .minarea import min_area_stubs, short_vias
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
                    pin_site)
@@ -372,10 +372,10 @@ class Router:
         self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
+        self.wide = WideCopper(self)  # merged-width spacing: routed nets' wide copper, and the check
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
-        self.setup_copper = SetupCopper(design)  # other nets' pins and obstacles, for `merged.too_wide`
         # rip-up's limits (era_route.ripup, `limits`): the nodes every search may still expand
         # (None: no limit), and the windows a search may take (None: all, then the whole grid)
         self.work_left: int | None = None
@@ -533,9 +533,12 @@ class Router:
         code = np.unique((rr[:, :, None] * (C // T + 1) + cc[:, None, :]).ravel())
         return [(int(k // (C // T + 1)), int(k % (C // T + 1))) for k in code]
 
-    def _register(self, i: int, paths: list[np.ndarray]) -> None:
+    def _register(self, i: int, paths: list[np.ndarray], wide: list | None = None) -> None:
+        """Net i is routed along `paths`, with wide copper `wide` (`WideCopper.parts_of`,
+        computed here if not given)."""
         paths = [np.ascontiguousarray(p, dtype=np.int64) for p in paths]  # as stamp_checked_path takes them
         self.paths[i] = paths
+        self.wide.commit(i, paths, self.wide.known(i, self.sites[i], paths) if wide is None else wide)
         if self._indexed:
             self._index(i)
 
@@ -570,6 +573,7 @@ class Router:
             self._tile_nets[t].discard(i)
         self._net_tiles[i] = []
         self.paths[i] = None
+        self.wide.remove(i)
         T = self.tile
         _, R, C = self.shape
         boxes = [(tr * T, min(tr * T + T, R), tc * T, min(tc * T + T, C)) for tr, tc in tiles]
@@ -603,7 +607,7 @@ class Router:
         self._release(i, True)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
-            paths, expanded, reason = self._route_tree(i, sites)
+            paths, expanded, reason, wide = self._route_tree(i, sites)
         finally:
             self._corridor = None
             self._release(i, False)
@@ -611,7 +615,7 @@ class Router:
         self.total_expanded += expanded
         if reason is None:
             self._commit(paths)
-            self._register(i, paths)
+            self._register(i, paths, wide)
             fill_geometry(res, self.design, self.grid, sites, paths)
             res.status = "routed"
         else:
@@ -639,16 +643,17 @@ class Router:
         return nodes[ok] if ok.any() else nodes
 
     def _route_tree(self, i: int, sites: list[PinSite]):
-        """(paths, expanded, reason or None): net i's tree and the stubs that bring its
-        pieces up to their layer's minimum area. Where the tree falls short of a rule it
+        """(paths, expanded, reason or None, wide copper): net i's tree and the stubs that
+        bring its pieces up to their layer's minimum area, and its wide copper
+        (`WideCopper.check`). Where the tree falls short of a rule it
         cannot keep by construction, it is grown again, at most RULE_RETRIES times, without
         what broke the rule, and the tree with the fewest problems is kept (the first of
         equals), so a net routes no worse than its first tree:
         - a piece no stub can grow (a via stack walled in by other nets' wires) is made by
           vias: the next tree may not take them (`minarea.short_vias`);
         - copper merged with the net's pins into a width whose spacing-table row the copper
-          next to it does not keep (`merged.too_wide`): the next tree may not take the path
-          nodes that make it."""
+          next to it does not keep, or copper too close to another routed net's such copper
+          (`WideCopper.check`): the next tree may not enter the path nodes that make it."""
         net = self.design.nets[i]
         no_vias = np.zeros((0, 3), dtype=np.int64)
         no_nodes = np.zeros((0, 3), dtype=np.int64)
@@ -659,9 +664,9 @@ class Router:
             if reason is not None:
                 break
             stubs, short = min_area_stubs(self, sites, paths)
-            wide, makers = too_wide(self, i, sites, paths + stubs, self.setup_copper)
+            wide, makers, parts = self.wide.check(i, sites, paths + stubs)
             if best is None or len(short) + wide < best[1]:
-                best = (paths + stubs, len(short) + wide)
+                best = (paths + stubs, len(short) + wide, parts)
             if not short and not wide:
                 break
             more_vias = np.unique(np.concatenate([no_vias, short_vias(paths, short)]), axis=0)
@@ -670,8 +675,8 @@ class Router:
                 break
             no_vias, no_nodes = more_vias, more_nodes
         if best is None:
-            return paths, expanded, reason
-        return best[0], expanded, None
+            return paths, expanded, reason, []
+        return best[0], expanded, None, best[2]
 
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
                    entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None,

@@ -2,7 +2,7 @@
 width on, a wire running along a narrower pin of its net, half over its side, merges with
 it into copper that wide, which the checkers (both engines, by each net's merged copper)
 then hold to the table's spacing from every other net's copper. The router finds such
-copper next to other nets' pins (`merged.too_wide`) and routes the net again without the
+copper next to other nets' pins (`merged.WideCopper`) and routes the net again without the
 nodes that make it (`Router._route_tree`)."""
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import shapely
 import era_route as er
 from era_route import check, merged
 from era_route.drc import klayout_check
-from era_route.merged import SetupCopper, too_wide
 from era_route.model import Design, GridSpec, Layer, Net, Pin, Rules, SpacingTable, ViaDef
 from era_route.result import NetResult, RoutingResult
 from era_route.router import Router
@@ -65,7 +64,7 @@ def test_too_wide_finds_what_the_checker_finds(tmp_path, col, gap, wide):
     d = design(gap)
     router = Router(d)
     path = _path(col)
-    count, nodes = too_wide(router, 0, router.sites[0], [path], SetupCopper(d))
+    count, nodes, _ = router.wide.check(0, router.sites[0], [path])
     assert (count > 0) == wide
     if wide:
         assert len(nodes) and {tuple(n) for n in nodes.tolist()} <= {tuple(n) for n in path.tolist()}
@@ -99,12 +98,12 @@ def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch):
     first = Router(d)
     one = first.route_net(0)
     assert one.status == "routed"
-    assert too_wide(first, 0, first.sites[0], first.paths[0], SetupCopper(d))[0] > 0
+    assert first.wide.check(0, first.sites[0], first.paths[0])[0] > 0
     monkeypatch.setattr(R, "RULE_RETRIES", 3)
     again = Router(d)
     two = again.route_net(0)
     assert two.status == "routed" and abs(two.length - one.length) < 1e-9
-    assert too_wide(again, 0, again.sites[0], again.paths[0], SetupCopper(d))[0] == 0
+    assert again.wide.check(0, again.sites[0], again.paths[0])[0] == 0
 
 
 def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
@@ -127,7 +126,7 @@ def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
         return out
 
     monkeypatch.setattr(router, "_grow_tree", counted)
-    monkeypatch.setattr(R, "too_wide", lambda r, i, sites, paths, setup: (1, np.concatenate(paths)))
+    monkeypatch.setattr(router.wide, "check", lambda i, sites, paths: (1, np.concatenate(paths), []))
     res = router.route_net(0)
     assert res.status == "routed" and len(grown) == 2 and grown[0] is None and grown[1] is not None
     assert len(router.paths[0]) == len(plain.paths[0])
@@ -171,3 +170,53 @@ def test_area_bound_holds_the_copper_built():
             parts = pins + [gm for gm, _, _ in wired]
             area = shapely.union_all(parts).area if parts else 0.0
             assert _area_bound(router, router.sites[0], [path], lay) >= area - 1e-12
+
+
+def _with_c(d: Design, path: np.ndarray, grid) -> Design:
+    """`d` with a net C whose two pins (0.06 um squares) sit on the ends of `path`."""
+    import dataclasses
+
+    xs, ys = grid.xy(path[[0, -1], 1], path[[0, -1], 2])
+    pins = tuple(Pin(layer="M1", rect=(float(x) - 0.03, float(y) - 0.03, float(x) + 0.03, float(y) + 0.03),
+                     path=f"C.p{k}") for k, (x, y) in enumerate(zip(xs, ys)))
+    return dataclasses.replace(d, nets=d.nets + (Net("C", pins, path="C"),))
+
+
+@pytest.mark.parametrize("step, start", [((1, 1), (11, 14)), ((1, 1), (11, 17)), ((1, 1), (27, 26)),
+                                         ((1, -1), (11, 32)), ((1, -1), (21, 22))])
+def test_routed_copper_next_to_wide_copper_either_way_round(tmp_path, step, start):
+    """A's wire up column 24 is 0.13 um of copper with its pin (B is far: nothing of the
+    design's next to it). C's 45-degree wire (ten nodes from `start` by `step`) passes it
+    0.06 um or more away: 0.087, 0.104, 0.080, 0.087 and 0.118 um from its wide part.
+    Whichever of A and C is routed first, their two checks (the first's alone, the later's
+    with the first routed) count a problem exactly when the checkers report A and C closer
+    than the table's 0.1 um (C's pins count too: at (11, 17) its end pin is 0.092 um from
+    A's wide part)."""
+    from era_route.grid import GridGeometry
+
+    base = design(1.0)
+    grid = GridGeometry.of(base)
+    a_path = _path(COL_OFF)
+    c_path = np.array([(0, start[0] + t * step[0], start[1] + t * step[1]) for t in range(10)], dtype=np.int64)
+    d = _with_c(base, c_path, grid)
+    router = Router(d)
+    c = len(d.nets) - 1
+    found = []
+    for first, later, fp, lp in ((0, c, a_path, c_path), (c, 0, c_path, a_path)):
+        r = Router(d)
+        n = r.wide.check(first, r.sites[first], [fp])[0]
+        r._commit([fp])
+        r._register(first, [fp])
+        found.append(n + r.wide.check(later, r.sites[later], [lp])[0])
+    nets = []
+    for k, p in ((0, a_path), (c, c_path)):
+        res = NetResult(d.nets[k].name, "routed", 2)
+        fill_geometry(res, d, router.grid, router.sites[k], [p])
+        nets.append(res)
+    nets.append(NetResult("B", "failed", 2, reason="not routed here"))
+    files = er.write_all(RoutingResult(d, nets, "era", "given"), tmp_path, ["gds", "def"])
+    reports = [er.check_gds(d, files["gds"]), er.check_def(d, files["def"], [files["lef"]])]
+    ac = [[v for v in rep.spacing if {v.what_a, v.what_b} == {"A", "C"}] for rep in reports]
+    assert not any(rep.shorts for rep in reports)
+    near = bool(ac[0]) or bool(ac[1])
+    assert (found[0] > 0) == near and (found[1] > 0) == near, (found, [r.summary() for r in reports])
