@@ -79,6 +79,9 @@ ACCESS_ROUNDS = 3  # rounds of access vias: a round's vias may wall in the pins 
 ACCESS_NEAR = 4  # halo reaches (`halo.reach`) around a new access via where pins are looked at again
 MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut spacing
 RULE_RETRIES = 3  # trees grown again without what broke minimum area or merged-width spacing
+# each retry may expand RETRY_EFFORT times what the net's trees took so far (at least
+# RETRY_FLOOR), within its windows: a retry that has no way fails without flooding the grid
+RETRY_EFFORT, RETRY_FLOOR = 4, 4096
 SQRT2 = math.sqrt(2.0)
 
 
@@ -647,8 +650,9 @@ class Router:
         bring its pieces up to their layer's minimum area, and its wide copper
         (`WideCopper.check`). Where the tree falls short of a rule it
         cannot keep by construction, it is grown again, at most RULE_RETRIES times, without
-        what broke the rule, and the tree with the fewest problems is kept (the first of
-        equals), so a net routes no worse than its first tree:
+        what broke the rule (each retry within its windows and RETRY_EFFORT times the work
+        so far), and the tree with the fewest problems is kept (the first of equals), so a
+        net routes no worse than its first tree:
         - a piece no stub can grow (a via stack walled in by other nets' wires) is made by
           vias: the next tree may not take them (`minarea.short_vias`);
         - copper merged with the net's pins into a width whose spacing-table row the copper
@@ -658,8 +662,13 @@ class Router:
         no_vias = np.zeros((0, 3), dtype=np.int64)
         no_nodes = np.zeros((0, 3), dtype=np.int64)
         best, expanded = None, 0
-        for _ in range(RULE_RETRIES + 1):
-            paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias, no_nodes=no_nodes)
+        for attempt in range(RULE_RETRIES + 1):
+            if attempt == 0:
+                paths, exp, reason = self._grow_tree(net, sites)
+            else:  # a retry searches its windows only, with a bounded effort: it may fail, cheaply
+                cap = RETRY_EFFORT * max(expanded, RETRY_FLOOR)
+                with ripup_mod.limits(self, cap, len(WINDOW_MARGINS)):
+                    paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias, no_nodes=no_nodes)
             expanded += exp
             if reason is not None:
                 break

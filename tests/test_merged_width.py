@@ -108,7 +108,8 @@ def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch):
 
 def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
     """Where the tree grown without the nodes of the wide parts fails (here: every node of
-    the first tree called "too wide"), the net still routes, by its first tree."""
+    the first tree called "too wide"), the net still routes, by its first tree, and the
+    failed retry cost at most RETRY_EFFORT times the first tree's work."""
     from era_route import router as R
 
     d = design(0.09, a1=(3.06, 1.18))
@@ -129,6 +130,8 @@ def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
     monkeypatch.setattr(router.wide, "check", lambda i, sites, paths: (1, np.concatenate(paths), []))
     res = router.route_net(0)
     assert res.status == "routed" and len(grown) == 2 and grown[0] is None and grown[1] is not None
+    first = plain.results[0].expanded  # the retry's work is bounded by RETRY_EFFORT
+    assert first < res.expanded <= first + R.RETRY_EFFORT * max(first, R.RETRY_FLOOR) + 1
     assert len(router.paths[0]) == len(plain.paths[0])
     for a, b in zip(router.paths[0], plain.paths[0]):
         np.testing.assert_array_equal(a, b)
