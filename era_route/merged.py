@@ -24,7 +24,7 @@ from shapely.geometry import LineString, box
 
 from .model import Design
 from .pins import PinSite, pin_rects, site_copper
-from .tech import shifted, wide_part
+from .tech import Tech, shifted, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -35,12 +35,15 @@ AREA_TOL = 1e-6  # um^2: a wide part reaching this little beyond the net's pins 
 
 
 class SetupCopper:
-    """Per layer, the copper the design itself puts down before any wire: every net's pin
-    shapes (with the net's index) and the obstacles (net -1). A layer's tree is built when
-    first asked for."""
+    """Per layer, the copper that is there before any wire: every net's pin copper as the
+    router joins it (with the net's index: its shapes, and where `sites` are given, its
+    access vias' metal, stubs and area patches, `pins.site_copper`) and the obstacles (net
+    -1). A layer's tree is built when first asked for (once the router has chosen every
+    pin's access)."""
 
-    def __init__(self, design: Design) -> None:
+    def __init__(self, design: Design, sites: list[list[PinSite]] | None = None) -> None:
         self.design = design
+        self.sites = sites
         self._trees: dict[int, tuple[shapely.STRtree, np.ndarray]] = {}
 
     def _tree(self, lay: int) -> tuple[shapely.STRtree, np.ndarray]:
@@ -48,11 +51,20 @@ class SetupCopper:
         if got is None:
             d = self.design
             geoms, nets = [], []
+            w = Tech.of(d).layers[lay].width
             for i, net in enumerate(d.nets):
-                for pin in net.pins:
-                    for on, r in pin_rects(d, pin):
+                if self.sites is None:
+                    for pin in net.pins:
+                        for on, r in pin_rects(d, pin):
+                            if on == lay:
+                                geoms.append(box(*r))
+                                nets.append(i)
+                    continue
+                for site in self.sites[i]:
+                    for gm, centreline, on in site_copper(d, site):
                         if on == lay:
-                            geoms.append(box(*r))
+                            geoms.append(gm.buffer(w / 2.0, cap_style="square", join_style="mitre")
+                                         if centreline else gm)
                             nets.append(i)
             name = d.layers[lay].name
             for ob in d.obstacles:
@@ -175,7 +187,7 @@ class WideCopper:
 
     def __init__(self, router: "Router") -> None:
         self.router = router
-        self.setup = SetupCopper(router.design)
+        self.setup = SetupCopper(router.design, router.sites)
         self._paths: dict[int, tuple[list, list]] = {}  # routed net -> (paths, [(layer, wide part, spacing)])
         self._removed: dict[int, tuple[list, list]] = {}  # the same of nets taken out, for `known`
         self._tiles: dict[tuple[int, int], set[int]] = {}  # router tile -> nets with wide parts there

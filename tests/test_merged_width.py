@@ -223,3 +223,24 @@ def test_routed_copper_next_to_wide_copper_either_way_round(tmp_path, step, star
     assert not any(rep.shorts for rep in reports)
     near = bool(ac[0]) or bool(ac[1])
     assert (found[0] > 0) == near and (found[1] > 0) == near, (found, [r.summary() for r in reports])
+
+
+def test_setup_copper_holds_the_pins_stubs():
+    """What is there before any wire includes the stub from a point pin to its grid node
+    (with the router's sites), not only pin shapes: a point near the stub's middle is
+    within 1 nm of net D's copper with the sites, and of nothing without them."""
+    import dataclasses
+
+    from era_route.merged import SetupCopper
+
+    base = design(1.0)
+    pins = (Pin(layer="M1", at=(1.0, 1.0), path="D.p0"), Pin(layer="M1", at=(1.5, 1.0), path="D.p1"))
+    d = dataclasses.replace(base, nets=base.nets + (Net("D", pins, path="D"),))
+    router = Router(d)
+    site = router.sites[2][0]
+    assert site.stub is not None
+    (x0, y0), (x1, y1) = site.stub[0], site.stub[-1]
+    probe = np.array([shapely.Point((x0 + x1) / 2.0, (y0 + y1) / 2.0)], dtype=object)
+    assert SetupCopper(d, router.sites).foreign_within(0, probe, 0.001, 0)[0]
+    assert not SetupCopper(d, router.sites).foreign_within(0, probe, 0.001, 2)[0]  # D's own copper
+    assert not SetupCopper(d).foreign_within(0, probe, 0.001, 0)[0]
