@@ -303,7 +303,6 @@ class WideCopper:
             rows = table_rows(router, lay)
             if not rows:
                 continue
-            w = router.tech.layers[lay].width
             pins, wired, pin_union, per_row = self._wide(sites, paths, lay, rows)
             for wide, s in per_row:
                 mine += [(lay, gm, s) for gm in wide]
@@ -314,7 +313,7 @@ class WideCopper:
                         bad[k] = True
                 if bad.any():
                     found += int(bad.sum())
-                    nodes.append(_makers(router, paths, wired, pin_union, wide[bad], w / 2.0 + TOL))
+                    nodes.append(_makers(router, paths, wired, pin_union, wide[bad], _node_reach(router, lay) + TOL))
             theirs = self._theirs_near(i, lay, paths)  # other nets' wide parts near this tree
             if not theirs:
                 continue
@@ -328,7 +327,8 @@ class WideCopper:
             for gm, s in theirs:
                 if (shapely.distance(cop, gm) < s - TOL).any():
                     found += 1
-                    nodes.append(_makers(router, paths, own, pin_union, np.array([gm], dtype=object), s + w / 2.0))
+                    nodes.append(_makers(router, paths, own, pin_union, np.array([gm], dtype=object),
+                                         s + _node_reach(router, lay)))
         out = np.unique(np.concatenate(nodes), axis=0) if nodes else np.zeros((0, 3), dtype=np.int64)
         return found, out.astype(np.int64).reshape(-1, 3), mine
 
@@ -346,6 +346,15 @@ class WideCopper:
             nets |= self._tiles.get(t, set())
         nets.discard(i)
         return [(gm, s) for j in sorted(nets) for la, gm, s in self._paths[j][1] if la == lay]
+
+
+def _node_reach(router: "Router", lay: int) -> float:
+    """How far a path node's copper on layer `lay` reaches from the node, at most: the
+    corner of a square wire end, or of the metal of a via there."""
+    w = router.tech.layers[lay].width
+    pads = [math.hypot(max(abs(r[0]), abs(r[2])), max(abs(r[1]), abs(r[3])))
+            for r in (v.metal(lay) for _, v in router.tech.vias_on(lay))]
+    return max([w / 2.0 * SQRT2] + pads)
 
 
 def _makers(router: "Router", paths: list[np.ndarray], wired: list, pin_union, parts: np.ndarray,

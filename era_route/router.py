@@ -81,7 +81,7 @@ MAX_CUT_RETRIES = 8  # searches again after a path's own vias broke their cut sp
 RULE_RETRIES = 3  # trees grown again without what broke minimum area or merged-width spacing
 # each retry may expand RETRY_EFFORT times what the net's trees took so far (at least
 # RETRY_FLOOR), within its windows: a retry that has no way fails without flooding the grid
-RETRY_EFFORT, RETRY_FLOOR = 4, 4096
+RETRY_EFFORT, RETRY_FLOOR = 4, 65536
 SQRT2 = math.sqrt(2.0)
 
 
@@ -191,6 +191,21 @@ def _among(cells: np.ndarray, of: np.ndarray, shape: tuple[int, int, int]) -> np
     """Per row of `cells` (n, 3): whether it is one of the rows of `of`."""
     _, R, C = shape
     return np.isin((cells[:, 0] * R + cells[:, 1]) * C + cells[:, 2], (of[:, 0] * R + of[:, 1]) * C + of[:, 2])
+
+
+def _trimmed(cells: np.ndarray, tree: np.ndarray, goal: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """A connection's path from the tree to one entry node of the goal pin, cut at the
+    first node where it reaches any entry node of that pin and from the last node of the
+    tree it leaves: the search aims at one node, and a path that reaches the pin elsewhere
+    and runs on through the pin to it is wire inside the pin (merged with it into copper
+    wider than either, where it runs along its side)."""
+    at = np.flatnonzero(_among(cells, goal, shape))
+    if len(at):
+        cells = cells[:at[0] + 1]
+    on = np.flatnonzero(_among(cells, tree, shape))
+    if len(on):
+        cells = cells[on[-1]:]
+    return cells
 
 
 def _forbid_entering(searcher: Searcher, nodes: np.ndarray, saved: list) -> None:
@@ -376,6 +391,10 @@ class Router:
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
         self.wide = WideCopper(self)  # merged-width spacing: routed nets' wide copper, and the check
+        # trees by `_route_tree`'s rule retries: first trees with problems, retries, retries
+        # that found no tree (within their limits), nets kept with problems
+        self.rule_stats = {"first with problems": 0, "retries": 0, "retries failed": 0, "kept with problems": 0}
+        self.rule_log: list | None = None  # a list: each failed retry's (net, attempt, reason, ...)
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
@@ -670,12 +689,17 @@ class Router:
                 with ripup_mod.limits(self, cap, len(WINDOW_MARGINS)):
                     paths, exp, reason = self._grow_tree(net, sites, no_vias=no_vias, no_nodes=no_nodes)
             expanded += exp
+            self.rule_stats["retries"] += attempt > 0
             if reason is not None:
+                self.rule_stats["retries failed"] += attempt > 0
+                if attempt > 0 and self.rule_log is not None:
+                    self.rule_log.append((i, attempt, reason, len(no_nodes), len(no_vias), exp))
                 break
             stubs, short = min_area_stubs(self, sites, paths)
             wide, makers, parts = self.wide.check(i, sites, paths + stubs)
             if best is None or len(short) + wide < best[1]:
                 best = (paths + stubs, len(short) + wide, parts)
+            self.rule_stats["first with problems"] += attempt == 0 and bool(short or wide)
             if not short and not wide:
                 break
             more_vias = np.unique(np.concatenate([no_vias, short_vias(paths, short)]), axis=0)
@@ -685,6 +709,7 @@ class Router:
             no_vias, no_nodes = more_vias, more_nodes
         if best is None:
             return paths, expanded, reason, []
+        self.rule_stats["kept with problems"] += best[1] > 0
         return best[0], expanded, None, best[2]
 
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
@@ -705,6 +730,9 @@ class Router:
             entries = [self._free(site.nodes, searcher) for site in sites]
             if no_nodes is not None and len(no_nodes):  # a pin that would keep no entry keeps its own
                 kept = [e[~_among(e, no_nodes, self.shape)] for e in entries]
+                for k, e in zip(kept, entries):
+                    if not len(k) and len(e):  # ... and the way into them
+                        no_nodes = no_nodes[~_among(no_nodes, e, self.shape)]
                 entries = [k if len(k) else e for k, e in zip(kept, entries)]
         for site, free in zip(sites, entries):
             if len(free) == 0:
@@ -775,7 +803,7 @@ class Router:
                 return paths, expanded, (f"no path from the routed part of the net to pin "
                                          f"{sites[j].pin.path} (every way is blocked by obstacles"
                                          f"{WITH_WIRES if wires else WITHOUT_WIRES})")
-            cells = path.cells
+            cells = _trimmed(path.cells, tree, entries[j], self.shape)
             paths.append(cells)
             self._own_cuts(searcher, None, cells, saved)
             grown = np.concatenate([cells, entries[j]])

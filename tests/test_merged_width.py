@@ -106,10 +106,24 @@ def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch):
     assert again.wide.check(0, again.sites[0], again.paths[0])[0] == 0
 
 
+def _counting(monkeypatch, router) -> list:
+    """(reason, expanded) of each tree `router` grows from now on."""
+    grown = []
+    real = router._grow_tree
+
+    def counted(*args, **kw):
+        out = real(*args, **kw)
+        grown.append((out[2], out[1]))
+        return out
+
+    monkeypatch.setattr(router, "_grow_tree", counted)
+    return grown
+
+
 def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
-    """Where the tree grown without the nodes of the wide parts fails (here: every node of
-    the first tree called "too wide"), the net still routes, by its first tree, and the
-    failed retry cost at most RETRY_EFFORT times the first tree's work."""
+    """Where every tree is too wide (here: every node of every tree called so), the net
+    still routes, by its first tree, after RULE_RETRIES more (its pins keep their entry
+    nodes, and the ways into them, whatever is called too wide)."""
     from era_route import router as R
 
     d = design(0.09, a1=(3.06, 1.18))
@@ -118,23 +132,38 @@ def test_a_tree_that_cannot_do_better_is_kept(monkeypatch):
     plain.route_net(0)
     monkeypatch.setattr(R, "RULE_RETRIES", 3)
     router = Router(d)
-    grown = []
-    real = router._grow_tree
-
-    def counted(*args, **kw):
-        out = real(*args, **kw)
-        grown.append(out[2])
-        return out
-
-    monkeypatch.setattr(router, "_grow_tree", counted)
+    grown = _counting(monkeypatch, router)
     monkeypatch.setattr(router.wide, "check", lambda i, sites, paths: (1, np.concatenate(paths), []))
     res = router.route_net(0)
-    assert res.status == "routed" and len(grown) == 2 and grown[0] is None and grown[1] is not None
-    first = plain.results[0].expanded  # the retry's work is bounded by RETRY_EFFORT
-    assert first < res.expanded <= first + R.RETRY_EFFORT * max(first, R.RETRY_FLOOR) + 1
+    assert res.status == "routed" and len(grown) == 4 and all(reason is None for reason, _ in grown)
     assert len(router.paths[0]) == len(plain.paths[0])
     for a, b in zip(router.paths[0], plain.paths[0]):
         np.testing.assert_array_equal(a, b)
+
+
+def test_retries_are_bounded(monkeypatch):
+    """Each retry expands at most RETRY_EFFORT times what the net's trees took so far (at
+    least RETRY_FLOOR), plus the kernel's one: here 1 and 1, so a retry that must go round
+    the nodes of the first tree outside its pins may not take more than the first did."""
+    from era_route import router as R
+
+    d = design(0.09, a1=(3.06, 1.18))
+    monkeypatch.setattr(R, "RETRY_EFFORT", 1)
+    monkeypatch.setattr(R, "RETRY_FLOOR", 1)
+    router = Router(d)
+    grown = _counting(monkeypatch, router)
+    inside = {tuple(n) for s in router.sites[0] for n in s.nodes.tolist()}
+
+    def outside(i, sites, paths):
+        cells = np.concatenate(paths)
+        return 1, cells[[tuple(c) not in inside for c in cells.tolist()]], []
+
+    monkeypatch.setattr(router.wide, "check", outside)
+    assert router.route_net(0).status == "routed"
+    assert len(grown) >= 2
+    for k in range(1, len(grown)):
+        spent = sum(e for _, e in grown[:k])
+        assert grown[k][1] <= max(spent, 1) + 1
 
 
 @pytest.mark.parametrize("gap, a1", [(0.09, (3.06, 1.18)), (0.075, (3.06, 1.18)), (0.09, (2.30, 3.6))])
@@ -244,3 +273,32 @@ def test_setup_copper_holds_the_pins_stubs():
     assert SetupCopper(d, router.sites).foreign_within(0, probe, 0.001, 0)[0]
     assert not SetupCopper(d, router.sites).foreign_within(0, probe, 0.001, 2)[0]  # D's own copper
     assert not SetupCopper(d).foreign_within(0, probe, 0.001, 0)[0]
+
+
+def test_a_connection_ends_where_it_first_reaches_the_goal_pin():
+    """A long goal pin (rows 10-30 of column 25) whose nearest node to the first pin is its
+    lowest, walled off on both layers up to row 26: the search to that node comes round
+    over the wall and would run down inside the pin. The connection ends at the first node
+    of the pin it reaches."""
+    from era_route.model import Obstacle
+    from shapely.geometry import box
+
+    layers = (Layer("M1", (1, 0), width=W, spacing=0.06), Layer("M2", (2, 0), width=0.07, spacing=0.07))
+    via = ViaDef("V1", (3, 0), 0.07, "M1", "M2", bottom=(-0.035, -0.035, 0.035, 0.035),
+                 cut=(-0.035, -0.035, 0.035, 0.035), top=(-0.035, -0.035, 0.035, 0.035))
+    y = lambda r: r * P  # noqa: E731
+    nets = (Net("A", (Pin(layer="M1", rect=(3.3, y(10) - 0.03, 3.36, y(10) + 0.03), path="A.p0"),
+                      Pin(layer="M1", rect=(2.34, y(10) - 0.02, 2.42, y(30) + 0.02), path="A.p1")), path="A"),)
+    wall = Obstacle(box(2.6, 0.0, 2.7, y(26)), None, "obstacles[0]")  # right of the pin, up to row 26
+    d = Design("trim", "um", (0.0, 0.0, 5.0, 5.0), GridSpec(P, (0.0, 0.0)), Rules(W, 0.06, 1.0),
+               layers, (via,), (wall,), nets)
+    router = Router(d)
+    assert router.route_net(0).status == "routed"
+    pin_nodes = {tuple(n) for n in router.sites[0][1].nodes.tolist()}  # the long pin, the goal
+    p1_nodes = {tuple(n) for n in router.sites[0][0].nodes.tolist()}
+    (path,) = [p for p in router.paths[0] if len(p) > 1]
+    cells = [tuple(n) for n in path.tolist()]
+    ends = {cells[0], cells[-1]}
+    assert ends & pin_nodes and ends & p1_nodes
+    assert sum(c in pin_nodes for c in cells) == 1 and sum(c in p1_nodes for c in cells) == 1
+    assert min(r for _, r, _ in ends & pin_nodes) >= 26  # reached over the wall's top, and stopped there
