@@ -7,16 +7,17 @@ that copper needs 0.1 um to the next cell's pin, 0.075-0.095 um away. Whether a 
 is that wide depends on the turns of its path and its vias as much as on single moves (a
 zigzag of 45-degree moves beside a pin is as wide as a straight run), so the router does not
 forbid moves in advance: it routes the net, finds the wide parts of its merged copper that
-come too close to copper the design put there (other nets' pins, obstacles:
-`SetupCopper`), and routes the net again without the path nodes that make them
-(`Router._route_tree`), keeping the tree with the fewest problems.
+come too close to copper that was there before any wire (other nets' pins, obstacles:
+`SetupCopper`) or to other nets' routed copper, and the places where its copper comes too
+close to the wide parts of nets routed before (`WideCopper`), and routes the net again
+without the path nodes that make them (`Router._route_tree`), keeping the tree with the
+fewest problems.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -237,7 +238,7 @@ class WideCopper:
         router = self.router
         router._ensure_index()
         x0, y0, x1, y1 = gm.bounds
-        reach = s + router.tech.layers[lay].width + router.grid.pitch
+        reach = s + _node_reach(router, lay) + router.grid.pitch
         out = []
         for j in router._nets_in(self._tiles_of(gm.bounds, reach)):
             if j == i or router.paths[j] is None:

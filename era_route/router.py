@@ -228,7 +228,8 @@ def _forbid_entering(searcher: Searcher, nodes: np.ndarray, saved: list) -> None
 
 
 def _restore(searcher: Searcher, saved: list) -> None:
-    """Put back the searcher's forbidden bits saved by `Router._own_cuts`, last first."""
+    """Put back the searcher's forbidden bits saved into `saved` (`_forbid_vias`,
+    `_forbid_entering`, `Router._own_cuts`), last first."""
     while saved:
         ix, old = saved.pop()
         searcher.forbidden[ix] = old
