@@ -291,11 +291,11 @@ class WideCopper:
         merged copper (per layer with a spacing table and per row of it) reach beyond the
         net's pins and lie closer than the row's spacing to another net's pin, obstacle or
         routed copper, plus how many wide parts of other routed nets its copper comes that
-        close to; the (layer, row, col) path nodes whose copper makes each (within half a
-        wire width of the wide part, or within the spacing and half a wire width of the
-        other net's; of a run, those outside the net's pins where there are any: the run
-        may still start at its pin's entry node, and leave it another way); and its wide
-        parts (`parts_of`, for `commit`)."""
+        close to; the (layer, row, col) path nodes whose copper makes each (within a node's
+        copper reach, `_node_reach`, of the wide part, or within the spacing and that reach
+        of the other net's; of a run, those outside the net's pins where there are any: the
+        run may still start at its pin's entry node, and leave it another way); and its
+        wide parts (`parts_of`, for `commit`)."""
         router = self.router
         found = 0
         nodes: list[np.ndarray] = []
