@@ -21,11 +21,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, box
+from shapely.geometry import box
 
+from .minarea import run_copper
 from .model import Design
 from .pins import PinSite, pin_rects, site_copper
-from .tech import Tech, shifted, wide_part
+from .tech import Tech, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -103,8 +104,7 @@ def _path_copper(router: "Router", path: np.ndarray, lay: int, keep: np.ndarray 
     """(geometry, node slice) of each run of `path` on layer `lay` (of its nodes where `keep`
     is true, if given, with their neighbours along the path): the wire with square ends and
     mitred bends, and the metal of the vias where the path leaves the layer."""
-    tech, g = router.tech, router.grid
-    w = tech.layers[lay].width
+    w = router.tech.layers[lay].width
     on = path[:, 0] == lay
     if keep is not None:
         near = keep.copy()
@@ -116,19 +116,11 @@ def _path_copper(router: "Router", path: np.ndarray, lay: int, keep: np.ndarray 
     if not len(idx):
         return out
     for run in np.split(idx, np.flatnonzero(np.diff(idx) != 1) + 1):
-        rc = path[run]
-        xs, ys = g.xy(rc[:, 1], rc[:, 2])
-        parts = []
-        if len(rc) >= 2:
-            parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="square", join_style="mitre"))
-        for k, ix in enumerate(run.tolist()):
-            for nb in (ix - 1, ix + 1):
-                if 0 <= nb < len(path) and path[nb, 0] != lay:
-                    rect = tech.via(min(lay, int(path[nb, 0]))).metal(lay)
-                    parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
-        if not parts:  # a lone node of the layer between two vias on the same side cannot be: a point
-            parts.append(shapely.Point(float(xs[0]), float(ys[0])).buffer(w / 2.0, cap_style="square"))
-        out.append((shapely.union_all(parts), run))
+        gm = run_copper(router, path, run, lay, cap="square")
+        if gm is None:  # a single node, no via: its square end
+            x, y = router.grid.xy(path[run[0], 1], path[run[0], 2])
+            gm = shapely.Point(float(x), float(y)).buffer(w / 2.0, cap_style="square")
+        out.append((gm, run))
     return out
 
 

@@ -35,16 +35,17 @@ MAX_STUB = 64  # nodes: the longest stub tried
 SQRT2 = math.sqrt(2.0)
 
 
-def _run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int):
+def run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int, cap: str = "flat"):
     """The copper of the nodes path[run] (consecutive, on `layer`): the wire through them
-    (flat ends) and the via metal where the path changes layer at one of them."""
+    (`cap` ends: flat as the DEF draws them; "square" holds the GDS's round ones too) and
+    the via metal where the path changes layer at one of them; None if neither."""
     tech, g = router.tech, router.grid
     w = tech.layers[layer].width
     rc = path[run]
     xs, ys = g.xy(rc[:, 1], rc[:, 2])
     parts = []
     if len(rc) >= 2:
-        parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style="flat", join_style="mitre"))
+        parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style=cap, join_style="mitre"))
     for k, idx in enumerate(run):
         for nb in (idx - 1, idx + 1):
             if 0 <= nb < len(path) and path[nb, 0] != layer:
@@ -106,7 +107,7 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
                 xs, ys = router.grid.xy(rc[:, 1], rc[:, 2])
                 big.append(((xs.min() - reach, ys.min() - reach, xs.max() + reach, ys.max() + reach), (path, run)))
                 continue
-            copper = _run_copper(router, path, run, layer)
+            copper = run_copper(router, path, run, layer)
             if copper is not None:
                 geoms.append(copper)
                 cells.append(rc)
@@ -123,7 +124,7 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
             if bb[0] > x1 or bb[2] < x0 or bb[1] > y1 or bb[3] < y0:
                 continue
             if isinstance(gm, tuple):  # built on first need
-                gm = _run_copper(router, gm[0], gm[1], layer)
+                gm = run_copper(router, gm[0], gm[1], layer)
                 big[k] = (bb, gm)
             if gm is not None and part.intersects(gm):
                 touches = True

@@ -395,7 +395,6 @@ class Router:
         # trees by `_route_tree`'s rule retries: first trees with problems, retries, retries
         # that found no tree (within their limits), nets kept with problems
         self.rule_stats = {"first with problems": 0, "retries": 0, "retries failed": 0, "kept with problems": 0}
-        self.rule_log: list | None = None  # a list: each failed retry's (net, attempt, reason, ...)
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
@@ -693,8 +692,6 @@ class Router:
             self.rule_stats["retries"] += attempt > 0
             if reason is not None:
                 self.rule_stats["retries failed"] += attempt > 0
-                if attempt > 0 and self.rule_log is not None:
-                    self.rule_log.append((i, attempt, reason, len(no_nodes), len(no_vias), exp))
                 break
             stubs, short = min_area_stubs(self, sites, paths)
             wide, makers, parts = self.wide.check(i, sites, paths + stubs)

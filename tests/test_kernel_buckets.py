@@ -145,21 +145,34 @@ def test_searcher_uses_float_buckets_for_a_fractional_via_cost():
 
 # --- keys past IKEY_LIMIT: RANGE, and find reruns with float buckets ----------------------
 
+def _corridor(wall: int | None = None) -> tuple[Searcher, int]:
+    """A searcher on a corridor 2**19 + 4 cells long (blocked at column `wall`), and its width."""
+    width = K.IKEY_LIMIT + 4
+    g = np.zeros((1, width), dtype=bool)
+    if wall is not None:
+        g[0, wall] = True
+    return Searcher(g), width
+
+
+def _integer_then_float(srch: Searcher, alg: int, start: int, goal: int) -> tuple:
+    """`_run` of the query from column `start` to column `goal` with integer buckets, then
+    with float ones (each on fresh buckets)."""
+    fs = srch.flat_index(np.array([[0, 0, start]]))
+    fg = int(srch.flat_index(np.array([[0, 0, goal]]))[0])
+    bi, prv = _buckets(srch, alg)
+    aborted = _run(K.SEARCH[alg], srch, bi, prv, fs, fg)
+    bf, _ = _buckets(srch, alg)
+    return aborted, _run(K.SEARCH_FLOAT[alg], srch, bf, prv, fs, fg)
+
+
 @pytest.mark.parametrize("start_col", [0, 3])
 def test_range_falls_back_to_float_buckets(start_col):
     """A corridor 2**19 + 4 cells long: from column 0 the start's key is already past the limit;
     from column 3 the first push to the left (+2 in P) is."""
-    width = K.IKEY_LIMIT + 4
-    g = np.zeros((1, width), dtype=bool)
-    srch = Searcher(g)
-    fs = srch.flat_index(np.array([[0, 0, start_col]]))
-    fg = int(srch.flat_index(np.array([[0, 0, width - 1]]))[0])
+    srch, width = _corridor()
     for alg, name in ((K.ALG_ERA, "era"), (K.ALG_RA, "ra")):
-        bi, prv = _buckets(srch, alg)
-        aborted = _run(K.SEARCH[alg], srch, bi, prv, fs, fg)
+        aborted, ref = _integer_then_float(srch, alg, start_col, width - 1)
         assert aborted[0] == K.RANGE
-        bf, _ = _buckets(srch, alg)
-        ref = _run(K.SEARCH_FLOAT[alg], srch, bf, prv, fs, fg)
         p = srch.find((0, start_col), (0, width - 1), algorithm=name)
         assert p.found and p.length == width - 1 - start_col
         assert p.expanded == ref[1] + aborted[1]
@@ -171,19 +184,11 @@ def test_range_after_expansions_counts_the_aborted_run():
     goes left, each step 2 more in P, until a key passes IKEY_LIMIT after ~500 expansions.
     `find` reruns with float buckets and counts the aborted run's expansions as well, in
     `expanded` and against `max_expansions`."""
-    width = K.IKEY_LIMIT + 4
-    g = np.zeros((1, width), dtype=bool)
     start = 1000
-    g[0, start + 5] = True
-    srch = Searcher(g)
-    fs = srch.flat_index(np.array([[0, 0, start]]))
-    fg = int(srch.flat_index(np.array([[0, 0, width - 1]]))[0])
+    srch, width = _corridor(wall=start + 5)
     for alg, name in ((K.ALG_ERA, "era"), (K.ALG_RA, "ra")):
-        bi, prv = _buckets(srch, alg)
-        aborted = _run(K.SEARCH[alg], srch, bi, prv, fs, fg)
+        aborted, ref = _integer_then_float(srch, alg, start, width - 1)
         assert aborted[0] == K.RANGE and 400 < aborted[1] < 600
-        bf, _ = _buckets(srch, alg)
-        ref = _run(K.SEARCH_FLOAT[alg], srch, bf, prv, fs, fg)
         assert ref[0] == K.NOT_FOUND and ref[1] == start + 5
         p = srch.find((0, start), (0, width - 1), algorithm=name)
         assert not p.found and p.status == "unreachable"

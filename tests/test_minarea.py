@@ -113,7 +113,7 @@ def _reference_short(router, sites, paths, layer, need):
     for path in paths:
         on = np.flatnonzero(path[:, 0] == layer)
         for run in np.split(on, np.flatnonzero(np.diff(on) != 1) + 1) if len(on) else []:
-            copper = minarea._run_copper(router, path, run, layer)
+            copper = minarea.run_copper(router, path, run, layer)
             if copper is not None:  # a lone node: no wire, no via
                 geoms.append(copper)
                 cells.append(path[run])
