@@ -137,7 +137,7 @@ def route_command(
                               help="Net order: hpwl (short first), -hpwl, name, file, pins, constrained "
                                    "(fewest free nodes around the pins first), random (see --seed)."),
     seed: int = typer.Option(0, "--seed", help="Seed of --order random."),
-    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
+    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way, then around routed nets' rule problems."),
     ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
     ripup_effort: float = typer.Option(
         10.0, "--ripup-effort", help="Rip-up expands at most this many times the nodes of the first pass "
@@ -544,7 +544,7 @@ def batch_command(
     algorithm: str = typer.Option("era", "--algorithm", "-a", help="Search kernel: era, astar or ra."),
     order: str = typer.Option("hpwl", "--order", help="Net order, as for `era-route DESIGN` (see --seed)."),
     seed: int = typer.Option(0, "--seed", help="Seed of --order random."),
-    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way."),
+    ripup: bool = typer.Option(True, "--ripup/--no-ripup", help="Rip up and reroute the nets in a failed net's way, then around routed nets' rule problems."),
     ripup_passes: int = typer.Option(3, "--ripup-passes", help="At most this many rip-up passes."),
     cleanup: bool = typer.Option(True, "--cleanup/--no-cleanup", help="Shorten each path with the clean-up pass."),
     formats: str = typer.Option("gds,def,json,svg", "--formats",

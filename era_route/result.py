@@ -65,6 +65,9 @@ class NetResult:
     lower_bound: float = 0.0  # um, octile minimum spanning tree of the pin nodes
     expanded: int = 0  # nodes expanded by the kernel for this net
     time_s: float = 0.0
+    # routed: the rule problems the router knows it left (merged-width spacing, a piece
+    # below minimum area that no stub could grow); 0 for copper it built clean
+    problems: int = 0
 
     @property
     def ratio(self) -> float | None:
@@ -95,6 +98,22 @@ class RipupSummary:
 
 
 @dataclass
+class RepairSummary:
+    """What rule repair did (`era_route.repair`; deterministic)."""
+
+    enabled: bool = False
+    passes: int = 0  # passes over the nets with rule problems that ran
+    nets: int = 0  # routed nets with rule problems when it began
+    attempts: int = 0  # reroutes tried (a net with problems, and the routed nets around them)
+    accepted: int = 0  # attempts kept: every net involved routed, with fewer problems in all
+    problems_before: int = 0  # rule problems the router knew of when it began
+    problems_after: int = 0  # ... and when it ended
+    budget: int = 0  # the nodes it could expand (effort x the first pass's; 0 = no limit)
+    work: int = 0  # the nodes it expanded
+    stopped: str = "off"  # "off", "done" (no pass left to run, or one kept nothing) or "budget"
+
+
+@dataclass
 class RoutingResult:
     design: Design
     nets: list[NetResult]  # in routing order
@@ -104,6 +123,7 @@ class RoutingResult:
     seed: int | None = None  # the seed of order "random"
     cleanup: bool = True  # whether the clean-up pass shortened the paths (route()'s default)
     ripup: RipupSummary = field(default_factory=RipupSummary)
+    repair: RepairSummary = field(default_factory=RepairSummary)
     guides: dict | None = None  # the global route's guides (net -> [(layer, x1, y1, x2, y2)], DEF units)
     # with guides: (connections found in their corridor, connections searched beyond it)
     corridor_searches: tuple[int, int] | None = None

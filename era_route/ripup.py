@@ -194,7 +194,7 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
     """Rip up `rip`, route f, reroute them (in routing order); keep it (True) if more
     of these nets are routed than before, else put everything back exactly (False).
     More means all of them: with `early`, the reroutes stop at the first that fails."""
-    saved = {j: (router.paths[j], router.results[j]) for j in [f] + rip}
+    saved = snapshot(router, [f] + rip)
     for j in rip:
         router._uncommit(j)
     if router.route_net(f).status == "routed":
@@ -203,14 +203,28 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
                 break
     if sum(router.paths[j] is not None for j in saved) > len(rip):
         return True
+    restore(router, saved, rank)
+    return False
+
+
+def snapshot(router: "Router", nets: list[int]) -> dict:
+    """What `restore` puts back of these nets: their paths, results and problem nodes."""
+    return {j: (router.paths[j], router.results[j], router.problem_at.get(j)) for j in nets}
+
+
+def restore(router: "Router", saved: dict, rank: dict[int, int]) -> None:
+    """Back to exactly the state of `snapshot`: the nets' current copper out (in routing
+    order), their saved copper in."""
     touched = sorted(saved, key=rank.__getitem__)
-    for j in touched:  # undo: back to exactly the state before the attempt
+    for j in touched:
         if router.paths[j] is not None:
             router._uncommit(j)
     for j in touched:
-        paths, res = saved[j]
+        paths, res, where = saved[j]
         if paths is not None:
             router._commit(paths)
             router._register(j, paths)
         router.results[j] = res
-    return False
+        router.problem_at.pop(j, None)
+        if where is not None:
+            router.problem_at[j] = where

@@ -52,8 +52,9 @@ from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_res
 from .raster import Stencils, rasterise
 from .tech import Tech, check_vias
 from . import diagnose
+from . import repair as repair_mod
 from . import ripup as ripup_mod
-from .result import NetResult, RipupSummary, RoutingResult
+from .result import NetResult, RepairSummary, RipupSummary, RoutingResult
 from .wires import fill_geometry
 from .resources import check_grid_size
 from .search import ALGORITHMS, MoveCosts, Path, Searcher, warmup
@@ -74,6 +75,8 @@ RIPUP_FLOOR = ripup_mod.RIPUP_FLOOR
 # and each failed net's trials at most RIPUP_NET_EFFORT times the work of the nets involved
 # (era_route.ripup), searched in windows only (no whole-grid search)
 RIPUP_NET_EFFORT = 4.0
+# then rule repair (`era_route.repair`) at most REPAIR_EFFORT times the first pass's nodes
+REPAIR_EFFORT = 1.0
 POCKET = 1024  # nodes: a pin whose free space beyond it ends within this is walled in
 ACCESS_ROUNDS = 3  # rounds of access vias: a round's vias may wall in the pins beside them
 ACCESS_NEAR = 4  # halo reaches (`halo.reach`) around a new access via where pins are looked at again
@@ -395,6 +398,7 @@ class Router:
         # trees by `_route_tree`'s rule retries: first trees with problems, retries, retries
         # that found no tree (within their limits), nets kept with problems
         self.rule_stats = {"first with problems": 0, "retries": 0, "retries failed": 0, "kept with problems": 0}
+        self.problem_at: dict[int, np.ndarray] = {}  # routed net -> the nodes of its rule problems
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
@@ -629,17 +633,21 @@ class Router:
         self._release(i, True)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
-            paths, expanded, reason, wide = self._route_tree(i, sites)
+            paths, expanded, reason, wide, problems, where = self._route_tree(i, sites)
         finally:
             self._corridor = None
             self._release(i, False)
         res.expanded = expanded
         self.total_expanded += expanded
+        self.problem_at.pop(i, None)
         if reason is None:
             self._commit(paths)
             self._register(i, paths, wide)
             fill_geometry(res, self.design, self.grid, used_sites(sites, paths), paths)
             res.status = "routed"
+            res.problems = problems
+            if problems:
+                self.problem_at[i] = where
         else:
             res.reason = reason
         res.time_s = time.perf_counter() - t0
@@ -665,13 +673,15 @@ class Router:
         return nodes[ok] if ok.any() else nodes
 
     def _route_tree(self, i: int, sites: list[PinSite]):
-        """(paths, expanded, reason or None, wide copper): net i's tree and the stubs that
-        bring its pieces up to their layer's minimum area, and its wide copper
-        (`WideCopper.check`). Where the tree falls short of a rule it
-        cannot keep by construction, it is grown again, at most RULE_RETRIES times, without
-        what broke the rule (each retry within its windows and RETRY_EFFORT times the work
-        so far), and the tree with the fewest problems is kept (the first of equals), so a
-        net routes no worse than its first tree:
+        """(paths, expanded, reason or None, wide copper, problems, where): net i's tree and
+        the stubs that bring its pieces up to their layer's minimum area, its wide copper
+        (`WideCopper.check`), how many rule problems the kept tree has, and the (layer, row,
+        col) nodes that make them (of each short piece and each merged-width spacing
+        problem; `era_route.repair` rips up the nets around them). Where the tree falls
+        short of a rule it cannot keep by construction, it is grown again, at most
+        RULE_RETRIES times, without what broke the rule (each retry within its windows and
+        RETRY_EFFORT times the work so far), and the tree with the fewest problems is kept
+        (the first of equals), so a net routes no worse than its first tree:
         - a piece no stub can grow (a via stack walled in by other nets' wires) is made by
           vias: the next tree may not take them (`minarea.short_vias`);
         - copper merged with the net's pins into a width whose spacing-table row the copper
@@ -697,7 +707,9 @@ class Router:
             stubs, short = min_area_stubs(self, used, paths)
             wide, makers, parts = self.wide.check(i, used, paths + stubs)
             if best is None or len(short) + wide < best[1]:
-                best = (paths + stubs, len(short) + wide, parts)
+                where = np.unique(np.concatenate([c for _, c in short] + [makers]), axis=0) \
+                    if short or wide else np.zeros((0, 3), dtype=np.int64)
+                best = (paths + stubs, len(short) + wide, parts, where)
             self.rule_stats["first with problems"] += attempt == 0 and bool(short or wide)
             if not short and not wide:
                 break
@@ -707,9 +719,9 @@ class Router:
                 break
             no_vias, no_nodes = more_vias, more_nodes
         if best is None:
-            return paths, expanded, reason, []
+            return paths, expanded, reason, [], 0, np.zeros((0, 3), dtype=np.int64)
         self.rule_stats["kept with problems"] += best[1] > 0
-        return best[0], expanded, None, best[2]
+        return best[0], expanded, None, best[2], best[1], best[3]
 
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
                    entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None,
@@ -1056,7 +1068,8 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         if progress is not None:
             progress(n + 1, total, r)
     first_pass = [router.results[i].expanded for i in router.order_idx]
-    stats = RipupSummary()
+    first_work = router.total_expanded
+    stats, repaired = RipupSummary(), RepairSummary()
     if ripup:
         deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
         # at least a floor of work, so that a first pass that expanded almost nothing
@@ -1064,6 +1077,8 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         budget = None if ripup_effort is None else \
             int(ripup_effort * max(router.total_expanded, RIPUP_FLOOR * len(router.order_idx)))
         stats = router.ripup(ripup_passes, deadline, budget, phase, ripup_net_effort)
+        repaired = repair_mod.repair(
+            router, int(REPAIR_EFFORT * max(first_work, RIPUP_FLOOR * len(router.order_idx))), phase)
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
     label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"
     if phase is not None and failed:
@@ -1078,6 +1093,6 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     return RoutingResult(design=design, nets=[router.results[i] for i in router.order_idx],
                          algorithm=algorithm, order=order, timings=dict(router.timings),
                          seed=(0 if seed is None else int(seed)) if order == "random" else None,
-                         cleanup=router.cleanup, ripup=stats, guides=written_guides,
+                         cleanup=router.cleanup, ripup=stats, repair=repaired, guides=written_guides,
                          corridor_searches=tuple(router.corridor_searches) if guides is not None else None,
                          first_pass_expanded=first_pass)

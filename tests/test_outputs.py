@@ -362,10 +362,12 @@ def test_svg(tmp_path, result):
 
 def test_report(tmp_path, result):
     rep = report_dict(result, timings=True)
-    assert list(rep) == ["design", "units", "algorithm", "order", "seed", "cleanup", "totals", "ripup", "failed",
-                         "expansions", "timings", "nets"]
+    assert list(rep) == ["design", "units", "algorithm", "order", "seed", "cleanup", "totals", "ripup", "repair",
+                         "failed", "expansions", "timings", "nets"]
     t = rep["totals"]
     assert (t["nets"], t["routed"], t["failed"], t["vias"], t["expanded"]) == (3, 2, 1, 1, 1095)
+    assert t["rule_problems"] == 0 and [n["problems"] for n in rep["nets"]] == [0, 0, 0]
+    assert rep["repair"]["enabled"] is False and rep["repair"]["stopped"] == "off"
     assert t["length_um"] == round(result.total_length, 6)
     assert rep["failed"] == [{"name": "c", "reason": "no path: blocked by obstacles[1]", "blocked_by": []}]
     a = rep["nets"][0]

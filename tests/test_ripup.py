@@ -248,6 +248,9 @@ def test_ripup_changes_nothing_when_every_net_routes(name):
     assert (on.ripup.attempts, on.ripup.passes, on.ripup.stopped) == (0, 0, "done")
     a, b = report_dict(off), report_dict(on)
     assert a.pop("ripup")["enabled"] is False and b.pop("ripup")["enabled"] is True
+    assert a.pop("repair")["enabled"] is False
+    rep = b.pop("repair")  # no rule problems either: rule repair has nothing to take up
+    assert rep["enabled"] is True and (rep["passes"], rep["nets"], rep["attempts"], rep["work"]) == (0, 0, 0, 0)
     assert a == b
 
 

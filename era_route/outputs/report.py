@@ -3,18 +3,24 @@
 `report_dict(result)` gives, in this key order::
 
     design, units ("um"), algorithm, order, seed (of order "random", else null), cleanup,
-    totals:  nets, routed, failed, length_um, vias, expanded
+    totals:  nets, routed, failed, length_um, vias, expanded, rule_problems
     ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, budget, work,
              stopped (off, done, passes, budget, time), net_effort
+    repair:  enabled, passes, nets, attempts, accepted, problems_before, problems_after, budget, work,
+             stopped (off, done, budget)
     failed:  [{name, reason, blocked_by}]
     expansions: first_pass {nets, total, p50, p90, p99, max, max_net},
              ripup {nets, total, p50, p90, p99, max, max_net, capped, by_net {net: nodes}}
     nets:    [{name, pins, status, reason, blocked_by, ripped, length_um, vias, bends45,
-               bends90, lower_bound_um, ratio, expanded}]   (in routing order)
+               bends90, lower_bound_um, ratio, expanded, problems}]   (in routing order)
 
 `blocked_by` lists the routed nets in a failed net's way (empty: no path at all, or a pin
 that cannot reach the grid; the reason says which); `ripup.expanded` counts the nodes
 expanded by failure diagnosis and by rip-up work that did not end up in a kept route.
+`problems` (and `rule_problems`, their sum) count the rule problems the router knows it left
+in a routed net's copper (merged-width spacing, a piece below minimum area); `repair` says
+what rule repair (`era_route.repair`) did about them. The checker's report is the verdict:
+these are the router's own count, which can differ from it (a pair counted at both nets).
 `expansions` says where the work went: the distribution over nets (nearest-rank
 percentiles) of the nodes each net's first-pass route expanded, and of the nodes rip-up's
 trials expanded for each failed net it took up (`by_net`; `capped`: the nets whose trials
@@ -88,12 +94,13 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "lower_bound_um": _f(n.lower_bound),
             "ratio": _f(n.ratio),
             "expanded": n.expanded,
+            "problems": n.problems,
         }
         if timings:
             entry["time_s"] = _f(n.time_s)
         nets.append(entry)
     failed = result.failed
-    rip = result.ripup
+    rip, rep = result.ripup, result.repair
     totals: dict[str, Any] = {
         "nets": len(result.nets),
         "routed": len(result.nets) - len(failed),
@@ -101,6 +108,7 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
         "length_um": _f(result.total_length),
         "vias": result.total_vias,
         "expanded": sum(n.expanded for n in result.nets),
+        "rule_problems": sum(n.problems for n in result.nets),
     }
     if timings:
         totals["time_s"] = _f(sum(n.time_s for n in result.nets))
@@ -123,6 +131,18 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "work": rip.work,
             "stopped": rip.stopped,
             "net_effort": _f(rip.net_effort),
+        },
+        "repair": {
+            "enabled": rep.enabled,
+            "passes": rep.passes,
+            "nets": rep.nets,
+            "attempts": rep.attempts,
+            "accepted": rep.accepted,
+            "problems_before": rep.problems_before,
+            "problems_after": rep.problems_after,
+            "budget": rep.budget,
+            "work": rep.work,
+            "stopped": rep.stopped,
         },
         "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
     }
@@ -214,6 +234,12 @@ def print_summary(result: RoutingResult, console: Console | None = None, limit: 
         console.print(f"[bold]Rip-up:[/] {rip['passes']} pass(es), {rip['attempts']} attempt(s), "
                       f"{rip['accepted']} kept, {rip['work']} nodes expanded{budget}; stopped: {why}; "
                       f"ripped: {ripped or 'none'}", highlight=False)
+    rep = r["repair"]
+    if rep["enabled"] and rep["nets"]:
+        console.print(f"[bold]Rule repair:[/] {rep['nets']} net(s) with rule problems, {rep['passes']} pass(es), "
+                      f"{rep['attempts']} attempt(s), {rep['accepted']} kept; problems {rep['problems_before']} -> "
+                      f"{rep['problems_after']}, {rep['work']} nodes expanded of a budget of {rep['budget']}"
+                      + ("; stopped at its budget" if rep["stopped"] == "budget" else ""), highlight=False)
     for label, d in (("first pass", r["expansions"]["first_pass"]), ("rip-up", r["expansions"]["ripup"])):
         if d["nets"]:
             console.print(Text.assemble(

@@ -1,0 +1,130 @@
+"""Rule repair (`era_route.repair`): a routed net left with a rule problem is routed again with
+the routed nets around the problem ripped up; an attempt is kept only when every net routes
+and the problems fall, and otherwise everything goes back exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import era_route as er
+from era_route import repair, ripup
+from era_route.router import Router
+from test_minarea import _WALLS, _checks
+from test_route import assert_consistent, grid_problems
+
+_EAST_OPEN = [r for r in _WALLS if r != [5.6, 4.9, 7.5, 5.6]]  # M2 walls: the stack's east side open
+
+
+def _walled_stack(with_wall_net: bool = True):
+    """Net n: a via stack at (5.25, 5.25), M1 and M3 walled in around it, so its M2 piece
+    (two pads) can grow to M2's AREA only by a stub east, out of the channel that M2's walls
+    leave (to x = 7.5) and on. Net a, routed first ("file" order), runs straight up M2 at
+    x = 8.25 across that way out, where its wire leaves n's stub no room."""
+    layers = [{"name": "M1", "gds": [10, 0]},
+              {"name": "M2", "gds": [20, 0], "direction": "horizontal", "min_area": 1.0},
+              {"name": "M3", "gds": [30, 0]}]
+    obstacles = [{"rect": r, "layer": lay} for r in _WALLS for lay in ("M1", "M3")]
+    obstacles += [{"rect": r, "layer": "M2"} for r in _EAST_OPEN]
+    nets = [{"name": "n", "pins": [{"at": [5.25, 5.25], "layer": "M1"}, {"at": [5.25, 5.25], "layer": "M3"}]}]
+    if with_wall_net:
+        nets.insert(0, {"name": "a", "pins": [{"at": [8.25, 1.25], "layer": "M2"},
+                                              {"at": [8.25, 10.25], "layer": "M2"}]})
+    return er.load_design({
+        "name": "walled", "die": [0, 0, 20, 20], "grid": {"pitch": 0.5},
+        "rules": {"wire_width": 0.2, "spacing": 0.2, "via_cost": 1.0}, "layers": layers,
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2}, {"name": "V2", "gds": [25, 0], "size": 0.2}],
+        "obstacles": obstacles, "nets": nets,
+    })
+
+
+def _first_pass(d) -> Router:
+    router = Router(d, order="file")
+    for i in router.order_idx:
+        router.route_net(i)
+    return router
+
+
+def test_the_stack_alone_grows_its_stub_east():
+    (n,) = er.route(_walled_stack(False), order="file").nets
+    assert n.status == "routed" and n.problems == 0
+    (stub,) = n.wires
+    assert stub.layer == "M2" and stub.points[0] == (5.25, 5.25) and stub.points[-1][0] > 8.25
+
+
+def test_the_wall_net_leaves_the_stack_short_and_the_router_knows():
+    router = _first_pass(_walled_stack())
+    a, n = router.results
+    assert a.status == "routed" and n.status == "routed"
+    assert n.wires == [] and len(n.vias) == 2 and n.problems == 1 and a.problems == 0
+    assert tuple(router.problem_at[1][0]) == (1, 10, 10)  # the stack's M2 node
+    assert repair.neighbours(router, 1) == [0]
+    assert repair.neighbours(router, 0) == []
+
+
+def test_repair_rips_up_the_wall_net_and_both_come_back_clean(tmp_path):
+    d = _walled_stack()
+    result = er.route(d, order="file")
+    a, n = result.nets
+    assert a.status == "routed" and n.status == "routed"
+    assert n.problems == 0 and a.problems == 0
+    (stub,) = n.wires
+    assert stub.layer == "M2" and stub.points[-1][0] > 8.25  # east, past where a ran
+    assert a.length > 9.0  # a goes round the stub's end now
+    rep = result.repair
+    assert (rep.nets, rep.problems_before, rep.problems_after, rep.accepted) == (1, 1, 0, 1)
+    assert rep.stopped == "done" and 0 < rep.work <= rep.budget
+    assert_consistent(d, result)
+    assert grid_problems(d, result) == []
+    for report in _checks(d, result, tmp_path):
+        assert report.ok, report.summary()
+    off = er.route(d, order="file", ripup=False)  # no repair without rip-up: the checker sees it
+    assert off.repair.enabled is False and off.nets[1].problems == 1
+    for report in _checks(d, off, tmp_path / "off"):
+        assert [(v.net, v.layer) for v in report.min_area] == [("n", "M2")]
+
+
+def test_report_carries_the_problems_and_the_repair():
+    result = er.route(_walled_stack(), order="file")
+    rep = er.report_dict(result)
+    assert rep["totals"]["rule_problems"] == 0
+    assert rep["repair"]["problems_before"] == 1 and rep["repair"]["problems_after"] == 0
+    assert rep["repair"]["passes"] == 1  # the pass that mended n; none is left to run
+    assert [n["problems"] for n in rep["nets"]] == [0, 0]
+
+
+def _state(router: Router):
+    s = router.searcher
+    return (s.blocked.copy(), s.forbidden.copy(), router.hard_blocked.copy(), router.hard_forb.copy(),
+            [None if p is None else [q.copy() for q in p] for p in router.paths],
+            list(router.results), {k: v.copy() for k, v in router.problem_at.items()})
+
+
+def _same(x, y) -> bool:
+    for u, v in zip(x[:4], y[:4]):
+        if not np.array_equal(u, v):
+            return False
+    if len(x[4]) != len(y[4]) or any((p is None) != (q is None) for p, q in zip(x[4], y[4])):
+        return False
+    for p, q in zip(x[4], y[4]):
+        if p is not None and (len(p) != len(q) or not all(np.array_equal(a, b) for a, b in zip(p, q))):
+            return False
+    return all(a is b for a, b in zip(x[5], y[5])) and x[6].keys() == y[6].keys() \
+        and all(np.array_equal(x[6][k], y[6][k]) for k in x[6])
+
+
+def test_an_attempt_that_does_not_lower_the_problems_is_undone_exactly():
+    router = _first_pass(_walled_stack())
+    rank = {net: k for k, net in enumerate(router.order_idx)}
+    before = _state(router)
+    assert repair._try(router, 1, (), rank) is False  # n alone again: the same short stack
+    assert _same(before, _state(router))
+    # a rip set that routes but does not lower the count is undone too: a's problems are 0
+    assert repair._try(router, 0, (), rank) is False
+    assert _same(before, _state(router))
+    assert ripup.restore  # the same undo rip-up's attempts use
+
+
+def test_rip_sets_order():
+    assert repair.rip_sets([]) == [()]
+    assert repair.rip_sets([4]) == [(), (4,)]
+    assert repair.rip_sets([4, 2]) == [(), (4,), (2,), (4, 2)]
