@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -43,6 +43,9 @@ class PinSite:
     # a straight piece of at most half a width from the pin's edge); the routed net keeps
     # the stubs of the entries its tree takes (`used_sites`)
     stubs: tuple[tuple[tuple[float, float], ...], ...] = ()
+    # `site_copper`'s answer, built at its first call (a site never changes; a site made
+    # from it by `dataclasses.replace` builds its own)
+    _copper: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
 
 def pin_rects(design: Design, pin: Pin) -> list[tuple[int, tuple[float, float, float, float]]]:
@@ -453,9 +456,16 @@ def access_cut_sites(tech: Tech, grid: GridGeometry, site: PinSite):
     return lay, rr, cc
 
 
-def site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]:
+def site_copper(design: Design, site: PinSite) -> tuple[tuple[object, bool, int], ...]:
     """(geometry, is_centreline, layer) of all the copper of a pin as the router joins it:
-    its shapes, the point of a point pin, an access via's metal, and the stub."""
+    its shapes, the point of a point pin, an access via's metal, and the stub (`design` is
+    the site's own: the answer is kept on the site)."""
+    if site._copper is None:
+        site._copper = tuple(_site_copper(design, site))
+    return site._copper
+
+
+def _site_copper(design: Design, site: PinSite) -> list[tuple[object, bool, int]]:
     pin = site.pin
     tech = Tech.of(design)
     pin_layer = design.layer_index(pin.layer)
@@ -641,10 +651,10 @@ def _rect_copper(design: Design, site: PinSite) -> tuple[list[tuple[int, tuple]]
     `pin_reservations` hands to the batch without building their polygons, and the rest."""
     rects = pin_rects(design, site.pin)
     if not rects:
-        return [], site_copper(design, site)
+        return [], list(site_copper(design, site))
     if site.via is None and site.stub is None and not site.stubs:
         return rects, []
-    return rects, site_copper(design, site)[len(rects):]
+    return rects, list(site_copper(design, site)[len(rects):])
 
 
 def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite], fast: bool = True):
@@ -686,7 +696,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
             if fast:
                 rects, others = _rect_copper(design, site)
             else:
-                rects, others = [], site_copper(design, site)
+                rects, others = [], list(site_copper(design, site))
             for lay, r in rects:
                 if not (r[2] > r[0] and r[3] > r[1]):  # (not a rectangle: through `near`)
                     others.append((box(*r), False, lay))
