@@ -81,6 +81,35 @@ def test_a_narrow_tall_pad_is_entered_beside_the_row_the_wire_comes_from(tmp_pat
     assert_routed_clean(d, result, tmp_path)
 
 
+def test_site_copper_is_kept_on_its_site_and_a_used_site_builds_its_own():
+    """`site_copper` answers from the site after its first call; `used_sites` makes a new
+    site per entry taken (one stub), whose copper is built for it, not copied."""
+    import dataclasses
+
+    from era_route.pins import _site_copper, site_copper, used_sites
+    d = er.load_design({
+        "name": "tall", "die": [0, 0, 24, 24], "grid": {"pitch": 1.0},
+        "rules": {"wire_width": 0.2, "spacing": 0.3},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2}],
+        "nets": [{"name": "c", "pins": [{"rect": [9.55, 6.0, 9.85, 15.0], "layer": "M1"},
+                                        {"at": [9.5, 21.5], "layer": "M1"}]}],
+    })
+    router = Router(d)
+    sites = router.sites[0]
+    for site in sites:
+        first = site_copper(d, site)
+        assert site_copper(d, site) is first
+        fresh = _site_copper(d, site)
+        assert [(on, c) for _, c, on in first] == [(on, c) for _, c, on in fresh]
+        assert all(a.equals(b) for (a, _, _), (b, _, _) in zip(first, fresh))
+    tall = sites[0]
+    assert len(site_copper(d, tall)) == 1 + 9  # the pad and every side entry's stub
+    (used,) = used_sites([tall], [tall.nodes[3:4]])
+    assert used is not tall and len(site_copper(d, used)) == 2  # the pad and the one stub taken
+    assert dataclasses.replace(tall, stubs=())._copper is None
+
+
 def test_an_access_via_on_a_pad_below_the_minimum_area_gets_a_patch(tmp_path):
     """Pad a (0.28 x 1 um) and its access via's bottom metal fall short of M1's minimum
     area of 0.5 um^2: a straight M1 wire from the via's centre makes the area up, along the
