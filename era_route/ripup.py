@@ -59,7 +59,9 @@ def net_cap(router: "Router", f: int, hit: list[int], net_effort: float) -> int:
 def ripup(router: "Router", passes: int, deadline: float | None = None, budget: int | None = None,
           phase: Callable[[str, int, int], None] | None = None,
           net_effort: float | None = None) -> RipupSummary:
-    """Rip-up and reroute: passes over the failed nets, in routing order.
+    """Rip-up and reroute: passes over the failed nets, the cheapest first (by what a
+    search of each costs: its latest, failed, route and its wire-free route; ties in routing
+    order), so that a budget that runs out stops at the costliest.
 
     For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
     one alone whose removal lets f route, then all together, see `_rip_sets`); f is
@@ -106,6 +108,8 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
             phase(label, 0, len(failed))
         with limits(router, _left(router, start, budget, net_effort), None):
             wire_free_routes(router, failed)
+        failed.sort(key=lambda f: (max(router.results[f].expanded, RIPUP_FLOOR) + router.ghost_work.get(f, 0),
+                                   rank[f]))
         for k, f in enumerate(failed):
             if phase is not None and k:
                 phase(label, k, len(failed))
