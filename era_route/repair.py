@@ -131,9 +131,10 @@ def repair(router: "Router", budget: int | None = None,
             for rip in rip_sets(near):
                 cap = int(REPAIR_NET_EFFORT * sum(max(router.results[j].expanded, RIPUP_FLOOR) for j in (i, *rip)))
                 if budget is not None:
-                    cap = min(cap, max(budget - (_work(router) - start), 0))
-                if cap <= 1:
-                    break
+                    cap = min(cap, budget - (_work(router) - start))
+                    if cap <= 1:  # spent
+                        stats.stopped = "budget"
+                        break
                 stats.attempts += 1
                 with limits(router, cap, RIPUP_WINDOWS):
                     kept = _try(router, i, rip, rank)
@@ -143,6 +144,8 @@ def repair(router: "Router", budget: int | None = None,
                     stats.accepted += 1
                     kept_any = True
                     break
+            if stats.stopped == "budget":
+                break
         if phase is not None:
             phase(label, len(todo), len(todo))
         if not kept_any:

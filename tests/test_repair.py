@@ -8,6 +8,7 @@ import numpy as np
 
 import era_route as er
 from era_route import repair, ripup
+from era_route.outputs.report import report_json
 from era_route.router import Router
 from test_minarea import _WALLS, _checks
 from test_route import assert_consistent, grid_problems
@@ -128,3 +129,22 @@ def test_rip_sets_order():
     assert repair.rip_sets([]) == [()]
     assert repair.rip_sets([4]) == [(), (4,)]
     assert repair.rip_sets([4, 2]) == [(), (4,), (2,), (4, 2)]
+
+
+def test_a_spent_budget_stops_the_repair_and_says_so():
+    router = _first_pass(_walled_stack())
+    stats = repair.repair(router, budget=1)
+    assert (stats.stopped, stats.attempts, stats.accepted, stats.work) == ("budget", 0, 0, 0)
+    assert stats.problems_before == stats.problems_after == 1 and router.results[1].problems == 1
+    enough = repair.repair(_first_pass(_walled_stack()), budget=None)  # no limit: it mends n
+    assert (enough.stopped, enough.accepted, enough.problems_after) == ("done", 1, 0)
+
+
+def test_a_repaired_design_is_byte_identical_from_run_to_run(tmp_path):
+    outs = []
+    for k in range(2):
+        result = er.route(_walled_stack(), order="file")
+        assert result.repair.accepted == 1
+        files = er.write_all(result, tmp_path / str(k), ["gds", "def", "svg"])
+        outs.append({fmt: p.read_bytes() for fmt, p in files.items()} | {"report": report_json(result).encode()})
+    assert outs[0] == outs[1]
