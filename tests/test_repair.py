@@ -5,6 +5,7 @@ and the problems fall, and otherwise everything goes back exactly."""
 from __future__ import annotations
 
 import numpy as np
+from rich.console import Console
 
 import era_route as er
 from era_route import repair, ripup
@@ -91,6 +92,10 @@ def test_report_carries_the_problems_and_the_repair():
     assert rep["repair"]["problems_before"] == 1 and rep["repair"]["problems_after"] == 0
     assert rep["repair"]["passes"] == 1  # the pass that mended n; none is left to run
     assert [n["problems"] for n in rep["nets"]] == [0, 0]
+    console = Console(record=True, width=200)
+    er.print_summary(result, console)
+    assert "Rule repair: 1 net(s) with rule problems, 1 pass(es), " in console.export_text()
+    assert "problems 1 -> 0" in console.export_text()
 
 
 def _state(router: Router):

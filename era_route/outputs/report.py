@@ -20,7 +20,7 @@ expanded by failure diagnosis and by rip-up work that did not end up in a kept r
 `problems` (and `rule_problems`, their sum) count the rule problems the router knows it left
 in a routed net's copper (merged-width spacing, a piece below minimum area); `repair` says
 what rule repair (`era_route.repair`) did about them. The checker's report is the verdict:
-these are the router's own count, which can differ from it (a pair counted at both nets).
+these are the router's own count, which can differ from it.
 `expansions` says where the work went: the distribution over nets (nearest-rank
 percentiles) of the nodes each net's first-pass route expanded, and of the nodes rip-up's
 trials expanded for each failed net it took up (`by_net`; `capped`: the nets whose trials
