@@ -94,8 +94,8 @@ def test_report_carries_the_problems_and_the_repair():
     assert [n["problems"] for n in rep["nets"]] == [0, 0]
     console = Console(record=True, width=200)
     er.print_summary(result, console)
-    assert "Rule repair: 1 net(s) with rule problems, 1 pass(es), " in console.export_text()
-    assert "problems 1 -> 0" in console.export_text()
+    text = console.export_text()
+    assert "Rule repair: 1 net(s) with rule problems, 1 pass(es), " in text and "problems 1 -> 0" in text
 
 
 def _state(router: Router):
