@@ -17,7 +17,11 @@ at most REPAIR_NET_EFFORT times the work of its nets' current routes and searche
 their windows (as rip-up's trials); the repair as a whole at most its budget. Passes repeat
 while one keeps an attempt (at most REPAIR_PASSES): a net mended makes room that another's
 attempt can use; a net is tried again only when it, or a net around it, was rerouted by an
-attempt kept since its last try. The count of problems only falls, so nothing can cycle.
+attempt kept since its last try, or its neighbours changed. The count of problems only
+falls, so nothing can cycle. A net's count is the one its latest route found: a
+merged-width problem with a net routed before it stays counted after that net has moved
+away (an over-count; never a problem missed, since every net an attempt reroutes is counted
+afresh).
 """
 
 from __future__ import annotations
@@ -87,6 +91,8 @@ def _try(router: "Router", i: int, rip: tuple[int, ...], rank: dict[int, int]) -
             ok = False
             break
     if ok and sum(router.results[j].problems for j in nets) < before:
+        for j in nets:  # what rip-up counted of them stays theirs
+            router.results[j].ripped = saved[j][1].ripped
         return True
     restore(router, saved, rank)
     return False

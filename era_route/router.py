@@ -1017,13 +1017,16 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     time proportional to the first pass); each failed net's trials expand at most
     `ripup_net_effort` times the work of the nets involved and search in windows only
     (`era_route.ripup`; None = no per-net limit, and searches may take the whole grid).
+    With `ripup`, rule repair follows (`era_route.repair`: the nets the router left with
+    rule problems, rerouted with their neighbours ripped up), within REPAIR_EFFORT times
+    the first pass's nodes whatever the rip-up limits (no time limit: it is deterministic).
     cleanup: shorten each found path with `era_route.cleanup` before it is committed (same
     end nodes, legal on the same grid, never costlier). bounded: search each connection in
     a window around it first, widening only when the goal is not found there
     (`Router._find`); False searches the whole grid every time.
     progress(done, total, net_result) is called after each net of the first pass (the CLI's
     progress bar); phase(label, done, total) for the phases after it (each rip-up pass over
-    its failed nets, the final diagnosis).
+    its failed nets, each rule-repair pass, the final diagnosis).
     A grid of more than `max_nodes` nodes (default: what fits in the available memory) is
     refused with `ResourceLimitError` before anything is allocated.
     guides: None (no global route), "global" (route every net on GCells first,

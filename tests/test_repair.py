@@ -8,7 +8,7 @@ import numpy as np
 from rich.console import Console
 
 import era_route as er
-from era_route import repair, ripup
+from era_route import repair
 from era_route.outputs.report import report_json
 from era_route.router import Router
 from test_minarea import _WALLS, _checks
@@ -59,8 +59,9 @@ def test_the_wall_net_leaves_the_stack_short_and_the_router_knows():
     assert a.status == "routed" and n.status == "routed"
     assert n.wires == [] and len(n.vias) == 2 and n.problems == 1 and a.problems == 0
     assert tuple(router.problem_at[1][0]) == (1, 10, 10)  # the stack's M2 node
-    assert repair.neighbours(router, 1) == [0]
-    assert repair.neighbours(router, 0) == []
+    assert repair.neighbours(router, 1) == [0]  # a's wire, 6 nodes east of the stack
+    router.problem_at[1] = np.array([[1, 10, 2]], dtype=np.int64)  # far west of a: 14 nodes
+    assert repair.neighbours(router, 1) == []
 
 
 def test_repair_rips_up_the_wall_net_and_both_come_back_clean(tmp_path):
@@ -68,7 +69,7 @@ def test_repair_rips_up_the_wall_net_and_both_come_back_clean(tmp_path):
     result = er.route(d, order="file")
     a, n = result.nets
     assert a.status == "routed" and n.status == "routed"
-    assert n.problems == 0 and a.problems == 0
+    assert n.problems == 0 and a.problems == 0 and a.ripped == n.ripped == 0
     (stub,) = n.wires
     assert stub.layer == "M2" and stub.points[-1][0] > 8.25  # east, past where a ran
     assert a.length > 9.0  # a goes round the stub's end now
@@ -127,7 +128,7 @@ def test_an_attempt_that_does_not_lower_the_problems_is_undone_exactly():
     # a rip set that routes but does not lower the count is undone too: a's problems are 0
     assert repair._try(router, 0, (), rank) is False
     assert _same(before, _state(router))
-    assert ripup.restore  # the same undo rip-up's attempts use
+    assert router.wide._paths.keys() == {0, 1} and all(router.wide._paths[j][0] is router.paths[j] for j in (0, 1))
 
 
 def test_rip_sets_order():
@@ -141,8 +142,11 @@ def test_a_spent_budget_stops_the_repair_and_says_so():
     stats = repair.repair(router, budget=1)
     assert (stats.stopped, stats.attempts, stats.accepted, stats.work) == ("budget", 0, 0, 0)
     assert stats.problems_before == stats.problems_after == 1 and router.results[1].problems == 1
-    enough = repair.repair(_first_pass(_walled_stack()), budget=None)  # no limit: it mends n
+    router = _first_pass(_walled_stack())
+    router.results[0].ripped, router.results[1].ripped = 2, 1  # as rip-up would have counted them
+    enough = repair.repair(router, budget=None)  # no limit: it mends n
     assert (enough.stopped, enough.accepted, enough.problems_after) == ("done", 1, 0)
+    assert [r.ripped for r in router.results] == [2, 1]  # the rerouted nets keep rip-up's counts
 
 
 def test_a_repaired_design_is_byte_identical_from_run_to_run(tmp_path):

@@ -16,7 +16,8 @@
 
 `blocked_by` lists the routed nets in a failed net's way (empty: no path at all, or a pin
 that cannot reach the grid; the reason says which); `ripup.expanded` counts the nodes
-expanded by failure diagnosis and by rip-up work that did not end up in a kept route.
+expanded by failure diagnosis and by rip-up and rule-repair work that did not end up in a
+kept route.
 `problems` (and `rule_problems`, their sum) count the rule problems the router knows it left
 in a routed net's copper (merged-width spacing, a piece below minimum area); `repair` says
 what rule repair (`era_route.repair`) did about them. The checker's report is the verdict:
