@@ -18,10 +18,10 @@ their windows (as rip-up's trials); the repair as a whole at most its budget. Pa
 while one keeps an attempt (at most REPAIR_PASSES): a net mended makes room that another's
 attempt can use; a net is tried again only when it, or a net around it, was rerouted by an
 attempt kept since its last try, or its neighbours changed. The count of problems only
-falls, so nothing can cycle. A net's count is the one its latest route found: a
-merged-width problem with a net routed before it stays counted after that net has moved
-away (an over-count; never a problem missed, since every net an attempt reroutes is counted
-afresh).
+falls, so nothing can cycle. A net's merged-width problems are counted against the nets
+around it when it routes; one with a net that has since moved away would stay counted, so
+the counts are taken again (`Router.recount`, which only lowers them) before the repair,
+before each net's turn and after.
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ def neighbours(router: "Router", i: int) -> list[int]:
     """The routed nets (other than i) with path nodes within REPAIR_RADIUS of a node of net
     i's problems on the same layer, nearest first (then in routing order), at most
     REPAIR_NEIGHBOURS."""
-    at = router.problem_at.get(i)
+    got = router.problem_at.get(i)
+    at = None if got is None else got[0]
     if at is None or not len(at):
         return []
     router._ensure_index()
@@ -109,12 +110,16 @@ def repair(router: "Router", budget: int | None = None,
     all (None: no limit): no net is taken up once it is spent. `phase(label, done, total)`
     is told its progress."""
     rank = {net: k for k, net in enumerate(router.order_idx)}
+    for i in router.order_idx:
+        if router.paths[i] is not None and router.results[i].problems:
+            router.recount(i)
     stats = RepairSummary(enabled=True, budget=budget or 0, stopped="done", problems_before=_problems(router))
     start = _work(router)
     kept_at: dict[int, int] = {}  # net -> the number of the last kept attempt that rerouted it
     tried: dict[int, tuple[int, list[int]]] = {}  # net -> (kept attempts then, its neighbours) at its last try
     while stats.passes < passes and stats.stopped == "done":
-        todo = [i for i in router.order_idx if router.paths[i] is not None and router.results[i].problems]
+        todo = [i for i in router.order_idx if router.paths[i] is not None and router.results[i].problems
+                and router.recount(i)]
         if not todo:
             break
         stats.passes += 1
@@ -127,7 +132,7 @@ def repair(router: "Router", budget: int | None = None,
             if budget is not None and _work(router) - start >= budget:
                 stats.stopped = "budget"
                 break
-            if router.paths[i] is None or not router.results[i].problems:
+            if router.paths[i] is None or not router.results[i].problems or not router.recount(i):
                 continue  # mended on the way by another net's repair
             near = neighbours(router, i)
             last = tried.get(i)
@@ -156,6 +161,9 @@ def repair(router: "Router", budget: int | None = None,
             phase(label, len(todo), len(todo))
         if not kept_any:
             break
+    for i in router.order_idx:
+        if router.paths[i] is not None and router.results[i].problems:
+            router.recount(i)
     stats.work = _work(router) - start
     stats.problems_after = _problems(router)
     return stats

@@ -398,7 +398,8 @@ class Router:
         # trees by `_route_tree`'s rule retries: first trees with problems, retries, retries
         # that found no tree (within their limits), nets kept with problems
         self.rule_stats = {"first with problems": 0, "retries": 0, "retries failed": 0, "kept with problems": 0}
-        self.problem_at: dict[int, np.ndarray] = {}  # routed net -> the nodes of its rule problems
+        # routed net with rule problems -> (the nodes that make them, how many are short pieces)
+        self.problem_at: dict[int, tuple[np.ndarray, int]] = {}
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
@@ -633,7 +634,7 @@ class Router:
         self._release(i, True)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
-            paths, expanded, reason, wide, problems, where = self._route_tree(i, sites)
+            paths, expanded, reason, wide, problems, where, shorts = self._route_tree(i, sites)
         finally:
             self._corridor = None
             self._release(i, False)
@@ -647,7 +648,7 @@ class Router:
             res.status = "routed"
             res.problems = problems
             if problems:
-                self.problem_at[i] = where
+                self.problem_at[i] = (where, shorts)
         else:
             res.reason = reason
         res.time_s = time.perf_counter() - t0
@@ -673,11 +674,12 @@ class Router:
         return nodes[ok] if ok.any() else nodes
 
     def _route_tree(self, i: int, sites: list[PinSite]):
-        """(paths, expanded, reason or None, wide copper, problems, where): net i's tree and
-        the stubs that bring its pieces up to their layer's minimum area, its wide copper
-        (`WideCopper.check`), how many rule problems the kept tree has, and the (layer, row,
-        col) nodes that make them (of each short piece and each merged-width spacing
-        problem; `era_route.repair` rips up the nets around them). Where the tree falls
+        """(paths, expanded, reason or None, wide copper, problems, where, shorts): net i's
+        tree and the stubs that bring its pieces up to their layer's minimum area, its wide
+        copper (`WideCopper.check`), how many rule problems the kept tree has, the (layer,
+        row, col) nodes that make them (of each short piece and each merged-width spacing
+        problem; `era_route.repair` rips up the nets around them), and how many of them are
+        short pieces (the rest are merged-width spacing). Where the tree falls
         short of a rule it cannot keep by construction, it is grown again, at most
         RULE_RETRIES times, without what broke the rule (each retry within its windows and
         RETRY_EFFORT times the work so far), and the tree with the fewest problems is kept
@@ -709,7 +711,7 @@ class Router:
             if best is None or len(short) + wide < best[1]:
                 where = np.unique(np.concatenate([c for _, c in short] + [makers]), axis=0) \
                     if short or wide else np.zeros((0, 3), dtype=np.int64)
-                best = (paths + stubs, len(short) + wide, parts, where)
+                best = (paths + stubs, len(short) + wide, parts, where, len(short))
             self.rule_stats["first with problems"] += attempt == 0 and bool(short or wide)
             if not short and not wide:
                 break
@@ -719,9 +721,26 @@ class Router:
                 break
             no_vias, no_nodes = more_vias, more_nodes
         if best is None:
-            return paths, expanded, reason, [], 0, np.zeros((0, 3), dtype=np.int64)
+            return paths, expanded, reason, [], 0, np.zeros((0, 3), dtype=np.int64), 0
         self.rule_stats["kept with problems"] += best[1] > 0
-        return best[0], expanded, None, best[2], best[1], best[3]
+        return best[0], expanded, None, best[2], best[1], best[3], best[4]
+
+    def recount(self, i: int) -> int:
+        """Net i's rule problems counted again on the grid as it is now, and kept if fewer
+        (updating its result): its short pieces as its route found them, its merged-width
+        spacing against the routed nets around it now, so that a problem with a net that
+        has since moved away is gone. Never more: a net counts its problems with the nets
+        routed before it, and one routed after it counts theirs."""
+        got = self.problem_at.get(i)
+        if got is None or self.paths[i] is None:
+            return 0
+        where, shorts = got
+        paths = self.paths[i]
+        now = min(shorts + self.wide.check(i, used_sites(self.sites[i], paths), paths)[0], self.results[i].problems)
+        self.results[i].problems = now
+        if not now:
+            del self.problem_at[i]
+        return now
 
     def _grow_tree(self, net: Net, sites: list[PinSite], searcher: Searcher | None = None,
                    entries: list[np.ndarray] | None = None, no_vias: np.ndarray | None = None,

@@ -58,9 +58,11 @@ def test_the_wall_net_leaves_the_stack_short_and_the_router_knows():
     a, n = router.results
     assert a.status == "routed" and n.status == "routed"
     assert n.wires == [] and len(n.vias) == 2 and n.problems == 1 and a.problems == 0
-    assert tuple(router.problem_at[1][0]) == (1, 10, 10)  # the stack's M2 node
+    where, shorts = router.problem_at[1]
+    assert tuple(where[0]) == (1, 10, 10) and shorts == 1  # the stack's M2 node: a short piece
+    assert router.recount(1) == 1 and router.results[1].problems == 1  # still walled in
     assert repair.neighbours(router, 1) == [0]  # a's wire, 6 nodes east of the stack
-    router.problem_at[1] = np.array([[1, 10, 2]], dtype=np.int64)  # far west of a: 14 nodes
+    router.problem_at[1] = (np.array([[1, 10, 2]], dtype=np.int64), 1)  # far west of a: 14 nodes
     assert repair.neighbours(router, 1) == []
 
 
@@ -103,7 +105,7 @@ def _state(router: Router):
     s = router.searcher
     return (s.blocked.copy(), s.forbidden.copy(), router.hard_blocked.copy(), router.hard_forb.copy(),
             [None if p is None else [q.copy() for q in p] for p in router.paths],
-            list(router.results), {k: v.copy() for k, v in router.problem_at.items()})
+            list(router.results), {k: (v[0].copy(), v[1]) for k, v in router.problem_at.items()})
 
 
 def _same(x, y) -> bool:
@@ -116,7 +118,7 @@ def _same(x, y) -> bool:
         if p is not None and (len(p) != len(q) or not all(np.array_equal(a, b) for a, b in zip(p, q))):
             return False
     return all(a is b for a, b in zip(x[5], y[5])) and x[6].keys() == y[6].keys() \
-        and all(np.array_equal(x[6][k], y[6][k]) for k in x[6])
+        and all(np.array_equal(x[6][k][0], y[6][k][0]) and x[6][k][1] == y[6][k][1] for k in x[6])
 
 
 def test_an_attempt_that_does_not_lower_the_problems_is_undone_exactly():
@@ -129,6 +131,16 @@ def test_an_attempt_that_does_not_lower_the_problems_is_undone_exactly():
     assert repair._try(router, 0, (), rank) is False
     assert _same(before, _state(router))
     assert router.wide._paths.keys() == {0, 1} and all(router.wide._paths[j][0] is router.paths[j] for j in (0, 1))
+
+
+def test_recount_drops_what_is_no_longer_there_and_never_raises():
+    router = _first_pass(_walled_stack())
+    router.results[1].problems = 3  # a stale count: its one short piece is all there is now
+    assert router.recount(1) == 1 and router.results[1].problems == 1
+    # net a, as if counted with a merged-width problem against copper that has since moved
+    router.results[0].problems, router.problem_at[0] = 1, (np.array([[1, 10, 16]], dtype=np.int64), 0)
+    assert router.recount(0) == 0 and router.results[0].problems == 0 and 0 not in router.problem_at
+    assert router.recount(0) == 0  # a net without problems stays at none
 
 
 def test_rip_sets_order():
