@@ -128,7 +128,8 @@ class StubClearance:
         # of `cell` um so a check looks only nearby
         self.cell = 4.0 * design.grid.pitch + self.reach
         self.stubs: dict[tuple[int, int, int], list[tuple[object, int, bool]]] = {}
-        self.cuts: list[tuple[int, object, int]] = []  # (via pair, cut polygon, net) of access vias
+        # the access vias' cuts chosen so far, (cut polygon, net) by (via pair, cell)
+        self.cuts: dict[tuple[int, int, int], list[tuple[object, int]]] = {}
 
     def _cells(self, layer: int, geom, margin: float):
         x0, y0, x1, y1 = geom.bounds
@@ -195,8 +196,12 @@ class StubClearance:
 
     def cut_clear(self, pair: int, cut, spacing: float) -> bool:
         """Whether an access via's cut keeps the cut spacing from the access vias chosen."""
-        return spacing <= 0 or all(p != pair or shapely.distance(cut, other) >= spacing - self.TOL
-                                   for p, other, _ in self.cuts)
+        return spacing <= 0 or all(shapely.distance(cut, other) >= spacing - self.TOL
+                                   for key in self._cells(pair, cut, spacing) for other, _ in self.cuts.get(key, ()))
+
+    def add_cut(self, pair: int, cut, net: int) -> None:
+        for key in self._cells(pair, cut, 0.0):
+            self.cuts.setdefault(key, []).append((cut, net))
 
 
 def _window_nodes(grid: GridGeometry, rect) -> tuple[np.ndarray, np.ndarray]:
@@ -372,7 +377,7 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
                 foreign.add_stub(up, top, net, metal=True)
                 if pts is not None:
                     foreign.add_stub(up, LineString(pts), net)
-                foreign.cuts.append((lay, cut, net))
+                foreign.add_cut(lay, cut, net)
                 patch = _area_patch(tech, foreign, net, lay, x, y, bottom,
                                     [box(*q) for on, q in shapes if on == lay], die)
                 return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt), patch=patch)

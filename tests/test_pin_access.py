@@ -237,3 +237,36 @@ def test_alternate_via_shapes_are_validated():
         with pytest.raises(er.DesignError) as e:
             er.load_design(bad)
         assert str(e.value).startswith(path + ":") and words in str(e.value), str(e.value)
+
+
+def test_cut_clear_finds_every_cut_closer_than_the_spacing():
+    """`StubClearance.cut_clear` looks only at the cells near a cut (a dict of cells, not a
+    list of every access via chosen): the same answer as measuring to every cut of the pair."""
+    import random
+
+    import shapely
+    from shapely.geometry import box
+
+    from era_route.pins import StubClearance
+    d = er.load_design({
+        "name": "cuts", "die": [0, 0, 40, 40], "grid": {"pitch": 0.5},
+        "rules": {"wire_width": 0.2, "spacing": 0.2},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2}],
+        "nets": [{"name": "a", "pins": [{"at": [1.25, 1.25], "layer": "M1"}, {"at": [3.25, 1.25], "layer": "M1"}]}],
+    })
+    foreign = StubClearance(d)
+    rng = random.Random(7)
+    placed, seen = [], set()
+    for n in range(300):
+        x, y = rng.uniform(0, 40), rng.uniform(0, 40)
+        cut, pair = box(x - 0.1, y - 0.1, x + 0.1, y + 0.1), rng.randrange(2)
+        for spacing in (0.0, 0.3, 2.5, 9.0):
+            want = spacing <= 0 or all(p != pair or shapely.distance(cut, c) >= spacing - foreign.TOL
+                                       for p, c in placed)
+            assert foreign.cut_clear(pair, cut, spacing) == want
+            seen.add((spacing, want))
+        if n % 2:
+            foreign.add_cut(pair, cut, n)
+            placed.append((pair, cut))
+    assert {(2.5, True), (2.5, False), (9.0, False)} <= seen  # near cuts and clear ones both met
