@@ -46,27 +46,28 @@ def _work(router: "Router") -> int:
     return router.total_expanded + router.diagnose_expanded
 
 
-def neighbours(router: "Router", i: int) -> list[int]:
+def neighbours(router: "Router", i: int, rank: dict[int, int] | None = None) -> list[int]:
     """The routed nets (other than i) with path nodes within REPAIR_RADIUS of a node of net
-    i's problems on the same layer, nearest first (then in routing order), at most
-    REPAIR_NEIGHBOURS."""
+    i's problems on the same layer, nearest first (then by `rank`, default routing order),
+    at most REPAIR_NEIGHBOURS."""
     got = router.problem_at.get(i)
-    at = None if got is None else got[0]
-    if at is None or not len(at):
+    if got is None or not len(got[0]):
         return []
+    at = got[0]
     router._ensure_index()
-    rank = {net: k for k, net in enumerate(router.order_idx)}
+    if rank is None:
+        rank = {net: k for k, net in enumerate(router.order_idx)}
+    mine = {lay: at[at[:, 0] == lay, 1:] for lay in np.unique(at[:, 0]).tolist()}
     found = []
     for j in router._nets_in(router._tiles_of([at], REPAIR_RADIUS)):
         if j == i or router.paths[j] is None:
             continue
         best = REPAIR_RADIUS + 1
         for path in router.paths[j]:
-            for lay in np.unique(at[:, 0]).tolist():
-                mine, theirs = at[at[:, 0] == lay, 1:], path[path[:, 0] == lay, 1:]
+            for lay, nodes in mine.items():
+                theirs = path[path[:, 0] == lay, 1:]
                 if len(theirs):
-                    d = np.abs(mine[:, None, :] - theirs[None, :, :]).max(axis=2).min()
-                    best = min(best, int(d))
+                    best = min(best, int(np.abs(nodes[:, None, :] - theirs[None, :, :]).max(axis=2).min()))
         if best <= REPAIR_RADIUS:
             found.append((best, rank[j], j))
     return [j for _, _, j in sorted(found)[:REPAIR_NEIGHBOURS]]
@@ -99,8 +100,9 @@ def _try(router: "Router", i: int, rip: tuple[int, ...], rank: dict[int, int]) -
     return False
 
 
-def _problems(router: "Router") -> int:
-    return sum(router.results[i].problems for i in router.order_idx if router.paths[i] is not None)
+def _recount(router: "Router") -> int:
+    """Every net's rule problems counted again (`Router.recount`): their sum."""
+    return sum(router.recount(i) for i in router.order_idx if router.results[i].problems)
 
 
 def repair(router: "Router", budget: int | None = None,
@@ -110,16 +112,12 @@ def repair(router: "Router", budget: int | None = None,
     all (None: no limit): no net is taken up once it is spent. `phase(label, done, total)`
     is told its progress."""
     rank = {net: k for k, net in enumerate(router.order_idx)}
-    for i in router.order_idx:
-        if router.paths[i] is not None and router.results[i].problems:
-            router.recount(i)
-    stats = RepairSummary(enabled=True, budget=budget or 0, stopped="done", problems_before=_problems(router))
+    stats = RepairSummary(enabled=True, budget=budget or 0, stopped="done", problems_before=_recount(router))
     start = _work(router)
     kept_at: dict[int, int] = {}  # net -> the number of the last kept attempt that rerouted it
     tried: dict[int, tuple[int, list[int]]] = {}  # net -> (kept attempts then, its neighbours) at its last try
     while stats.passes < passes and stats.stopped == "done":
-        todo = [i for i in router.order_idx if router.paths[i] is not None and router.results[i].problems
-                and router.recount(i)]
+        todo = [i for i in router.order_idx if router.results[i].problems and router.recount(i)]
         if not todo:
             break
         stats.passes += 1
@@ -134,7 +132,7 @@ def repair(router: "Router", budget: int | None = None,
                 break
             if router.paths[i] is None or not router.results[i].problems or not router.recount(i):
                 continue  # mended on the way by another net's repair
-            near = neighbours(router, i)
+            near = neighbours(router, i, rank)
             last = tried.get(i)
             if last is not None and last[1] == near and all(kept_at.get(j, -1) < last[0] for j in [i, *near]):
                 continue  # nothing around it moved since its last try: the same attempts again
@@ -161,9 +159,6 @@ def repair(router: "Router", budget: int | None = None,
             phase(label, len(todo), len(todo))
         if not kept_any:
             break
-    for i in router.order_idx:
-        if router.paths[i] is not None and router.results[i].problems:
-            router.recount(i)
     stats.work = _work(router) - start
-    stats.problems_after = _problems(router)
+    stats.problems_after = _recount(router)
     return stats

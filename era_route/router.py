@@ -734,7 +734,7 @@ class Router:
         got = self.problem_at.get(i)
         if got is None or self.paths[i] is None:
             return 0
-        where, shorts = got
+        shorts = got[1]
         paths = self.paths[i]
         now = min(shorts + self.wide.check(i, used_sites(self.sites[i], paths), paths)[0], self.results[i].problems)
         self.results[i].problems = now
@@ -1090,17 +1090,15 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         if progress is not None:
             progress(n + 1, total, r)
     first_pass = [router.results[i].expanded for i in router.order_idx]
-    first_work = router.total_expanded
+    # the first pass's work, at least a floor, so that a first pass that expanded almost
+    # nothing still leaves rip-up and repair room for a few searches
+    first_work = max(router.total_expanded, RIPUP_FLOOR * len(router.order_idx))
     stats, repaired = RipupSummary(), RepairSummary()
     if ripup:
         deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
-        # at least a floor of work, so that a first pass that expanded almost nothing
-        # still leaves rip-up room for a few searches
-        budget = None if ripup_effort is None else \
-            int(ripup_effort * max(router.total_expanded, RIPUP_FLOOR * len(router.order_idx)))
+        budget = None if ripup_effort is None else int(ripup_effort * first_work)
         stats = router.ripup(ripup_passes, deadline, budget, phase, ripup_net_effort)
-        repaired = repair_mod.repair(
-            router, int(REPAIR_EFFORT * max(first_work, RIPUP_FLOOR * len(router.order_idx))), phase)
+        repaired = repair_mod.repair(router, int(REPAIR_EFFORT * first_work), phase)
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
     label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"
     if phase is not None and failed:

@@ -52,14 +52,10 @@ def test_crowded_pads_are_reached_by_access_vias(tmp_path):
     assert_routed_clean(d, result, tmp_path)
 
 
-def test_a_narrow_tall_pad_is_entered_beside_the_row_the_wire_comes_from(tmp_path):
-    """A tall M1 pad between the grid columns (x 9.55..9.85; nodes at x = 9.5 and 10.5)
-    holds no node: it is entered from the side, by a stub (0.05 um, within half the wire
-    width) beside every row it spans, not by one stub at its lowest row. The net, coming
-    from the north, takes the entry at the pad's top row and does not run down along the
-    pad's side (with one entry at the bottom it would: a wire beside its own pin, merged
-    with it into copper wider than either); the result checks clean in GDS and DEF."""
-    d = er.load_design({
+def _tall_pad():
+    """Net c: a tall M1 pad between the grid columns (x 9.55..9.85; nodes at x = 9.5 and
+    10.5), and a point pin to its north."""
+    return er.load_design({
         "name": "tall", "die": [0, 0, 24, 24], "grid": {"pitch": 1.0},
         "rules": {"wire_width": 0.2, "spacing": 0.3},
         "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
@@ -67,6 +63,16 @@ def test_a_narrow_tall_pad_is_entered_beside_the_row_the_wire_comes_from(tmp_pat
         "nets": [{"name": "c", "pins": [{"rect": [9.55, 6.0, 9.85, 15.0], "layer": "M1"},
                                         {"at": [9.5, 21.5], "layer": "M1"}]}],
     })
+
+
+def test_a_narrow_tall_pad_is_entered_beside_the_row_the_wire_comes_from(tmp_path):
+    """A tall M1 pad between the grid columns (x 9.55..9.85; nodes at x = 9.5 and 10.5)
+    holds no node: it is entered from the side, by a stub (0.05 um, within half the wire
+    width) beside every row it spans, not by one stub at its lowest row. The net, coming
+    from the north, takes the entry at the pad's top row and does not run down along the
+    pad's side (with one entry at the bottom it would: a wire beside its own pin, merged
+    with it into copper wider than either); the result checks clean in GDS and DEF."""
+    d = _tall_pad()
     router = Router(d)
     site = router.sites[0][0]
     assert site.stub is None and len(site.stubs) == len(site.nodes) == 9  # rows y = 6.5 .. 14.5
@@ -87,14 +93,7 @@ def test_site_copper_is_kept_on_its_site_and_a_used_site_builds_its_own():
     import dataclasses
 
     from era_route.pins import _site_copper, site_copper, used_sites
-    d = er.load_design({
-        "name": "tall", "die": [0, 0, 24, 24], "grid": {"pitch": 1.0},
-        "rules": {"wire_width": 0.2, "spacing": 0.3},
-        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
-        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.2}],
-        "nets": [{"name": "c", "pins": [{"rect": [9.55, 6.0, 9.85, 15.0], "layer": "M1"},
-                                        {"at": [9.5, 21.5], "layer": "M1"}]}],
-    })
+    d = _tall_pad()
     router = Router(d)
     sites = router.sites[0]
     for site in sites:
