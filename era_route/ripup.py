@@ -9,7 +9,9 @@ import time
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Callable, Iterator
 
-from .diagnose import explain, wire_free_routes
+import numpy as np
+
+from .diagnose import crossing_blockers, explain, wire_free_routes
 from .result import RipupSummary
 
 if TYPE_CHECKING:
@@ -47,10 +49,12 @@ def limits(router: "Router", work: int | None, windows: int | None) -> Iterator[
 
 def net_cap(router: "Router", f: int, hit: list[int], net_effort: float) -> int:
     """The nodes failed net f's trials may expand: `net_effort` times the work of the nets
-    involved, as the trials search them (`rip_sets` searches f once per net of `hit`, each
-    attempt routes f and reroutes the nets it ripped): (len(hit) + 1) times f's latest
-    route (a failed one: what a search of f that fails costs) plus the current routes of
-    the nets in its way, each counted at least RIPUP_FLOOR."""
+    involved, as the trials search them (`rip_sets` searches f once per net of `hit` and
+    once more for its fewest-crossings route; each attempt routes f and reroutes the nets
+    it ripped, and may do both once more the other way round): (len(hit) + 1) times f's
+    latest route (a failed one: what a search of f that fails costs) plus the current
+    routes of the nets in its way, each counted at least RIPUP_FLOOR. (The same cap as
+    before those two were added: they share it with the rest.)"""
     own = max(router.results[f].expanded, RIPUP_FLOOR)
     others = sum(max(router.results[j].expanded, RIPUP_FLOOR) for j in hit)
     return int(net_effort * ((len(hit) + 1) * own + others))
@@ -63,13 +67,14 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
     search of each costs: its latest, failed, route and its wire-free route; ties in routing
     order), so that a budget that runs out stops at the costliest.
 
-    For a failed net f, the routed nets in its way (`explain`) are ripped up (first each
-    one alone whose removal lets f route, then all together, see `_rip_sets`); f is
-    routed, then they are rerouted in routing order. An attempt is kept only if more of
-    these nets are routed than before; otherwise the grid and the results go back
-    exactly as they were. So the number of routed nets only grows and nothing can cycle;
-    an attempt (f, the same nets ripped) is never tried twice; a pass that keeps no
-    attempt ends the loop.
+    For a failed net f, routed nets in its way are ripped up (first each one of those in
+    its wire-free route's way, `explain`, whose removal alone lets f route; then those in
+    the way of its fewest-crossings route; then all of the first; see `rip_sets`); f is
+    routed, then they are rerouted in routing order (or, when they cannot, the other way
+    round, see `attempt`). An attempt is kept only if more of these nets are routed than
+    before; otherwise the grid and the results go back exactly as they were. So the
+    number of routed nets only grows and nothing can cycle; an attempt (f, the same nets
+    ripped) is never tried twice; a pass that keeps no attempt ends the loop.
 
     `budget` caps the nodes expanded by rip-up as a whole (diagnosis, checks and
     attempts): no new failed net is taken up once it is spent (stopped "budget"), so the
@@ -133,7 +138,7 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
                 RIPUP_CHECK_EFFORT * max(router.ghost_work.get(f, 0), RIPUP_FLOOR)
             w0 = _work(router)
             with limits(router, left, None if net_effort is None else RIPUP_WINDOWS):
-                for rip in rip_sets(router, f, hit, check):
+                for rip, way in rip_sets(router, f, hit, check):
                     if (f, rip) in tried:
                         continue
                     if budget is not None and _work(router) - start >= budget:
@@ -144,7 +149,7 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
                     stats.attempts += 1
                     for j in rip:
                         ripped[j] += 1
-                    if attempt(router, f, list(rip), rank, net_effort is not None):
+                    if attempt(router, f, list(rip), rank, net_effort is not None, way):
                         stats.accepted += 1
                         kept = True
                         break
@@ -173,31 +178,45 @@ def _left(router: "Router", start: int, budget: int | None, net_effort: float | 
     return max(budget - (_work(router) - start), 0)
 
 
-def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = None):
-    """The sets of routed nets to rip up for failed net f, in the order to try them:
-    each single net of `hit` whose removal alone lets f route (checked by a search on
-    the grid without that net's wires, of at most `check_cap` nodes if given), then all
-    of `hit` together."""
+def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = None, crossing: bool = True):
+    """(set, way) of the sets of routed nets to rip up for failed net f, in the order to
+    try them, each with a route of f that ripping the set clears (its paths): each single
+    net of `hit` whose removal alone lets f route (checked by a search on the grid without
+    that net's wires, of at most `check_cap` nodes if given); then, with `crossing`, the
+    nets in the way of f's route that crosses as few wires as it can
+    (`crossing_blockers`, of at most `check_cap` nodes too), where those are not `hit`
+    itself; then all of `hit`, with f's wire-free route. (`ripup` skips a set it has
+    tried for f before.)"""
     for j in hit if len(hit) > 1 else ():
         paths = router.paths[j]
         router._uncommit(j)
         router._release(f, True)
         try:
             with limits(router, check_cap, router.max_windows):
-                _, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
+                way, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
         finally:
             router._release(f, False)
         router.diagnose_expanded += expanded
         router._commit(paths)
         router._register(j, paths)
         if reason is None:
-            yield (j,)
-    yield tuple(hit)
+            yield (j,), way
+    if crossing and len(hit) > 1:
+        with limits(router, check_cap, router.max_windows):
+            cross = crossing_blockers(router, f)
+        if cross is not None and cross[0] and cross[0] != hit:
+            yield tuple(cross[0]), cross[1]
+    yield tuple(hit), router.ghost_paths[f][0]
 
-def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool = False) -> bool:
+
+def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool = False,
+            way: list[np.ndarray] | None = None) -> bool:
     """Rip up `rip`, route f, reroute them (in routing order); keep it (True) if more
     of these nets are routed than before, else put everything back exactly (False).
-    More means all of them: with `early`, the reroutes stop at the first that fails."""
+    More means all of them: with `early`, the reroutes stop at the first that fails.
+    With `way` (a route of f that ripping `rip` clears), when that fails because a net
+    of `rip` finds no way back (f took it), once more the other way round: `rip` rerouted
+    while `way` holds f's place, then f routed."""
     saved = snapshot(router, [f] + rip)
     for j in rip:
         router._uncommit(j)
@@ -206,6 +225,22 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
             if router.route_net(j).status != "routed" and early:
                 break
     if sum(router.paths[j] is not None for j in saved) > len(rip):
+        return True
+    # f routed, a ripped net did not (and the work limit, if any, is not used up)
+    again = way is not None and router.paths[f] is not None and \
+        (router.work_left is None or router.work_left > 1)
+    restore(router, saved, rank)
+    if not again:
+        return False
+    for j in rip:
+        router._uncommit(j)
+    router._commit(way)  # f's place held: its way is an obstacle to the reroutes
+    router._register(f, way, [])  # (as copper only: no wide parts for their rule checks)
+    for j in rip:
+        if router.route_net(j).status != "routed" and early:
+            break
+    router._uncommit(f)
+    if all(router.paths[j] is not None for j in rip) and router.route_net(f).status == "routed":
         return True
     restore(router, saved, rank)
     return False

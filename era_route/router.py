@@ -407,6 +407,9 @@ class Router:
         # (None: no limit), and the windows a search may take (None: all, then the whole grid)
         self.work_left: int | None = None
         self.max_windows: int | None = None
+        # while set, every search is the weighted A* with this integer price per node entered
+        # (`diagnose.crossing_blockers`: routed wires made crossable at a price)
+        self.penalty: np.ndarray | None = None
         self.total_expanded = 0  # nodes expanded by every route of every net
         free = [self._free_around(i) for i in range(n)] if order == "constrained" else None
         self.order_idx = net_order(design, order, seed=seed, free=free)
@@ -953,16 +956,18 @@ class Router:
 
     def _search(self, searcher: Searcher, start, goal, cap: int = 0, cleanup: bool | None = None):
         """One query with the router's algorithm and clean-up, or, where a layer prices its
-        wrong way, the exact weighted A* with those costs; of at most `work_left` expansions
+        wrong way or `penalty` is set, the exact weighted A* with those costs; of at most `work_left` expansions
         when that is set (a query that reaches it ends "limit" and uses it up)."""
         left = self.work_left
         if left is not None:
             if left <= 1:  # used up: no query (a kernel cap of 0 would mean no limit)
+                weighted = self.costs is not None or self.penalty is not None
                 return Path(False, np.empty((0, 3), dtype=np.int64), 0.0, 0, 0.0, 0,
-                            "weighted" if self.costs is not None else self.algorithm, "limit")
+                            "weighted" if weighted else self.algorithm, "limit")
             cap = left - 1 if cap == 0 else min(cap, left - 1)  # the kernel stops after cap + 1
-        if self.costs is not None:
-            path = searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs)
+        if self.costs is not None or self.penalty is not None:
+            path = searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs,
+                                 penalty=self.penalty)
         else:
             path = searcher.find(start, goal, algorithm=self.algorithm, max_expansions=cap,
                                  cleanup=self.cleanup if cleanup is None else cleanup)

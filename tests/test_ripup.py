@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import era_route as er
+from era_route import diagnose, ripup
 from era_route.outputs import report_dict, write_all, write_report
 from era_route.raster import path_halo
 from era_route.router import Router, net_order
@@ -334,6 +335,137 @@ def test_blockers_match_brute_force(seed, layers):
             assert got == reference_blockers(router, ghost, i) and got
             checked += 1
     assert checked
+    assert_state_exact(router)
+
+
+def crowded(seed: int, layers: int) -> dict:
+    """More nets on a larger die than `congested`: failed nets whose wire-free route crosses
+    many routed nets, where a route that crosses few of them exists."""
+    return random_design(seed, size=(24, 24), layers=(layers, layers), max_obstacles=4, max_nets=30,
+                         pins=(2, 3), obstacle_clearance=1.0, net_separation=1.6, name=f"crowd{seed}")
+
+
+def penalised_cost(router: Router, paths: list[np.ndarray], penalty: np.ndarray) -> float:
+    """What the weighted search prices `paths` at: their length and vias (validate_path's
+    recount) plus `penalty` at every node entered."""
+    total = 0.0
+    for p in paths:
+        total += validate_path(np.zeros(router.shape, dtype=bool), p, p[0], p[-1],
+                               via_cost=router.design.rules.via_cost).cost
+        total += float(penalty[p[1:, 0], p[1:, 1], p[1:, 2]].sum())
+    return total
+
+
+@pytest.mark.parametrize("seed,layers", [(4, 1), (12, 1), (14, 2)])
+def test_crossing_blockers(seed, layers):
+    """The route that may cross wires at a price: legal on the grid without wires, its
+    blockers those of the brute force, and for two-pin nets never dearer (at that price)
+    than the shortest wire-free route, so it crosses no more wire; it crosses fewer nets
+    than that route on these designs."""
+    router = Router(er.load_design(crowded(seed, layers)))
+    for i in router.order_idx:
+        router.route_net(i)
+    penalty = diagnose.wire_penalty(router)
+    crossable = (router.hard_blocked & ~router.base_blocked) | (router.hard_forb != router.base_forb)
+    assert np.array_equal(penalty, np.where(crossable, diagnose.CROSS_PENALTY, 0))
+    checked, fewer = 0, 0
+    for i in router.order_idx:
+        if router.results[i].status != "failed":
+            continue
+        hit = router.explain(i)
+        got = diagnose.crossing_blockers(router, i)  # no window limit here: the whole grid
+        if not hit or got is None:
+            continue
+        nets, paths = got
+        own = router._owner
+        free_grid = router.base_blocked | ((own != 0) & (own != i + 1))
+        for p in paths:
+            validate_path(free_grid, p, p[0], p[-1])
+        assert nets == reference_blockers(router, paths, i)
+        if len(router.design.nets[i].pins) == 2:
+            ghost = router.ghost_paths[i][0]
+            assert penalised_cost(router, paths, penalty) <= penalised_cost(router, ghost, penalty) + 1e-9
+        checked += 1
+        fewer += len(nets) < len(hit)
+    assert checked and fewer
+    assert_state_exact(router)  # the searches switched the grid and back
+
+
+def _without_new_rip_sets(monkeypatch) -> None:
+    """Rip-up as before the fewest-crossings sets and the held ways."""
+    sets, att = ripup.rip_sets, ripup.attempt
+    monkeypatch.setattr(ripup, "rip_sets", lambda r, f, hit, cap=None, crossing=True: sets(r, f, hit, cap, False))
+    monkeypatch.setattr(ripup, "attempt", lambda r, f, rip, rank, early=False, way=None: att(r, f, rip, rank, early))
+
+
+@pytest.mark.parametrize("seed,layers,gain", [(4, 1, 2), (12, 1, 1), (26, 1, 1), (26, 2, 1)])
+def test_fewest_crossings_and_held_ways_route_more(tmp_path, monkeypatch, seed, layers, gain):
+    """On these designs rip-up routes `gain` more nets with the fewest-crossings rip set
+    (seeds 4, 12) and the other way round, f's way held while the ripped nets reroute
+    (seed 26), than without them; the result checks clean and the grid state is exact."""
+    design = er.load_design(crowded(seed, layers))
+    on = er.route(design)
+    with monkeypatch.context() as m:
+        _without_new_rip_sets(m)
+        off = er.route(design)
+    assert len(on.failed) + gain <= len(off.failed)
+    assert_clean(design, on, tmp_path)
+    router = Router(design)
+    for i in router.order_idx:
+        router.route_net(i)
+    router.ripup(3)
+    assert_state_exact(router)
+    assert validate_routed_paths(router)
+
+
+def whole_state(router: Router) -> tuple:
+    """Everything an attempt may change: the grids, each net's paths and result (the same
+    objects), the rule-problem nodes, the wide copper and the tile index."""
+    return (router.hard_blocked.copy(), router.hard_forb.copy(), router.searcher.blocked.copy(),
+            router.searcher.forbidden.copy(), [None if p is None else [q.copy() for q in p] for p in router.paths],
+            list(router.results), {i: (w.copy(), n) for i, (w, n) in router.problem_at.items()},
+            sorted(router.wide._paths), {t: set(v) for t, v in router._tile_nets.items() if v})
+
+
+def same_state(a: tuple, b: tuple) -> bool:
+    arrays = all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4]))
+    paths = all((p is None) == (q is None) and (p is None or all(np.array_equal(u, v) for u, v in zip(p, q)))
+                for p, q in zip(a[4], b[4]))
+    results = all(x is y for x, y in zip(a[5], b[5]))
+    problems = a[6].keys() == b[6].keys() and all(np.array_equal(a[6][k][0], b[6][k][0]) and a[6][k][1] == b[6][k][1]
+                                                   for k in a[6])
+    return arrays and paths and results and problems and a[7:] == b[7:]
+
+
+def test_rejected_attempts_in_both_orders_are_undone_exactly(monkeypatch):
+    """Every attempt rip-up rejects, also one tried the other way round (f's way held
+    while the ripped nets reroute), leaves the router exactly as it found it."""
+    design = er.load_design(crowded(26, 1))
+    router = Router(design)
+    for i in router.order_idx:
+        router.route_net(i)
+    router._ensure_index()
+    att, restore = ripup.attempt, ripup.restore
+    undone = {"attempts": 0, "twice": 0, "restores": 0}
+
+    def counted(*args, **kw):
+        undone["restores"] += 1
+        return restore(*args, **kw)
+
+    def checked(r, f, rip, rank, early=False, way=None):
+        before = whole_state(r)
+        undone["restores"] = 0
+        kept = att(r, f, rip, rank, early, way)
+        if not kept:
+            assert same_state(before, whole_state(r)), (f, rip)
+            undone["attempts"] += 1
+            undone["twice"] += undone["restores"] == 2
+        return kept
+
+    monkeypatch.setattr(ripup, "restore", counted)
+    monkeypatch.setattr(ripup, "attempt", checked)
+    router.ripup(3)
+    assert undone["attempts"] and undone["twice"]
     assert_state_exact(router)
 
 

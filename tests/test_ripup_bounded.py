@@ -138,7 +138,7 @@ def test_tight_limits_leave_an_exact_grid(tmp_path, seed, layers):
     for net_effort in (0.0, 0.05, 0.5):
         router = routed(Router(design))
         stats = router.ripup(3, budget=10**9, net_effort=net_effort)
-        assert (router.work_left, router.max_windows) == (None, None)  # limits put back
+        assert (router.work_left, router.max_windows, router.penalty) == (None, None, None)  # limits put back
         assert_state_exact(router)
         validate_routed_paths(router)
         assert stats.net_effort == net_effort
