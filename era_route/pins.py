@@ -10,6 +10,7 @@ which the router then blocks for every other net.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -71,6 +72,11 @@ def stub_routes(x: float, y: float, nx: float, ny: float) -> list[tuple[tuple[fl
     return [((x, y), (nx, y), (nx, ny)), ((x, y), (x, ny), (nx, ny))]
 
 
+# the columns of `StubClearance` rows: an item's bounding box, then the distance a
+# centreline, a copper polygon and an end-of-line front keep from it (less TOL)
+X0, Y0, X1, Y1, NEED, NEED_METAL, NEED_FRONT = range(7)
+
+
 class StubClearance:
     """What a pin stub must keep clear of, per layer: obstacles, other nets' pins and the
     stubs already chosen for other nets (the same spacing rule as everywhere)."""
@@ -118,24 +124,27 @@ class StubClearance:
         self.trees = [shapely.STRtree(g) for g in self.geoms]
         # the same as arrays, for `clear` to test all the candidates near a stub at once
         self._geoms = [np.array(g, dtype=object) for g in self.geoms]
-        self._clr = [np.array(c, dtype=float) for c in self.clr]
         self._owner = [np.array(o, dtype=np.int64) for o in self.owner]
         self.w_s = [tech.centre_to_centre(li) for li in range(len(names))]
         self.half = [tech.layers[li].half for li in range(len(names))]
         self.eol = [tech.layers[li].end_of_line for li in range(len(names))]
-        self.reach = max([c for clr in self.clr for c in clr] + self.w_s)  # the largest clearance
-        # stubs (centrelines) and access-via metal (polygons) chosen so far, hashed by cells
-        # of `cell` um so a check looks only nearby
+        self._table = [self._rows(li, g, np.array(c, dtype=float))  # their rows (X0 .. NEED_FRONT)
+                       for li, (g, c) in enumerate(zip(self._geoms, self.clr))]
+        # the largest distance any test here measures (the largest clearance)
+        self.reach = max([c for clr in self.clr for c in clr] + self.w_s + [h + EOL_SHRINK for h in self.half])
+        # stubs (centrelines) and access-via metal (polygons) chosen so far, per layer, and
+        # their indices there hashed by cells of `cell` um so a check looks only nearby
         self.cell = 4.0 * design.grid.pitch + self.reach
-        self.stubs: dict[tuple[int, int, int], list[tuple[object, int, bool]]] = {}
-        # the access vias' cuts chosen so far, (cut polygon, net) by (via pair, cell)
-        self.cuts: dict[tuple[int, int, int], list[tuple[object, int]]] = {}
+        self.chosen: list[list[tuple[object, int, tuple]]] = [[] for _ in names]  # (geometry, net, its row)
+        self.stubs: dict[tuple[int, int, int], list[int]] = {}
+        # the access vias' cuts chosen so far, (cut polygon, net, its bounds) by (via pair, cell)
+        self.cuts: dict[tuple[int, int, int], list[tuple[object, int, tuple]]] = {}
 
-    def _cells(self, layer: int, geom, margin: float):
-        x0, y0, x1, y1 = geom.bounds
+    def _cells(self, layer: int, bounds, margin: float):
+        x0, y0, x1, y1 = bounds
         c = self.cell
-        for ix in range(int(np.floor((x0 - margin) / c)), int(np.floor((x1 + margin) / c)) + 1):
-            for iy in range(int(np.floor((y0 - margin) / c)), int(np.floor((y1 + margin) / c)) + 1):
+        for ix in range(math.floor((x0 - margin) / c), math.floor((x1 + margin) / c) + 1):
+            for iy in range(math.floor((y0 - margin) / c), math.floor((y1 + margin) / c) + 1):
                 yield (layer, ix, iy)
 
     def _add(self, layer: int, geom, clearance: float, owner: int) -> None:
@@ -143,27 +152,109 @@ class StubClearance:
         self.clr[layer].append(clearance)
         self.owner[layer].append(owner)
 
+    def _near(self, layer: int, bounds: np.ndarray, net: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, geometries) of the obstacles, pins, stubs and via metal on `layer` of nets
+        other than `net` whose bounding boxes come within `reach` of the boxes `bounds`
+        (n, 4) together: one query of the layer's tree and of the cells of the stubs chosen,
+        for any number of candidates (every one within `reach` of a candidate among them)."""
+        m = self.reach
+        x0, y0 = (bounds[:, :2].min(axis=0) - m).tolist()
+        x1, y1 = (bounds[:, 2:].max(axis=0) + m).tolist()
+        ks = self.trees[layer].query(shapely.box(x0, y0, x1, y1))
+        ks = ks[self._owner[layer][ks] != net]
+        chosen = self.chosen[layer]
+        got = [chosen[k] for k in sorted({k for key in self._cells(layer, (x0, y0, x1, y1), 0.0)
+                                          for k in self.stubs.get(key, ())}) if chosen[k][1] != net]
+        if not got:
+            return self._table[layer][ks], self._geoms[layer][ks]
+        return (np.concatenate([self._table[layer][ks], np.array([r for _, _, r in got])]),
+                np.concatenate([self._geoms[layer][ks], _objects([g for g, _, _ in got])]))
+
+    def _rows(self, layer: int, geoms: np.ndarray, clr: np.ndarray) -> np.ndarray:
+        """Rows (X0 .. NEED_FRONT) of the obstacles and pins `geoms` on `layer` that keep
+        `clr` from a wire centreline: a polygon is copper, a point a centreline (a point pin)."""
+        h, tol = self.half[layer], self.TOL
+        line = shapely.get_type_id(geoms) <= 1
+        return np.column_stack([shapely.bounds(geoms).reshape(-1, 4), clr - 0.0 - tol, clr - h - tol,
+                                np.where(line, h, 0.0) + EOL_SHRINK - tol])
+
+    def _chosen_row(self, layer: int, bounds: tuple, metal: bool) -> tuple:
+        """The row (X0 .. NEED_FRONT) of a stub (centreline) or of via metal (`metal`)
+        chosen on `layer`."""
+        h, w_s, tol = self.half[layer], self.w_s[layer], self.TOL
+        return (*bounds, w_s - h * (0 + metal) - tol, w_s - h * (1 + metal) - tol,
+                (0.0 if metal else h) + EOL_SHRINK - tol)
+
+    # a gap between bounding boxes is at most the distance between what they bound; it is
+    # compared with a clearance with this margin, for rounding (far below TOL)
+    GAP_TOL = 1e-9
+
+    def _keep(self, layer: int, geoms: np.ndarray, bounds: np.ndarray, net: int, kind: int) -> np.ndarray:
+        """Per geoms[i] (bounding box bounds[i]) of `net`, whether it keeps from everything
+        of other nets near it the distance its row's column `kind` asks. The exact distance
+        is measured only where the gap between the bounding boxes is smaller, and first,
+        for each geometry, to the one whose gap falls furthest short (it nearly always
+        decides a geometry that fails), then to the rest of those that have not failed."""
+        rows, others = self._near(layer, bounds, net)
+        need = rows[:, kind]
+        gap = _gaps(bounds, rows)
+        i, j = np.nonzero(gap < need + self.GAP_TOL)
+        out = np.ones(len(geoms), dtype=bool)
+        if not len(i):
+            return out
+        order = np.lexsort((gap[i, j] - need[j], i))  # by geometry, the shortest gap first
+        i, j = i[order], j[order]
+        lead = np.ones(len(i), dtype=bool)  # each geometry's first pair
+        lead[1:] = i[1:] != i[:-1]
+        for part in (lead, ~lead):
+            part = part & out[i]  # (the rest: only of the geometries that have not failed)
+            a, b = i[part], j[part]
+            out[a[shapely.distance(geoms[a], others[b]) < need[b]]] = False
+        return out
+
     def clear(self, layer: int, stub, net: int, metal: bool = False, own=None) -> bool:
         """Whether a stub (centreline) of `net` on `layer` keeps its spacing; with `metal`,
         `stub` is a copper polygon (an access via's metal) instead, and `own` the net's pin
-        copper it lands on, if any (its line ends inside it have no end-of-line front)."""
-        h = self.half[layer]
-        less = h if metal else 0.0  # a polygon is its copper: half a width closer than a centreline
-        ks = self.trees[layer].query(stub, predicate="dwithin", distance=self.reach)
-        ks = ks[self._owner[layer][ks] != net]
-        if len(ks) and (shapely.distance(stub, self._geoms[layer][ks]) < self._clr[layer][ks] - less - self.TOL).any():
-            return False
-        if not all(owner == net or shapely.distance(stub, other) >= self.w_s[layer] - h * (metal + poly) - self.TOL
-                   for key in self._cells(layer, stub, self.reach)
-                   for other, owner, poly in self.stubs.get(key, ())):
-            return False
-        return not metal or self._fronts_clear(layer, stub, net, own)
+        copper it lands on, if any (its line ends inside it have no end-of-line front).
+        Measures the exact distance only to what the bounding boxes bring within the
+        clearance (`_keep`)."""
+        return bool(self.clear_all(layer, _objects([stub]), net, metal, own)[0])
+
+    def clear_all(self, layer: int, stubs: np.ndarray, net: int, metal: bool = False, own=None) -> np.ndarray:
+        """`clear` of each of `stubs` (an array of geometries) at once: one look-up of what
+        lies near them all (`_near`)."""
+        if not len(stubs):
+            return np.ones(0, dtype=bool)
+        ok = self._keep(layer, stubs, shapely.bounds(stubs).reshape(-1, 4), net, NEED_METAL if metal else NEED)
+        if metal:
+            for i in np.flatnonzero(ok).tolist():
+                ok[i] = self._fronts_clear(layer, stubs[i], net, own)
+        return ok
+
+    def first_clear(self, layer: int, pieces: list, net: int) -> int | None:
+        """Index of the first of `pieces` that is `clear` on `layer` for `net`, None if
+        none is: each the points of a centreline (one point: a wire end at a node), or None
+        for one that needs no test. Tested in batches that grow (1, 4, 16, 64, ...): most
+        pins take one of their first candidates, crowded ones go through them all."""
+        start, size = 0, 1
+        while start < len(pieces):
+            part = pieces[start:start + size]
+            ok = np.ones(len(part), dtype=bool)
+            tested = [i for i, pts in enumerate(part) if pts is not None]
+            if tested:
+                ok[tested] = self.clear_all(layer, centrelines([part[i] for i in tested]), net)
+            if ok.any():
+                return start + int(np.argmax(ok))
+            start, size = start + size, 4 * size
+        return None
 
     def _fronts_clear(self, layer: int, metal, net: int, own=None) -> bool:
         """Whether no foreign copper overlaps the end-of-line fronts of a via's metal (but
         for its line ends inside `own`, the net's pin copper there: merged, no line end)."""
         rule = self.eol[layer]
         x0, y0, x1, y1 = metal.bounds
+        grown = None if own is None else own.buffer(1e-9)
+        fronts = []
         for f in eol_fronts(metal.bounds, rule, EOL_SHRINK):
             if own is not None:
                 fx0, fy0, fx1, fy1 = f
@@ -175,33 +266,68 @@ class StubClearance:
                     edge = LineString([(x0, y0), (x1, y0)])
                 else:
                     edge = LineString([(x0, y1), (x1, y1)])
-                if own.buffer(1e-9).contains(edge):
+                if grown.contains(edge):
                     continue
-            f = box(*f)
-            ks = self.trees[layer].query(f, predicate="dwithin", distance=self.reach)
-            for k in ks[self._owner[layer][ks] != net].tolist():
-                g = self._geoms[layer][k]
-                line = g.geom_type in ("Point", "LineString")  # a point pin: a centreline
-                if shapely.distance(f, g) < (self.half[layer] if line else 0.0) + EOL_SHRINK - self.TOL:
-                    return False
-            if not all(owner == net or shapely.distance(f, other) >= (0.0 if poly else self.half[layer])
-                       + EOL_SHRINK - self.TOL
-                       for key in self._cells(layer, f, self.reach) for other, owner, poly in self.stubs.get(key, ())):
-                return False
-        return True
+            fronts.append(f)
+        if not fronts:
+            return True
+        bounds = np.array(fronts, dtype=float).reshape(-1, 4)
+        return bool(self._keep(layer, shapely.box(*bounds.T), bounds, net, NEED_FRONT).all())
 
     def add_stub(self, layer: int, stub, net: int, metal: bool = False) -> None:
-        for key in self._cells(layer, stub, 0.0):
-            self.stubs.setdefault(key, []).append((stub, net, metal))
+        bounds = stub.bounds
+        k = len(self.chosen[layer])
+        self.chosen[layer].append((stub, net, self._chosen_row(layer, bounds, metal)))
+        for key in self._cells(layer, bounds, 0.0):
+            self.stubs.setdefault(key, []).append(k)
 
     def cut_clear(self, pair: int, cut, spacing: float) -> bool:
-        """Whether an access via's cut keeps the cut spacing from the access vias chosen."""
-        return spacing <= 0 or all(shapely.distance(cut, other) >= spacing - self.TOL
-                                   for key in self._cells(pair, cut, spacing) for other, _ in self.cuts.get(key, ()))
+        """Whether an access via's cut keeps the cut spacing from the access vias chosen
+        (the exact distance measured only where the bounding boxes come that close)."""
+        if spacing <= 0:
+            return True
+        need = spacing - self.TOL
+        x0, y0, x1, y1 = bounds = cut.bounds
+        for key in self._cells(pair, bounds, spacing):
+            for other, _, (a0, b0, a1, b1) in self.cuts.get(key, ()):
+                gap = math.hypot(max(a0 - x1, x0 - a1, 0.0), max(b0 - y1, y0 - b1, 0.0))
+                if gap < need + self.GAP_TOL and shapely.distance(cut, other) < need:
+                    return False
+        return True
 
     def add_cut(self, pair: int, cut, net: int) -> None:
-        for key in self._cells(pair, cut, 0.0):
-            self.cuts.setdefault(key, []).append((cut, net))
+        bounds = cut.bounds
+        for key in self._cells(pair, bounds, 0.0):
+            self.cuts.setdefault(key, []).append((cut, net, bounds))
+
+
+def _gaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)) gaps between the boxes a[i] and b[j] (rows x0, y0, x1, y1): 0 where
+    they meet, and never more than the distance between anything inside them."""
+    gx = np.maximum(np.maximum(b[None, :, 0] - a[:, None, 2], a[:, None, 0] - b[None, :, 2]), 0.0)
+    gy = np.maximum(np.maximum(b[None, :, 1] - a[:, None, 3], a[:, None, 1] - b[None, :, 3]), 0.0)
+    return np.hypot(gx, gy)
+
+
+def _objects(geoms: list) -> np.ndarray:
+    """`geoms` as a 1-d object array (for shapely's vectorised functions)."""
+    out = np.empty(len(geoms), dtype=object)
+    out[:] = geoms
+    return out
+
+
+def centrelines(pieces: list) -> np.ndarray:
+    """Geometries of centrelines given by their points: a point for one, else a line."""
+    out = np.empty(len(pieces), dtype=object)
+    lines = [i for i, pts in enumerate(pieces) if len(pts) > 1]
+    points = [i for i, pts in enumerate(pieces) if len(pts) == 1]
+    if lines:
+        coords = [xy for i in lines for xy in pieces[i]]
+        at = np.repeat(np.arange(len(lines)), [len(pieces[i]) for i in lines])  # each point's line
+        out[lines] = shapely.linestrings(coords, indices=at)
+    if points:
+        out[points] = shapely.points([pieces[i][0] for i in points])
+    return out
 
 
 def _window_nodes(grid: GridGeometry, rect) -> tuple[np.ndarray, np.ndarray]:
@@ -216,9 +342,10 @@ def _any_clear(nodes: np.ndarray, grid: GridGeometry, foreign: "StubClearance", 
     """Whether a wire end of `net` may sit on one of `nodes` (layer, row, col): clear of
     other nets' pins and stubs. A pin whose nodes all sit too close to a neighbour (a grid
     node off the pin's middle) is reached by a stub instead."""
-    for lay, r, c in nodes.tolist():
-        x, y = grid.xy(r, c)
-        if foreign.clear(lay, Point(float(x), float(y)), net):
+    xs, ys = grid.xy(nodes[:, 1], nodes[:, 2])
+    for lay in np.unique(nodes[:, 0]).tolist():  # (any node will do: the layers in any order)
+        on = nodes[:, 0] == lay
+        if foreign.first_clear(lay, [((x, y),) for x, y in zip(xs[on].tolist(), ys[on].tolist())], net) is not None:
             return True
     return False
 
@@ -263,19 +390,25 @@ def pin_site(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, forei
     else:
         px, py = np.full(len(xs), x), np.full(len(ys), y)
     order = np.lexsort((cc, rr, np.hypot(xs - px, ys - py)))  # nearest first, ties by row/col
-    for k in order:
-        rr_k, cc_k = int(rr[k]), int(cc[k])
+    tries: list[tuple[int, tuple | None]] = []  # (node, the stub's points), in the order they are tried
+    for k in order.tolist():
         nx, ny = float(xs[k]), float(ys[k])
         x, y = float(px[k]), float(py[k])
         if _nm(nx) == _nm(x) and _nm(ny) == _nm(y):  # the pin is on the node (as written, in nm)
-            if pin.rect is not None and not foreign.clear(layer, Point(nx, ny), net):
-                continue  # a node of a crowded pin: a wire end there is too close to a neighbour
-            return PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), None)
-        for pts in stub_routes(x, y, nx, ny):
-            stub = LineString(pts)
-            if foreign.clear(layer, stub, net):
-                foreign.add_stub(layer, stub, net)
-                return PinSite(pin, layer, np.array([[layer, rr_k, cc_k]], dtype=np.int64), pts)
+            if pin.rect is None:  # a point pin: taken as it is
+                tries.append((k, None))
+                break
+            tries.append((k, ((nx, ny),)))  # a node of a crowded pin: a wire end there may be too close to a neighbour
+        else:
+            tries += [(k, pts) for pts in stub_routes(x, y, nx, ny)]
+    t = foreign.first_clear(layer, [pts for _, pts in tries], net)
+    if t is not None:
+        k, pts = tries[t]
+        node = np.array([[layer, int(rr[k]), int(cc[k])]], dtype=np.int64)
+        if pts is None or len(pts) == 1:
+            return PinSite(pin, layer, node, None)
+        foreign.add_stub(layer, LineString(pts), net)
+        return PinSite(pin, layer, node, pts)
     got = access_via(design, grid, hard_blocked, foreign, net, pin)
     if got is not None:
         return got
@@ -302,20 +435,22 @@ def _side_entries(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, 
     px, py = np.clip(xs, x0, x1), np.clip(ys, y0, y1)
     order = np.lexsort((cc, rr, np.hypot(xs - px, ys - py)))
     entries, stubs = [], []
-    for k in order:
+    for k in order.tolist():
         nx, ny, x, y = float(xs[k]), float(ys[k]), float(px[k]), float(py[k])
         if _nm(nx) == _nm(x) and _nm(ny) == _nm(y):
             return None  # a node on the pin's edge: entered there (pin_site)
         if (_nm(nx) != _nm(x) and _nm(ny) != _nm(y)) or math.hypot(nx - x, ny - y) > half + 1e-9:
             continue
-        pts = ((x, y), (nx, ny))
-        if foreign.clear(layer, LineString(pts), net):
-            entries.append((layer, int(rr[k]), int(cc[k])))
-            stubs.append(pts)
+        entries.append((layer, int(rr[k]), int(cc[k])))
+        stubs.append(((x, y), (nx, ny)))
+    lines = centrelines(stubs)
+    ok = foreign.clear_all(layer, lines, net).tolist()
+    entries = [e for e, keep in zip(entries, ok) if keep]
+    stubs = [pts for pts, keep in zip(stubs, ok) if keep]
     if len(entries) < 2:
         return None
-    for pts in stubs:
-        foreign.add_stub(layer, LineString(pts), net)
+    for line in lines[ok]:
+        foreign.add_stub(layer, line, net)
     return PinSite(pin, layer, np.array(entries, dtype=np.int64), None, stubs=tuple(stubs))
 
 
@@ -347,41 +482,70 @@ def access_via(design: Design, grid: GridGeometry, hard_blocked: np.ndarray, for
     area gets an area patch (`_area_patch`). Records the via's metal, cut, stub and patch in
     `foreign`."""
     tech = Tech.of(design)
-    die = box(*design.die).buffer(1e-6)
+    die = _die_area(design.die)
     shapes = pin_rects(design, pin)
     if pin.at is not None and not shapes:
         shapes = [(design.layer_index(pin.layer), (pin.at[0], pin.at[1], pin.at[0], pin.at[1]))]
-    for lay, r, v in [(lay, r, v) for lay, r in shapes for v in tech.shapes(lay)]:
+    stub_at: dict[tuple, tuple | None] = {}  # (layer, x, y) -> `_stub_from` there: the same for every via shape
+    for lay, r in shapes:
         x, y = (r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0
         x, y = _nm(x) * 0.001, _nm(y) * 0.001  # on the nanometre grid the layout is written on
-        bottom, top, cut = (box(*shifted(m, x, y)) for m in (v.bottom, v.top, v.cut))
-        if not all(die.contains(m) for m in (bottom, top)):
-            continue  # its metal would leave the die
-        pad = box(*r)
-        inside = pad.buffer(1e-9).contains(bottom)
-        if not (inside or foreign.clear(lay, bottom, net, metal=True, own=pad)) \
-                or not foreign.clear(lay + 1, top, net, metal=True) \
-                or not foreign.cut_clear(lay, cut, v.cut_spacing):
-            continue
-        up = lay + 1
-        rr, cc, xs, ys = _free_nodes_near(grid, hard_blocked, up, x, y, reach)
-        for k in np.lexsort((cc, rr, np.hypot(xs - x, ys - y))):
-            nx, ny = float(xs[k]), float(ys[k])
-            node = np.array([[up, int(rr[k]), int(cc[k])]], dtype=np.int64)
-            routes = [None] if _nm(nx) == _nm(x) and _nm(ny) == _nm(y) else stub_routes(x, y, nx, ny)
-            for pts in routes:
-                if pts is not None and not foreign.clear(up, LineString(pts), net):
-                    continue
-                if not inside:
-                    foreign.add_stub(lay, bottom, net, metal=True)
-                foreign.add_stub(up, top, net, metal=True)
-                if pts is not None:
-                    foreign.add_stub(up, LineString(pts), net)
-                foreign.add_cut(lay, cut, net)
-                patch = _area_patch(tech, foreign, net, lay, x, y, bottom,
-                                    [box(*q) for on, q in shapes if on == lay], die)
-                return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt), patch=patch)
+        pad = shapely.box(*r)
+        grown = pad.buffer(1e-9)
+        for v in tech.shapes(lay):
+            bottom, top, cut = (shapely.box(*shifted(m, x, y)) for m in (v.bottom, v.top, v.cut))
+            if not (die.contains(bottom) and die.contains(top)):
+                continue  # its metal would leave the die
+            inside = grown.contains(bottom)
+            if not (inside or foreign.clear(lay, bottom, net, metal=True, own=pad)) \
+                    or not foreign.clear(lay + 1, top, net, metal=True) \
+                    or not foreign.cut_clear(lay, cut, v.cut_spacing):
+                continue
+            up = lay + 1
+            if (up, x, y) not in stub_at:
+                stub_at[(up, x, y)] = _stub_from(grid, hard_blocked, foreign, up, x, y, net, reach)
+            if stub_at[(up, x, y)] is None:
+                continue
+            node, pts = stub_at[(up, x, y)]
+            if not inside:
+                foreign.add_stub(lay, bottom, net, metal=True)
+            foreign.add_stub(up, top, net, metal=True)
+            if pts is not None:
+                foreign.add_stub(up, LineString(pts), net)
+            foreign.add_cut(lay, cut, net)
+            patch = _area_patch(tech, foreign, net, lay, x, y, bottom,
+                                [box(*q) for on, q in shapes if on == lay], die)
+            return PinSite(pin, up, node, pts, via=(lay, x, y, v.alt), patch=patch)
     return None
+
+
+@functools.lru_cache(maxsize=4)
+def _die_area(die: tuple[float, float, float, float]):
+    """The die grown by 1e-6, which access-via metal stays inside (prepared: every access
+    via asks)."""
+    area = box(*die).buffer(1e-6)
+    shapely.prepare(area)
+    return area
+
+
+def _stub_from(grid: GridGeometry, hard_blocked: np.ndarray, foreign: StubClearance, layer: int,
+               x: float, y: float, net: int, reach: int) -> tuple[np.ndarray, tuple | None] | None:
+    """(node, stub points) of the nearest free node of `layer` within `reach` pitches of an
+    access via at (x, y) that a stub (one or two orthogonal pieces) reaches clear
+    (`foreign`), ties by row and column; stub None: the via sits on the node. None if none."""
+    rr, cc, xs, ys = _free_nodes_near(grid, hard_blocked, layer, x, y, reach)
+    tries: list[tuple[int, tuple | None]] = []  # (node, the stub's points: None on the via), in order
+    for k in np.lexsort((cc, rr, np.hypot(xs - x, ys - y))).tolist():
+        nx, ny = float(xs[k]), float(ys[k])
+        if _nm(nx) == _nm(x) and _nm(ny) == _nm(y):
+            tries.append((k, None))
+            break  # the via on a node: taken
+        tries += [(k, pts) for pts in stub_routes(x, y, nx, ny)]
+    t = foreign.first_clear(layer, [pts for _, pts in tries], net)
+    if t is None:
+        return None
+    k, pts = tries[t]
+    return np.array([[layer, int(rr[k]), int(cc[k])]], dtype=np.int64), pts
 
 
 MIN_AREA_MARGIN = 1.01  # copper must clear a minimum area by 1 % (the writers round to the DEF grid)
