@@ -269,3 +269,71 @@ def test_cut_clear_finds_every_cut_closer_than_the_spacing():
             foreign.add_cut(pair, cut, n)
             placed.append((pair, cut))
     assert {(2.5, True), (2.5, False), (9.0, False)} <= seen  # near cuts and clear ones both met
+
+
+def test_stub_clearance_batches_answer_as_measuring_to_everything():
+    """`StubClearance.clear`, `clear_all` and `first_clear` gather what lies near a batch of
+    candidates once and measure exact distances only where the bounding boxes come within
+    the clearance: the same answers as measuring every candidate to every obstacle, pin,
+    stub and via metal of another net (the rule as written before the batches)."""
+    import random
+
+    import shapely
+    from shapely.geometry import LineString, Point, box
+
+    from era_route.pins import StubClearance, centrelines
+    rng = random.Random(11)
+
+    cells = [(i * 1.6, j * 1.6) for i in range(12) for j in range(12)]  # one pin each: pins apart
+    rng.shuffle(cells)
+
+    def rect(k):
+        x, y = cells[k][0] + rng.uniform(0, 0.5), cells[k][1] + rng.uniform(0, 0.5)
+        return [round(x, 3), round(y, 3), round(x + rng.uniform(0.05, 1.0), 3), round(y + rng.uniform(0.05, 1.0), 3)]
+
+    nets = [{"name": f"n{n}", "pins": [{"rect": rect(3 * n), "layer": "M1"}, {"rect": rect(3 * n + 1), "layer": "M2"},
+                                        {"at": rect(3 * n + 2)[:2], "layer": "M1"}]} for n in range(40)]
+    d = er.load_design({
+        "name": "batches", "die": [0, 0, 20, 20], "grid": {"pitch": 0.5},
+        "rules": {"wire_width": 0.1, "spacing": 0.12},
+        "layers": [{"name": "M1", "gds": [10, 0]}, {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.1}],
+        "obstacles": [{"polygon": [[1, 1], [1.6, 1], [1.6, 1.3], [1.3, 1.3], [1.3, 1.8], [1, 1.8]], "layer": "M1"},
+                      {"rect": [10, 10, 10.4, 10.3], "layer": "M2"}],
+        "nets": nets,
+    })
+    foreign = StubClearance(d)
+    added: list[tuple[int, object, int, bool]] = []  # (layer, geometry, net, copper)
+
+    def reference(layer, geom, net, metal):
+        h = foreign.half[layer]
+        less = h if metal else 0.0
+        if any(o != net and shapely.distance(geom, g) < c - less - foreign.TOL
+               for g, c, o in zip(foreign.geoms[layer], foreign.clr[layer], foreign.owner[layer])):
+            return False
+        return all(o == net or shapely.distance(geom, g) >= foreign.w_s[layer] - h * (metal + poly) - foreign.TOL
+                   for lay, g, o, poly in added if lay == layer)
+
+    def candidate():
+        x, y = rng.uniform(0, 20), rng.uniform(0, 20)
+        nx, ny = x + rng.choice([-1, 1]) * rng.uniform(0, 1.5), y + rng.choice([-1, 1]) * rng.uniform(0, 1.5)
+        return rng.choice([((x, y),), ((x, y), (nx, y)), ((x, y), (nx, y), (nx, ny)), ((x, y), (x, ny), (nx, ny))])
+
+    seen = set()
+    for step in range(300):
+        layer, net = rng.randrange(2), rng.randrange(40)
+        pieces = [candidate() for _ in range(rng.randrange(1, 9))]
+        want = [reference(layer, LineString(p) if len(p) > 1 else Point(*p[0]), net, False) for p in pieces]
+        assert foreign.clear_all(layer, centrelines(pieces), net).tolist() == want
+        assert foreign.first_clear(layer, pieces, net) == (want.index(True) if True in want else None)
+        x, y = rng.uniform(0, 20), rng.uniform(0, 20)
+        metal = box(x - 0.06, y - 0.06, x + 0.06, y + 0.06)
+        assert foreign.clear(layer, metal, net, metal=True) == reference(layer, metal, net, True)
+        seen.update(want)
+        if step % 3 == 0:  # a stub or via metal chosen for the net
+            lines = [p for p in pieces if len(p) > 1]
+            poly = rng.random() < 0.3 or not lines
+            geom = metal if poly else LineString(lines[0])
+            foreign.add_stub(layer, geom, net, metal=poly)
+            added.append((layer, geom, net, poly))
+    assert seen == {True, False} and {poly for *_, poly in added} == {True, False}  # both met
