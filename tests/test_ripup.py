@@ -20,7 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import era_route as er
-from era_route import diagnose, ripup
+from era_route import diagnose
+from era_route import ripup as ripup_mod
 from era_route.outputs import report_dict, write_all, write_report
 from era_route.raster import path_halo
 from era_route.router import Router, net_order
@@ -67,6 +68,13 @@ def congested(seed: int, layers: int = 1) -> dict:
 
 def by_name(result) -> dict:
     return {n.name: n for n in result.nets}
+
+
+def routed(router: Router) -> Router:
+    """The router after its first pass: every net routed once, in routing order."""
+    for i in router.order_idx:
+        router.route_net(i)
+    return router
 
 
 def assert_clean(design, result, directory: Path) -> None:
@@ -187,9 +195,7 @@ def test_failed_attempt_is_undone_exactly(tmp_path):
     assert [(n.name, n.status, n.wires, n.vias, n.reason) for n in rip.nets] == \
         [(n.name, n.status, n.wires, n.vias, n.reason) for n in seq.nets]
     assert_clean(design, rip, tmp_path)
-    router = Router(design)
-    for i in router.order_idx:
-        router.route_net(i)
+    router = routed(Router(design))
     router.ripup(3)
     assert_state_exact(router)
 
@@ -281,9 +287,7 @@ def test_congested_designs_check_clean(tmp_path, seed, layers):
         for n in result.failed:
             assert n.reason.startswith(("no path at all", "blocked by already-routed net")), n.reason
             assert all(b in {m.name for m in result.nets if m.status == "routed"} for b in n.blocked_by)
-    router = Router(design)
-    for i in router.order_idx:
-        router.route_net(i)
+    router = routed(Router(design))
     router.ripup(3)
     assert_state_exact(router)
     validate_routed_paths(router)
@@ -362,9 +366,7 @@ def test_crossing_blockers(seed, layers):
     blockers those of the brute force, and for two-pin nets never dearer (at that price)
     than the shortest wire-free route, so it crosses no more wire; it crosses fewer nets
     than that route on these designs."""
-    router = Router(er.load_design(crowded(seed, layers)))
-    for i in router.order_idx:
-        router.route_net(i)
+    router = routed(Router(er.load_design(crowded(seed, layers))))
     penalty = diagnose.wire_penalty(router)
     crossable = (router.hard_blocked & ~router.base_blocked) | (router.hard_forb != router.base_forb)
     assert np.array_equal(penalty, np.where(crossable, diagnose.CROSS_PENALTY, 0))
@@ -393,9 +395,9 @@ def test_crossing_blockers(seed, layers):
 
 def _without_new_rip_sets(monkeypatch) -> None:
     """Rip-up as before the fewest-crossings sets and the held ways."""
-    sets, att = ripup.rip_sets, ripup.attempt
-    monkeypatch.setattr(ripup, "rip_sets", lambda r, f, hit, cap=None, crossing=True: sets(r, f, hit, cap, False))
-    monkeypatch.setattr(ripup, "attempt", lambda r, f, rip, rank, early=False, way=None: att(r, f, rip, rank, early))
+    sets, att = ripup_mod.rip_sets, ripup_mod.attempt
+    monkeypatch.setattr(ripup_mod, "rip_sets", lambda r, f, hit, cap=None, crossing=True: sets(r, f, hit, cap, False))
+    monkeypatch.setattr(ripup_mod, "attempt", lambda r, f, rip, rank, early=False, way=None: att(r, f, rip, rank, early))
 
 
 @pytest.mark.parametrize("seed,layers,gain", [(4, 1, 2), (12, 1, 1), (26, 1, 1), (26, 2, 1)])
@@ -410,9 +412,7 @@ def test_fewest_crossings_and_held_ways_route_more(tmp_path, monkeypatch, seed, 
         off = er.route(design)
     assert len(on.failed) + gain <= len(off.failed)
     assert_clean(design, on, tmp_path)
-    router = Router(design)
-    for i in router.order_idx:
-        router.route_net(i)
+    router = routed(Router(design))
     router.ripup(3)
     assert_state_exact(router)
     assert validate_routed_paths(router)
@@ -441,11 +441,9 @@ def test_rejected_attempts_in_both_orders_are_undone_exactly(monkeypatch):
     """Every attempt rip-up rejects, also one tried the other way round (f's way held
     while the ripped nets reroute), leaves the router exactly as it found it."""
     design = er.load_design(crowded(26, 1))
-    router = Router(design)
-    for i in router.order_idx:
-        router.route_net(i)
+    router = routed(Router(design))
     router._ensure_index()
-    att, restore = ripup.attempt, ripup.restore
+    att, restore = ripup_mod.attempt, ripup_mod.restore
     undone = {"attempts": 0, "twice": 0, "restores": 0}
 
     def counted(*args, **kw):
@@ -462,8 +460,8 @@ def test_rejected_attempts_in_both_orders_are_undone_exactly(monkeypatch):
             undone["twice"] += undone["restores"] == 2
         return kept
 
-    monkeypatch.setattr(ripup, "restore", counted)
-    monkeypatch.setattr(ripup, "attempt", checked)
+    monkeypatch.setattr(ripup_mod, "restore", counted)
+    monkeypatch.setattr(ripup_mod, "attempt", checked)
     router.ripup(3)
     assert undone["attempts"] and undone["twice"]
     assert_state_exact(router)

@@ -20,13 +20,7 @@ from era_route.outputs.report import distribution
 from era_route.router import WINDOW_MARGINS, Router
 
 from test_bounded import _design as detour_design
-from test_ripup import assert_clean, assert_state_exact, congested, corridor, validate_routed_paths
-
-
-def routed(router: Router) -> Router:
-    for i in router.order_idx:
-        router.route_net(i)
-    return router
+from test_ripup import assert_clean, assert_state_exact, congested, corridor, routed, validate_routed_paths
 
 
 # --------------------------------------------------------------------------- the search layer
