@@ -1322,11 +1322,18 @@ def _stack_of(per_via: dict[int, list[tuple[int, db.Polygon]]]) -> dict[int, int
 def _opening(region: db.Region, h: int) -> db.Region:
     """The part of each net's (each property's) merged shapes at least ``2 h`` wide: shrunk
     by `h`, grown back, clipped to the shapes, keeping the property (``&`` would drop it).
+    Both sizings keep whole mitres (mode 4, `_WIDE_MODE`), as `tech.wide_part` does with
+    Shapely: with KLayout's default (mode 2), which cuts a corner sharper than 90 degrees
+    off at its own depth, an acute notch's corner left a sliver that grew back "wide"
+    (ispd18_test1's net154 by inst4189/A0, `test_drc.py test_acute_notch_is_not_wide_klayout`).
     The shrunk shapes are clipped to the shapes too: KLayout's negative sizing of a polygon
     with many short edges (a round path end's disc) can leave a sliver outside it, which
     grown back would make a narrow wire "wide" (drc_agree --table, seed 337)."""
-    return region.sized(-h).and_(region, _PC.SamePropertiesConstraint).sized(h).and_(
+    return region.sized(-h, _WIDE_MODE).and_(region, _PC.SamePropertiesConstraint).sized(h, _WIDE_MODE).and_(
         region, _PC.SamePropertiesConstraint)
+
+
+_WIDE_MODE = 4  # Region.sized without a corner limit (KLayout caps a mitre at about 10 times the size)
 
 
 def _box_coords(b: db.Box) -> tuple[int, int, int, int]:

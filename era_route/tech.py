@@ -110,17 +110,26 @@ def centre_to_centre(width: float, spacing: float) -> float:
 def wide_part(geoms: np.ndarray, w: float, tol: float) -> np.ndarray:
     """The part of each polygon that is at least `w` wide (less `tol` each side): where a
     rectangle with shorter side `w` fits inside it, found by an opening (shrunk by ``w / 2``,
-    grown back, edges offset with mitred corners up to right angles): what a spacing table
-    calls a shape's width, read on a net's merged copper by the checkers and the router
-    (`era_route.merged`). For a rectangle it is all of it or nothing; for an L of thin arms
-    with a wide foot, the foot. Empty geometries where nothing is that wide."""
+    grown back, edges offset with whole mitres): what a spacing table calls a shape's width,
+    read on a net's merged copper by the checkers and the router (`era_route.merged`). For a
+    rectangle it is all of it or nothing; for an L of thin arms with a wide foot, the foot.
+    Empty geometries where nothing is that wide.
+
+    Whole mitres (up to `WIDE_MITRE`) in both steps, because that is the one corner rule that
+    KLayout's `Region.sized` (mode 4) and Shapely's mitred buffer both draw the same way, so
+    the two checking engines call the same copper wide (`drc._opening`). Their other corner
+    rules cut an acute corner off at different depths: at an acute notch (a 45-degree wire
+    leaving the side of a pin) KLayout's default kept a sliver of the notch's corner that
+    grew back "wide" where Shapely's cut left nothing (ispd18_test1's net154)."""
     h = w / 2.0 - tol
     shrunk = shapely.buffer(geoms, -h, join_style="mitre", mitre_limit=WIDE_MITRE)
     grown = shapely.buffer(shrunk, h, join_style="mitre", mitre_limit=WIDE_MITRE)
     return shapely.intersection(grown, geoms)
 
 
-WIDE_MITRE = 1.42  # corners turning by up to 90 degrees stay sharp in `wide_part` (sqrt 2 = 1.414)
+#: `wide_part`'s mitre limit: whole mitres at corners down to 11.5 degrees, as KLayout's
+#: `Region.sized` mode 4 draws them (it caps a mitre at about 10 times the size)
+WIDE_MITRE = 10.0
 
 
 def rect_width(r: Rect) -> float:

@@ -632,10 +632,75 @@ def test_acute_notch_is_not_wide_native(tmp_path):
     assert not a.spacing and not a.opens, a.summary()
 
 
-@pytest.mark.xfail(strict=True, reason="the KLayout engine's opening (Region.sized, mode 2) keeps a sliver at "
-                   "the acute notch, which grown back reaches 0.0965 um from the obstacle: a false 0.1 um "
-                   "violation (ispd18_test1: net154 / inst4189/A0)")
 def test_acute_notch_is_not_wide_klayout(tmp_path):
+    """With KLayout's default sizing (mode 2) the shrink kept a sliver of the notch's corner,
+    which grown back reached 0.0965 um from A0: a false 0.1 um violation."""
     d, path = _acute_notch(tmp_path)
     b = klayout_check_gds(d, path)
     assert not b.spacing and not b.opens, b.summary()
+
+
+def _octilinear_union(rng):
+    """A union of 2-5 boxes and 45-degree bars on a 0.01 um grid, its vertices on 1 nm."""
+    import numpy as np
+    import shapely
+    from shapely.geometry import LineString, box
+    parts = []
+    for _ in range(rng.randint(2, 5)):
+        x, y = rng.randint(0, 40) * 0.01, rng.randint(0, 40) * 0.01
+        if rng.random() < 0.5:
+            parts.append(box(x, y, x + rng.randint(5, 25) * 0.01, y + rng.randint(5, 25) * 0.01))
+        else:
+            n, s, w = rng.randint(5, 30) * 0.01, rng.choice([1, -1]), rng.randint(4, 14) * 0.01
+            parts.append(LineString([(x, y), (x + n, y + s * n)]).buffer(w / 2, cap_style="flat"))
+    snapped = shapely.set_precision(shapely.union_all(parts), 0.001)
+    return shapely.union_all([shapely.transform(snapped, lambda c: np.round(c, 3))])  # no precision grid kept
+
+
+def _klayout_opening(polys, w, dbu):
+    """`drc._opening` of the polygons at the KLayout engine's h, back as one Shapely geometry."""
+    import shapely
+    from era_route.drc import TOL, _opening
+    region = db.Region()
+    for p in polys:
+        dp = db.DPolygon([db.DPoint(x, y) for x, y in p.exterior.coords[:-1]])
+        for hole in p.interiors:
+            dp.insert_hole([db.DPoint(x, y) for x, y in hole.coords[:-1]])
+        region.insert(dp.to_itype(dbu))
+    wide = _opening(region, round((w / 2 - TOL) / dbu))
+    return shapely.union_all([shapely.Polygon([(q.x * dbu, q.y * dbu) for q in poly.each_point_hull()],
+                                              [[(q.x * dbu, q.y * dbu) for q in poly.each_point_hole(k)]
+                                               for k in range(poly.holes())]) for poly in wide.each()])
+
+
+def test_both_engines_call_the_same_octilinear_copper_wide():
+    """The native opening (`tech.wide_part`, Shapely) and the KLayout engine's (`drc._opening`)
+    on 400 unions of boxes and 45-degree bars, where acute notches and corners are everywhere:
+    they differ nowhere by more than a 3 nm sliver, except where the shape is within 4 nm of
+    the width (the native opening at w +- 4 nm then agrees: rounding to the dbu decides).
+    With each engine's former corner rule (mitres cut at 90 degrees) 40 of these 400 differed;
+    now 2 do, both by rounding that the tolerance here does not absorb, so the test allows 4."""
+    import random
+
+    import numpy as np
+    import shapely
+
+    from era_route.drc import TOL
+    from era_route.tech import wide_part
+
+    def native(polys, w):
+        return shapely.union_all(list(wide_part(np.array(polys, dtype=object), w, TOL)))
+
+    def differ(a, b):
+        return not a.symmetric_difference(b).buffer(-0.0015, join_style="mitre").is_empty
+
+    bad = []
+    for seed in range(400):
+        rng = random.Random(seed)
+        shape = _octilinear_union(rng)
+        polys = list(getattr(shape, "geoms", [shape]))
+        w = rng.choice([0.085, 0.105, 0.125, 0.165])
+        kl = _klayout_opening(polys, w, 0.0005)
+        if all(differ(native(polys, w + dw), kl) for dw in (0.0, -0.004, 0.004)):
+            bad.append(seed)
+    assert len(bad) <= 4, bad
