@@ -969,8 +969,9 @@ class _Engine:
                         for ob in y.each():
                             if ob.bbox().overlaps(pb) and not db.Region(db.Polygon(ob)).interacting(
                                     db.Region(db.Polygon(piece))).is_empty():
-                                c = pb.center()
-                                note(a, self.obst_names[_prop(ob)], 0.0, s, db.EdgePair(db.Edge(c, c), db.Edge(c, c)))
+                                # marked by the overlap's box (reported at its centre)
+                                diag = db.Edge(pb.p1, pb.p2)
+                                note(a, self.obst_names[_prop(ob)], 0.0, s, db.EdgePair(diag, diag))
         shorted = {(s.net_a, s.net_b) for s in self.report.shorts if s.layer == lt.name}
         for (a, b) in sorted(worst):
             if (a, b) in shorted:

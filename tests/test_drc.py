@@ -306,8 +306,10 @@ def test_engines_agree_on_a_round_end_beside_a_spacing_table(tmp_path):
 
 #: seeds whose mutated layouts once split the engines (a spacing the KLayout engine skipped in a
 #: shorted net, a via landing on a pin alone, an obstacle named wrong, a round path end drawn
-#: 0.5 % too big, a net's open hidden by the net it is shorted to: 193), and two more
-MUTATED_SEEDS = [6, 18, 48, 183, 193, 200, 201]
+#: 0.5 % too big, a net's open hidden by the net it is shorted to: 193; a wire moved onto an
+#: obstacle, which the KLayout engine marked by the overlap's centre alone and the native
+#: engine at a corner of it 3.4 um away: 172), and two more
+MUTATED_SEEDS = [6, 18, 48, 172, 183, 193, 200, 201]
 
 
 @pytest.mark.parametrize("seed", MUTATED_SEEDS)
