@@ -243,10 +243,38 @@ class StubClearance:
             tested = [i for i, pts in enumerate(part) if pts is not None]
             if tested:
                 ok[tested] = self.clear_all(layer, centrelines([part[i] for i in tested]), net)
+            for i in np.flatnonzero(ok).tolist():
+                if part[i] is not None and len(part[i]) > 1 and not self._stub_fronts_clear(layer, part[i], net):
+                    ok[i] = False
+                else:
+                    break  # the first that is clear is taken
             if ok.any():
                 return start + int(np.argmax(ok))
             start, size = start + size, 4 * size
         return None
+
+    def _stub_fronts_clear(self, layer: int, pts, net: int) -> bool:
+        """Whether no foreign copper overlaps the end-of-line fronts of a stub's line ends
+        other than the one at its first point (the pin's point, edge or access via, whose
+        front the pin's reservation holds, `pin_fronts`): its far end, a line end where the
+        net's wire leaves the node back over the stub, and the tab of a short second piece."""
+        rule = self.eol[layer]
+        if rule is None or 2.0 * self.half[layer] >= rule.width:
+            return True
+        (px, py), t = pts[0], 1e-9
+        fronts = []
+        for part in shapely.get_parts(shapely.union_all(_stub_pieces(pts, self.half[layer]))):
+            for side, at, lo, hi in _line_ends(part, rule):
+                if side in ("left", "right"):
+                    if abs(at - px) <= t and lo - t <= py <= hi + t:
+                        continue
+                elif abs(at - py) <= t and lo - t <= px <= hi + t:
+                    continue
+                fronts.append(edge_front(side, at, lo, hi, rule, EOL_SHRINK))
+        if not fronts:
+            return True
+        bounds = np.array(fronts, dtype=float).reshape(-1, 4)
+        return bool(self._keep(layer, shapely.box(*bounds.T), bounds, net, NEED_FRONT).all())
 
     def _fronts_clear(self, layer: int, metal, net: int, own=None) -> bool:
         """Whether no foreign copper overlaps the end-of-line fronts of a via's metal (but
@@ -703,6 +731,33 @@ def pin_fronts(design: Design, site: PinSite) -> list[tuple[int, tuple[float, fl
         for side, x, y in ends:
             at, lo = (x, y) if side in ("left", "right") else (y, x)
             out.append((lay, edge_front(side, at, lo - h, lo + h, eol, EOL_SHRINK)))
+    if eol is not None and 2.0 * h < eol.width:
+        seen = set(out)
+        out += [(lay, f) for f in _stub_fronts(design, site, eol) if (lay, f) not in seen]
+    return out
+
+
+def _stub_fronts(design: Design, site: PinSite, eol) -> list[tuple[float, float, float, float]]:
+    """The end-of-line fronts of a site's stubs as the GDS and DEF draw them, one flush-ended
+    piece per straight run, merged with the pin's shapes and the access via's metal on the
+    stub's layer: the far end of a stub, which is a line end where the net's wire leaves
+    its node back over the stub, and the tab that a short second piece makes beside the
+    first (the half width of an L-shaped stub's last piece reaches past the first piece's
+    flush end). Reserved like the pin's own fronts, so no other net's copper comes in front
+    of them, whichever way the net's wire leaves."""
+    lay = site.layer
+    h = Tech.of(design).layers[lay].half
+    runs = ([site.stub] if site.stub is not None else []) + list(site.stubs)
+    pieces = [piece for pts in runs for piece in _stub_pieces(pts, h)]
+    if not pieces:
+        return []
+    pieces += [box(*r) for on, r in pin_rects(design, site.pin) if on == lay]
+    if site.via is not None and site.via[0] + 1 == lay:
+        v = Tech.of(design).via(site.via[0], site.via[3])
+        pieces.append(box(*shifted(v.top, site.via[1], site.via[2])))
+    out = []
+    for part in shapely.get_parts(shapely.union_all(pieces)):
+        out += _polygon_fronts(part, eol, EOL_SHRINK)
     return out
 
 
@@ -792,8 +847,28 @@ class _ForeignPinInteriors:
         return out
 
 
+def _stub_pieces(pts, h: float) -> list:
+    """A stub's copper as the writers draw it: one flush-ended piece of half width `h` per
+    straight run (no joins)."""
+    out = []
+    for (ax, ay), (bx, by) in zip(pts, pts[1:]):
+        if ax == bx and ay != by:
+            out.append(box(ax - h, min(ay, by), ax + h, max(ay, by)))
+        elif ay == by and ax != bx:
+            out.append(box(min(ax, bx), ay - h, max(ax, bx), ay + h))
+        elif ax != bx:  # a 45-degree piece: its axis-aligned edges are what a front needs
+            out.append(LineString([(ax, ay), (bx, by)]).buffer(h, cap_style="flat"))
+    return out
+
+
 def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float, float]]:
-    """`tech.eol_fronts` of the axis-aligned line ends of a rectilinear polygon."""
+    """`tech.eol_fronts` of the axis-aligned line ends of a polygon."""
+    return [edge_front(side, at, lo, hi, rule, shrink) for side, at, lo, hi in _line_ends(poly, rule)]
+
+
+def _line_ends(poly, rule) -> list[tuple[str, float, float, float]]:
+    """(side, at, lo, hi) of each axis-aligned line end of a polygon (an edge shorter than
+    the rule's width whose two corners both turn outward), as `tech.edge_front` takes it."""
     poly = shapely.geometry.polygon.orient(poly.simplify(1e-9), 1.0)  # counter-clockwise: interior on the left
     out = []
     for ring in [poly.exterior, *poly.interiors]:
@@ -809,9 +884,9 @@ def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float
             if not (0 < length < rule.width and convex[i] and convex[(i + 1) % n]) or (ax != bx and ay != by):
                 continue
             if ay == by:  # going +x the interior is above: a bottom line end
-                out.append(edge_front("bottom" if ax < bx else "top", ay, min(ax, bx), max(ax, bx), rule, shrink))
+                out.append(("bottom" if ax < bx else "top", ay, min(ax, bx), max(ax, bx)))
             else:  # going +y the interior is to the left: a right line end
-                out.append(edge_front("right" if ay < by else "left", ax, min(ay, by), max(ay, by), rule, shrink))
+                out.append(("right" if ay < by else "left", ax, min(ay, by), max(ay, by)))
     return out
 
 

@@ -119,6 +119,49 @@ def test_random_designs_with_end_of_line_route_clean(tmp_path_factory, d):
     assert def_.ok, def_.summary()
 
 
+#: `benchmarks/drc_agree.py --eol` designs whose stubs made line ends no one kept clear: an
+#: L-shaped stub's short last piece, whose half width sticks out past the first piece's flush
+#: end (55, 145), a wire leaving its node back over the stub (66), and an obstacle in front of
+#: such an end (132)
+STUB_SEEDS = [55, 66, 132, 145]
+
+
+def _stub_design(seed: int):
+    from designgen import random_design
+    return er.load_design(random_design(seed=seed, size=(30, 50), max_nets=14, per_layer=True, max_polygons=2,
+                                        eol=True))
+
+
+@pytest.mark.parametrize("seed", STUB_SEEDS)
+def test_stub_line_ends_keep_their_fronts_clear(tmp_path, seed):
+    """The line ends of a pin's stub (its far end and the tab of a short second piece) are
+    reserved like the pin's own fronts (`pins._stub_fronts`), and a stub is taken only where
+    foreign copper already there leaves them clear (`StubClearance._stub_fronts_clear`)."""
+    design = _stub_design(seed)
+    result = er.route(design)
+    assert grid_problems(design, result) == []
+    gds, def_ = checks(design, result, tmp_path)
+    assert gds.ok, gds.summary()
+    assert def_.ok, def_.summary()
+
+
+def test_stub_line_ends_break_the_rule_unreserved(tmp_path, monkeypatch):
+    """The test above can fail: without the stubs' fronts these designs break the rule."""
+    from era_route import pins
+    monkeypatch.setattr(pins, "_stub_fronts", lambda design, site, eol: [])
+    monkeypatch.setattr(pins.StubClearance, "_stub_fronts_clear", lambda self, layer, pts, net: True)
+    found = 0
+    for seed in STUB_SEEDS:
+        design = _stub_design(seed)
+        result = er.route(design)
+        out = tmp_path / str(seed)
+        out.mkdir()
+        gds, _ = checks(design, result, out)
+        assert not gds.shorts and not gds.spacing
+        found += len(gds.end_of_line)
+    assert found >= 4
+
+
 # --------------------------------------------------------------------------- the fronts
 
 
