@@ -811,6 +811,7 @@ SEARCH_FLOAT = {ALG_ERA: _make_search(ALG_ERA, False), ALG_RA: _make_search(ALG_
 """ERA* and RA* with float buckets: any via cost, any key."""
 
 
+
 @njit(**NUMBA_OPTS)
 def _step_back(n, k, SR, SL):
     if k < 8:
@@ -883,6 +884,88 @@ def flat_cells(cells, shape, blocked):
             return out, False
         out[i] = f
     return out, True
+
+# --- one query and its path in one call (`Searcher.find`'s common case) --------------------
+#
+# `Searcher.find` calls these instead of SEARCH[alg] then `path_cells`: one compiled call per
+# query instead of two (each call pays numba's dispatch, argument unboxing and result boxing,
+# about 1 us of a ~6 us trivial query). Same kernel, same results. The arguments that change
+# per query come first (goal, max_expansions, gen, corner_cutting, starts), so `find` passes
+# the rest as one prebuilt tuple. The start and goal cells must be inside the grid; a blocked
+# one returns BLOCKED before anything is written (then `find` validates again and raises).
+# One function per algorithm, each calling its kernel as a global: a kernel held in a
+# closure variable would keep numba from caching the caller.
+
+BLOCKED = 8  # a start or the goal is a blocked cell: nothing was searched
+
+_SEARCH_ERA = SEARCH[ALG_ERA]
+_SEARCH_RA = SEARCH[ALG_RA]
+_SEARCH_ASTAR = SEARCH[ALG_ASTAR]
+
+
+@njit(**INLINE)
+def _any_blocked(blocked, starts, goal):
+    if blocked[_ix(goal)]:
+        return True
+    for i in range(starts.shape[0]):
+        if blocked[_ix(starts[i])]:
+            return True
+    return False
+
+
+@njit(**NUMBA_OPTS)
+def _no_path(status, expanded, ndim):
+    return status, expanded, np.empty((0, ndim), dtype=np.int64), 0, 0, 0
+
+
+@njit(**NUMBA_OPTS)
+def find_era(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
+             mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
+    """SEARCH[ALG_ERA] and, if found, `path_cells`: (status, expanded, cells, orth, diag, vias),
+    cells empty unless FOUND."""
+    if _any_blocked(blocked, starts, goal):
+        return _no_path(BLOCKED, 0, ndim)
+    status, expanded, _pushed = _SEARCH_ERA(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
+                                            max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
+                                            inc_p, inc_q, low_bit)
+    if status != FOUND:
+        return _no_path(status, expanded, ndim)
+    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
+    return status, expanded, cells, orth, diag, vias
+
+
+@njit(**NUMBA_OPTS)
+def find_ra(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
+            mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
+    """`find_era` for RA*."""
+    if _any_blocked(blocked, starts, goal):
+        return _no_path(BLOCKED, 0, ndim)
+    status, expanded, _pushed = _SEARCH_RA(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
+                                           max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
+                                           inc_p, inc_q, low_bit)
+    if status != FOUND:
+        return _no_path(status, expanded, ndim)
+    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
+    return status, expanded, cells, orth, diag, vias
+
+
+@njit(**NUMBA_OPTS)
+def find_astar(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
+               mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
+    """`find_era` for A*."""
+    if _any_blocked(blocked, starts, goal):
+        return _no_path(BLOCKED, 0, ndim)
+    status, expanded, _pushed = _SEARCH_ASTAR(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
+                                              max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
+                                              inc_p, inc_q, low_bit)
+    if status != FOUND:
+        return _no_path(status, expanded, ndim)
+    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
+    return status, expanded, cells, orth, diag, vias
+
+
+FIND = {_SEARCH_ERA: find_era, _SEARCH_RA: find_ra, _SEARCH_ASTAR: find_astar}
+"""The one-call version of each SEARCH kernel (the float-bucket kernels have none)."""
 
 
 # --- weighted A* / Dijkstra ---------------------------------------------------------------

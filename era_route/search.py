@@ -67,10 +67,27 @@ class Path:
 def _new_path(found, cells, length, vias, cost, expanded, algorithm, status) -> Path:
     """Path(...) without the frozen dataclass's __init__ (eight object.__setattr__ calls,
     ~1 us of a ~6 us trivial query): the same instance, its fields set in its __dict__."""
-    p = object.__new__(Path)
-    p.__dict__.update(found=found, cells=cells, length=length, vias=vias, cost=cost, expanded=expanded,
-                      algorithm=algorithm, status=status)
+    p = _new(Path)
+    _set(p, "__dict__", {"found": found, "cells": cells, "length": length, "vias": vias, "cost": cost,
+                         "expanded": expanded, "algorithm": algorithm, "status": status})
     return p
+
+
+_new = object.__new__
+_set = object.__setattr__
+
+
+def _entry_point(disp, args: tuple):
+    """The compiled entry of the numba dispatcher `disp` for the types of `args`: calling it skips
+    numba's type dispatch (~0.5 us of a 20-argument call), so it must be given arguments of
+    exactly these types; `disp` itself where there is none (NUMBA_DISABLE_JIT)."""
+    overloads = getattr(disp, "overloads", None)
+    if overloads is None:
+        return disp
+    sig = tuple(disp.typeof_pyval(a) for a in args)
+    if sig not in overloads:
+        disp.compile(sig)  # loads it from numba's cache if it is there
+    return overloads[sig].entry_point
 
 
 def _int_field(v, name: str, lo: int, hi: int) -> int:
@@ -221,6 +238,8 @@ class Searcher:
         self._pools: dict[int, np.ndarray] = {}  # ERA*/RA*: bucket chunk pools by bucket count
         self._heads: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._by_alg: list[tuple | None] = [None] * len(ALGORITHMS)  # _query_state by algorithm
+        self._fast: list[tuple | None] = [None] * len(ALGORITHMS)  # _fast_state by algorithm
+        self._rc = (R, C)
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
         self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
         # the weighted search's heap (grown when a query outgrows it), tables by MoveCosts
@@ -246,6 +265,7 @@ class Searcher:
             L, R, C = self.shape
             self._forbidden = np.zeros((L, R + 2, C + 2), dtype=np.uint16)
             self._flat_forbidden = self._forbidden.reshape(-1)
+            self._fast = [None] * len(ALGORITHMS)  # their arguments hold the forbidden array
         return self._forbidden[:, 1:-1, 1:-1]
 
     def flat_index(self, cells: np.ndarray) -> np.ndarray:
@@ -390,16 +410,63 @@ class Searcher:
         costs) and `penalty` (an integer array of the grid's shape, added on entering a
         node), and `goal` may then be a sequence of cells (the path ends at whichever is
         cheapest); `cost` is then the weighted cost."""
-        if algorithm not in ALGORITHMS:
+        alg = ALGORITHMS.get(algorithm)
+        if alg is None:
             if algorithm in WEIGHTED_ALGORITHMS:
                 return self._find_weighted(start, goal, algorithm, max_expansions, cleanup, costs, penalty)
             raise SearchError(f"algorithm must be one of "
                               f"{', '.join(sorted(ALGORITHMS) + list(WEIGHTED_ALGORITHMS))}, got {algorithm!r}")
         if costs is not None or penalty is not None:
             raise SearchError(f"costs and penalty need algorithm 'weighted' or 'weighted-dijkstra', got {algorithm!r}")
-        alg = ALGORITHMS[algorithm]
-        # fast path: one start given as a tuple/list/1-D array of ints (plain comparisons);
-        # anything else, or any invalid cell, goes through the general validation
+        # fast path: (row, col) tuples of plain ints on a 2-D grid, inside it (whether the
+        # cells are free is tested by the kernel call, K.find_era & co.); anything else, or
+        # any invalid cell, goes through the general validation
+        f = -1
+        if type(start) is tuple and type(goal) is tuple and len(start) == 2 and len(goal) == 2 and self.ndim == 2:
+            r, c = start
+            r2, c2 = goal
+            if type(r) is int and type(c) is int and type(r2) is int and type(c2) is int:
+                R, C = self._rc
+                if 0 <= r < R and 0 <= c < C and 0 <= r2 < R and 0 <= c2 < C:
+                    f = (r + 1) * (C + 2) + c + 1
+                    goal_flat = (r2 + 1) * (C + 2) + c2 + 1
+        if f >= 0:
+            starts = self._one_start
+            starts[0] = f
+        else:
+            starts, goal_flat = self._endpoints(start, goal)
+        if (type(max_expansions) is not int or max_expansions < 0) and (
+                isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer))
+                or max_expansions < 0):
+            raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
+
+        fused, const = self._fast[alg] or self._fast_state(alg)
+        if fused is None or cleanup:
+            if f >= 0 and (self._flat_blocked[f] or self._flat_blocked[goal_flat]):
+                self._endpoints(start, goal)  # raises the error
+            return self._find_runs(alg, algorithm, starts, goal_flat, max_expansions, cleanup)
+        gen = self._gen + 1
+        if gen >= K.GEN_LIMIT:
+            self._next_gen()
+            gen = self._gen
+        self._gen = gen
+        status, expanded, cells, orth, diag, vias = fused(goal_flat, int(max_expansions), gen, self.corner_cutting,
+                                                          starts, *const)
+        if status == K.FOUND:
+            length = orth + diag * SQRT2  # as path_metrics computes it from the cells
+            return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
+        if status == K.NOT_FOUND or status == K.LIMIT:
+            return _new_path(False, cells, 0.0, 0, 0.0, expanded, algorithm,
+                             "limit" if status == K.LIMIT else "unreachable")
+        if status == K.BLOCKED:  # nothing searched: the query stamp is the last query's again
+            self._gen -= 1
+            self._endpoints(start, goal)  # raises the error
+            raise AssertionError("a blocked start or goal passed the validation")
+        # RANGE or QUEUE_FULL: this run's work counts, the query runs again
+        return self._find_runs(alg, algorithm, starts, goal_flat, max_expansions, cleanup, (status, expanded))
+
+    def _endpoints(self, start, goal) -> tuple[np.ndarray, int]:
+        """(padded flat indices of the starts, of the goal), validated (raises SearchError)."""
         f = self._fast_flat(start)
         if f >= 0:
             starts = self._one_start
@@ -412,22 +479,38 @@ class Searcher:
             if len(goal_cell) != 1:
                 raise SearchError("goal must be a single cell")
             goal_flat = int(self.flat_index(goal_cell)[0])
-        if (type(max_expansions) is not int or max_expansions < 0) and (
-                isinstance(max_expansions, (bool, np.bool_)) or not isinstance(max_expansions, (int, np.integer))
-                or max_expansions < 0):
-            raise SearchError(f"max_expansions must be an int >= 0 (0 = no limit), got {max_expansions!r}")
+        return starts, goal_flat
 
-        self._next_gen()
+    def _fast_state(self, alg: int) -> tuple:
+        """(K.find_era & co. for alg's kernel or None, the arguments after the per-query ones)."""
+        head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
+        forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
+        const = (self._flat_blocked, forb, self.padded_shape, self._via_cost, self._mark, self._rec, prv,
+                 head, tail, tkey, gmask, K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT, self.ndim)
+        fused = K.FIND.get(kernel)
+        if fused is not None:
+            fused = _entry_point(fused, (0, 0, 1, self.corner_cutting, self._one_start) + const)
+        st = self._fast[alg] = (fused, const)
+        return st
+
+    def _find_runs(self, alg: int, algorithm: str, starts: np.ndarray, goal_flat: int, max_expansions: int,
+                   cleanup: bool, aborted: tuple[int, int] | None = None) -> Path:
+        """`find` with the kernel and `path_cells` (or the clean-up) called apart; `aborted`:
+        (status, expanded) of a first run that ended RANGE or QUEUE_FULL."""
         head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
         cap = int(max_expansions)
         spent = 0  # expansions of the runs that outgrew the entry pool: work done all the same
-        while True:
+        if aborted is None:
+            self._next_gen()
             status, expanded, _pushed = kernel(
                 self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
                 starts, goal_flat, cap,
                 self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
                 K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
+        else:
+            status, expanded = aborted
+        while True:
             if status == K.RANGE:  # a key too large for integer buckets: the same query with float ones
                 kernel = K.SEARCH_FLOAT[alg]
             elif status == K.QUEUE_FULL:  # the queue outgrew the entry pool: grow it, run again
@@ -441,6 +524,11 @@ class Searcher:
                     status, expanded = K.LIMIT, 0
                     break
             self._next_gen()
+            status, expanded, _pushed = kernel(
+                self._flat_blocked, forb, self.padded_shape, self.corner_cutting, self._via_cost,
+                starts, goal_flat, cap,
+                self._gen, self._mark, self._rec, prv, head, tail, tkey, gmask,
+                K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         expanded += spent
         if status != K.FOUND:
             return _new_path(False, np.empty((0, self.ndim), dtype=np.int64), 0.0, 0, 0.0, expanded,
@@ -452,7 +540,6 @@ class Searcher:
         length = orth + diag * SQRT2  # as path_metrics computes it from the cells
         return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
 
-
     def _grow_pool(self, nb: int) -> np.ndarray:
         """The ERA*/RA* entry pool for nb buckets, 4x larger (at most `kernels.pool_size`,
         which never runs out); the query states that hold it are renewed."""
@@ -462,6 +549,7 @@ class Searcher:
             if st[4] is old:
                 self._state[key] = st[:4] + (new,) + st[5:]
         self._by_alg = [None if st is not None and st[4] is old else st for st in self._by_alg]
+        self._fast = [None] * len(ALGORITHMS)
         return new
 
     def _next_gen(self) -> None:
