@@ -821,11 +821,9 @@ def _step_back(n, k, SR, SL):
     return n + SL
 
 
-@njit(**NUMBA_OPTS)
-def path_cells(mark, goal, shape, ndim):
-    """The path that ends at goal, walking the predecessors in `mark`: (cells, orth, diag,
-    vias), cells (n, ndim) unpadded from start to goal ((row, col) for ndim 2, else
-    (layer, row, col)), and its counts of orthogonal, diagonal and via moves."""
+@njit(**INLINE)
+def _path_count(mark, goal, shape):
+    """(nodes, orth, diag, vias) of the path that ends at goal (the predecessors in `mark`)."""
     SR = shape[2]
     SL = shape[1] * shape[2]
     n = goal
@@ -844,9 +842,17 @@ def path_cells(mark, goal, shape, ndim):
         n = _step_back(n, k, SR, SL)
         k = (mark[n] & 15) - 1
         count += 1
-    out = np.empty((count, ndim), dtype=np.int64)
+    return count, orth, diag, vias
+
+
+@njit(**INLINE)
+def _path_fill(mark, goal, shape, out):
+    """Write the path that ends at goal into out (nodes, ndim), unpadded, start first."""
+    SR = shape[2]
+    SL = shape[1] * shape[2]
+    ndim = out.shape[1]
     n = goal
-    i = count - 1
+    i = out.shape[0] - 1
     while True:
         layer = n // SL
         t = n - layer * SL
@@ -860,7 +866,25 @@ def path_cells(mark, goal, shape, ndim):
             break
         n = _step_back(n, k, SR, SL)
         i -= 1
+
+
+@njit(**NUMBA_OPTS)
+def path_cells(mark, goal, shape, ndim):
+    """The path that ends at goal, walking the predecessors in `mark`: (cells, orth, diag,
+    vias), cells (n, ndim) unpadded from start to goal ((row, col) for ndim 2, else
+    (layer, row, col)), and its counts of orthogonal, diagonal and via moves."""
+    count, orth, diag, vias = _path_count(mark, goal, shape)
+    out = np.empty((count, ndim), dtype=np.int64)
+    _path_fill(mark, goal, shape, out)
     return out, orth, diag, vias
+
+
+@njit(**NUMBA_OPTS)
+def path_fill(mark, goal, shape, out):
+    """The cells of the path that ends at goal into `out`, of `find_era`'s node count and ndim
+    columns (as `path_cells` gives them): the array is allocated by the caller, which is
+    cheaper than numba's boxing of an array it returns (~1 us against ~0.5)."""
+    _path_fill(mark, goal, shape, out)
 
 
 @njit(**NUMBA_OPTS)
@@ -887,9 +911,10 @@ def flat_cells(cells, shape, blocked):
 
 # --- one query and its path in one call (`Searcher.find`'s common case) --------------------
 #
-# `Searcher.find` calls these instead of SEARCH[alg] then `path_cells`: one compiled call per
-# query instead of two (each call pays numba's dispatch, argument unboxing and result boxing,
-# about 1 us of a ~6 us trivial query). Same kernel, same results. The arguments that change
+# `Searcher.find` calls these and `path_fill` instead of SEARCH[alg] then `path_cells`: the
+# kernel call also counts the path's nodes, so that `find` allocates the cells (numba's
+# boxing of a returned array costs ~1 us, np.empty ~0.3) and `path_fill` writes them. Same
+# kernel, same results. The arguments that change
 # per query come first (goal, max_expansions, gen, corner_cutting, starts), so `find` passes
 # the rest as one prebuilt tuple. The start and goal cells must be inside the grid; a blocked
 # one returns BLOCKED before anything is written (then `find` validates again and raises).
@@ -914,54 +939,50 @@ def _any_blocked(blocked, starts, goal):
 
 
 @njit(**NUMBA_OPTS)
-def _no_path(status, expanded, ndim):
-    return status, expanded, np.empty((0, ndim), dtype=np.int64), 0, 0, 0
-
-
-@njit(**NUMBA_OPTS)
 def find_era(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
-             mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
-    """SEARCH[ALG_ERA] and, if found, `path_cells`: (status, expanded, cells, orth, diag, vias),
-    cells empty unless FOUND."""
+             mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit):
+    """SEARCH[ALG_ERA] and, if found, the path's node count and its orthogonal, diagonal and
+    via moves: (status, expanded, nodes, orth, diag, vias) (the counts 0 unless FOUND);
+    `path_fill` then writes the cells."""
     if _any_blocked(blocked, starts, goal):
-        return _no_path(BLOCKED, 0, ndim)
+        return BLOCKED, 0, 0, 0, 0, 0
     status, expanded, _pushed = _SEARCH_ERA(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
                                             max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
                                             inc_p, inc_q, low_bit)
     if status != FOUND:
-        return _no_path(status, expanded, ndim)
-    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
-    return status, expanded, cells, orth, diag, vias
+        return status, expanded, 0, 0, 0, 0
+    count, orth, diag, vias = _path_count(mark, goal, shape)
+    return status, expanded, count, orth, diag, vias
 
 
 @njit(**NUMBA_OPTS)
 def find_ra(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
-            mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
+            mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit):
     """`find_era` for RA*."""
     if _any_blocked(blocked, starts, goal):
-        return _no_path(BLOCKED, 0, ndim)
+        return BLOCKED, 0, 0, 0, 0, 0
     status, expanded, _pushed = _SEARCH_RA(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
                                            max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
                                            inc_p, inc_q, low_bit)
     if status != FOUND:
-        return _no_path(status, expanded, ndim)
-    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
-    return status, expanded, cells, orth, diag, vias
+        return status, expanded, 0, 0, 0, 0
+    count, orth, diag, vias = _path_count(mark, goal, shape)
+    return status, expanded, count, orth, diag, vias
 
 
 @njit(**NUMBA_OPTS)
 def find_astar(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
-               mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit, ndim):
+               mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit):
     """`find_era` for A*."""
     if _any_blocked(blocked, starts, goal):
-        return _no_path(BLOCKED, 0, ndim)
+        return BLOCKED, 0, 0, 0, 0, 0
     status, expanded, _pushed = _SEARCH_ASTAR(blocked, forbidden, shape, corner_cutting, via_cost, starts, goal,
                                               max_expansions, gen, mark, rec, prv, head, tail, tkey, gmask,
                                               inc_p, inc_q, low_bit)
     if status != FOUND:
-        return _no_path(status, expanded, ndim)
-    cells, orth, diag, vias = path_cells(mark, goal, shape, ndim)
-    return status, expanded, cells, orth, diag, vias
+        return status, expanded, 0, 0, 0, 0
+    count, orth, diag, vias = _path_count(mark, goal, shape)
+    return status, expanded, count, orth, diag, vias
 
 
 FIND = {_SEARCH_ERA: find_era, _SEARCH_RA: find_ra, _SEARCH_ASTAR: find_astar}

@@ -75,6 +75,8 @@ def _new_path(found, cells, length, vias, cost, expanded, algorithm, status) -> 
 
 _new = object.__new__
 _set = object.__setattr__
+_empty = np.empty
+_I64 = np.int64
 
 
 def _entry_point(disp, args: tuple):
@@ -240,6 +242,7 @@ class Searcher:
         self._by_alg: list[tuple | None] = [None] * len(ALGORITHMS)  # _query_state by algorithm
         self._fast: list[tuple | None] = [None] * len(ALGORITHMS)  # _fast_state by algorithm
         self._rc = (R, C)
+        self._fill = None  # K.path_fill's compiled entry
         self._state: dict[tuple[int, float], tuple] = {}  # per (algorithm, via_cost): buckets, prv, kernel
         self._one_start = np.zeros(1, dtype=np.int64)  # the start array of a single-start query
         # the weighted search's heap (grown when a query outgrows it), tables by MoveCosts
@@ -445,21 +448,24 @@ class Searcher:
             if f >= 0 and (self._flat_blocked[f] or self._flat_blocked[goal_flat]):
                 self._endpoints(start, goal)  # raises the error
             return self._find_runs(alg, algorithm, starts, goal_flat, max_expansions, cleanup)
-        gen = self._gen + 1
-        if gen >= K.GEN_LIMIT:
-            self._next_gen()
-            gen = self._gen
-        self._gen = gen
-        status, expanded, cells, orth, diag, vias = fused(goal_flat, int(max_expansions), gen, self.corner_cutting,
-                                                          starts, *const)
+        last = self._gen
+        if last + 1 >= K.GEN_LIMIT:
+            self._next_gen()  # the stamps start over (every mark cleared)
+            last = 0
+        gen = self._gen = last + 1
+        status, expanded, count, orth, diag, vias = fused(
+            goal_flat, max_expansions if type(max_expansions) is int else int(max_expansions), gen,
+            self.corner_cutting, starts, *const)
         if status == K.FOUND:
+            cells = _empty((count, self.ndim), _I64)
+            self._fill(self._mark, goal_flat, self.padded_shape, cells)
             length = orth + diag * SQRT2  # as path_metrics computes it from the cells
             return _new_path(True, cells, length, vias, length + vias * self._via_cost, expanded, algorithm, "found")
         if status == K.NOT_FOUND or status == K.LIMIT:
-            return _new_path(False, cells, 0.0, 0, 0.0, expanded, algorithm,
+            return _new_path(False, _empty((0, self.ndim), _I64), 0.0, 0, 0.0, expanded, algorithm,
                              "limit" if status == K.LIMIT else "unreachable")
         if status == K.BLOCKED:  # nothing searched: the query stamp is the last query's again
-            self._gen -= 1
+            self._gen = last
             self._endpoints(start, goal)  # raises the error
             raise AssertionError("a blocked start or goal passed the validation")
         # RANGE or QUEUE_FULL: this run's work counts, the query runs again
@@ -486,10 +492,12 @@ class Searcher:
         head, tail, tkey, gmask, prv, kernel = self._by_alg[alg] or self._query_state(alg)
         forb = self._no_forbidden if self._forbidden is None else self._flat_forbidden
         const = (self._flat_blocked, forb, self.padded_shape, self._via_cost, self._mark, self._rec, prv,
-                 head, tail, tkey, gmask, K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT, self.ndim)
+                 head, tail, tkey, gmask, K.INC_P_CODE, K.INC_Q_CODE, K.LOW_BIT)
         fused = K.FIND.get(kernel)
         if fused is not None:
             fused = _entry_point(fused, (0, 0, 1, self.corner_cutting, self._one_start) + const)
+            if self._fill is None:
+                self._fill = _entry_point(K.path_fill, (self._mark, 0, self.padded_shape, _empty((1, self.ndim), _I64)))
         st = self._fast[alg] = (fused, const)
         return st
 
