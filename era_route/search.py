@@ -66,15 +66,21 @@ class Path:
 
 def _new_path(found, cells, length, vias, cost, expanded, algorithm, status) -> Path:
     """Path(...) without the frozen dataclass's __init__ (eight object.__setattr__ calls,
-    ~1 us of a ~6 us trivial query): the same instance, its fields set in its __dict__."""
+    ~1 us of a ~4 us trivial query): the same instance, its fields set in its __dict__."""
     p = _new(Path)
-    _set(p, "__dict__", {"found": found, "cells": cells, "length": length, "vias": vias, "cost": cost,
-                         "expanded": expanded, "algorithm": algorithm, "status": status})
+    d = p.__dict__  # stores into it: half the time of a dict literal set as __dict__ or of update()
+    d["found"] = found
+    d["cells"] = cells
+    d["length"] = length
+    d["vias"] = vias
+    d["cost"] = cost
+    d["expanded"] = expanded
+    d["algorithm"] = algorithm
+    d["status"] = status
     return p
 
 
 _new = object.__new__
-_set = object.__setattr__
 _empty = np.empty
 _I64 = np.int64
 
