@@ -95,7 +95,9 @@ def _entry_point(disp, args: tuple):
     sig = tuple(disp.typeof_pyval(a) for a in args)
     if sig not in overloads:
         disp.compile(sig)  # loads it from numba's cache if it is there
-    return overloads[sig].entry_point
+    # (numba's CompileResult has had `entry_point` for years; a numba without it gets the
+    # dispatcher, slower by its type dispatch, not wrong)
+    return getattr(overloads[sig], "entry_point", disp)
 
 
 def _int_field(v, name: str, lo: int, hi: int) -> int:
