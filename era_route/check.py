@@ -1253,6 +1253,7 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = (), cell: s
         return None if off is None else Point(bb[0] - off[0], bb[1] - off[1])
 
     unknown_nets: set[str] = set()
+    narrow: list = []  # boxes and polygons narrower than the width alone: `_settle_widths`
     for lidx in layout.layer_indexes():
         info = layout.get_info(lidx)
         key = (info.layer, info.datatype)
@@ -1337,28 +1338,63 @@ def check_gds(design: Design, gds_path, failed_nets: Iterable[str] = (), cell: s
                         items.anchor[k] = spine
             elif shape.is_box() and trans.is_ortho():  # via metal, patches: copper as drawn
                 bb = _dbox(shape.dbbox().transformed(trans))
-                bw = min(bb[2] - bb[0], bb[3] - bb[1])
-                if bw < w - TOL:
-                    report.width.append(Width(net, lname, bw, w, ((bb[0] + bb[2]) / 2, (bb[1] + bb[3]) / 2)))
+                if min(bb[2] - bb[0], bb[3] - bb[1]) < w - TOL:
+                    narrow.append((ni, ri, net, lname, w, bb))
                 items.add_box(ni, ri, bb, _OTHER, anchor=via_centre(ri, bb))
             else:
                 geom = _dpolygon_to_shapely(shape.dpolygon.transformed(trans))
-                _check_width(report, net, lname, shape.polygon.transformed(itrans), layout.dbu, w)
+                if _width_fault(db.Region(shape.polygon.transformed(itrans)), w, layout.dbu) is not None:
+                    narrow.append((ni, ri, net, lname, w, geom.bounds))
                 items.add_geometry(ni, ri, geom, _OTHER)
+    _settle_widths(items, narrow, report)
     return _check_items(items, report, failed_nets)
 
 
-def _check_width(report: CheckReport, net: str, lname: str, poly, dbu: float, w: float) -> None:
-    """Report where the polygon (integer, in dbu) is narrower than `w` (KLayout's width check)."""
-    region = db.Region(poly)
+def _width_fault(region: db.Region, w: float, dbu: float, near: db.Region | None = None):
+    """The narrowest place where `region` (integer, in dbu) is narrower than `w` (KLayout's
+    width check), among those that touch `near` if given; None if there is none."""
     worst = None
     # projection metrics: only facing edges count, not the chamfered corners of a 45-degree end
     for ep in region.width_check(int(round((w - TOL) / dbu)), False, db.Metrics.Projection).each():
+        if near is not None and not near.interacting(db.Region(ep.bbox())).count():
+            continue
         if worst is None or ep.distance() < worst.distance():
             worst = ep
-    if worst is not None:
-        c = worst.bbox().center()
-        report.width.append(Width(net, lname, worst.distance() * dbu, w, (c.x * dbu, c.y * dbu)))
+    return worst
+
+
+WIDTH_DBU = 0.0001  # um: the grid on which `_settle_widths` measures merged copper
+
+
+def _settle_widths(items: "_Items", narrow: list, report: CheckReport) -> None:
+    """Judge the boxes and polygons that are narrower than their layer's width alone on
+    their net's merged copper on the layer, as the KLayout engine does (`drc._Read.
+    settle_widths`): a piece of a wire (a DEF segment shorter than its width, read as a box;
+    a LEF via's pad under a wider wire) is as wide as the copper it is part of. Reported
+    where the merged copper is still narrow at the piece. `narrow`: (net id, layer, net
+    name, layer name, width, bounds)."""
+    if not narrow:
+        return
+    items.flush()
+    merged: dict[tuple[int, int], db.Region] = {}
+    d = WIDTH_DBU
+    for ni, ri, net, lname, w, bb in narrow:
+        if (ni, ri) not in merged:
+            copper = [items.core[k].buffer(items.radius[k], quad_segs=64) if items.radius[k] > 0 else items.core[k]
+                      for k in range(len(items.core)) if items.net[k] == ni and items.layer[k] == ri]
+            region = db.Region()
+            for part in shapely.get_parts(shapely.union_all(copper)):
+                if isinstance(part, Polygon) and not part.is_empty:
+                    dp = db.DPolygon([db.DPoint(x, y) for x, y in part.exterior.coords[:-1]])
+                    for hole in part.interiors:
+                        dp.insert_hole([db.DPoint(x, y) for x, y in hole.coords[:-1]])
+                    region.insert(dp.to_itype(d))
+            merged[(ni, ri)] = region
+        near = db.Region(db.DBox(*bb).enlarged(TOL, TOL).to_itype(d))
+        worst = _width_fault(merged[(ni, ri)], w, d, near)
+        if worst is not None:
+            c = worst.bbox().center()
+            report.width.append(Width(net, lname, worst.distance() * d, w, (c.x * d, c.y * d)))
 
 
 def _unescape(name: str) -> str:
@@ -1570,6 +1606,7 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
 
     special_only = {net_name(n) for n in special_nets} - design_nets  # power: the design's obstacles
     unknown_nets: set[str] = set()
+    narrow: list = []  # boxes and polygons narrower than the width alone: `_settle_widths`
     rules = items.rules
     dbu = layout.dbu
     layer_of: dict[int, int] = {}
@@ -1608,7 +1645,8 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
                 if sw < w - TOL:
                     report.width.append(Width(net, lname, sw, w, pts[0]))
             else:
-                _check_width(report, net, lname, shape.polygon, dbu, w)
+                if _width_fault(db.Region(shape.polygon), w, dbu) is not None:
+                    narrow.append((ni, ri, net, lname, w, geom.bounds))
                 sw = _geom_width(geom) if shape.is_box() or _is_rect(geom) else None
             items.add(ni, ri, geom, 0.0, _WIRE, items.new_group(), width=sw, anchor=anchor)
 
@@ -1711,11 +1749,16 @@ def check_def(design: Design, def_path, lef_paths: Iterable, failed_nets: Iterab
         for ri, geom in metal:
             items.add(ni, ri, geom, 0.0, _VIA, items.new_group(), anchor=centre)
         vid = items.new_via()
+        for ri, geom in metal:  # a LEF via's pad narrower than the layer's wire: on the merged copper
+            w = rules.width[ri]
+            if _is_rect(geom) and _geom_width(geom) < w - TOL:
+                narrow.append((ni, ri, items.net_names[ni], design.layers[ri].name, w, geom.bounds))
         for cg in cuts:
             items.add_cut(ni, pair, cg, via=vid)
     if n_cuts_unpaired:
         report.notes.append(f"{n_cuts_unpaired} vias not between two adjacent design layers: "
                             "their cuts are not checked")
+    _settle_widths(items, narrow, report)
     return _check_items(items, report, failed_nets)
 
 

@@ -108,29 +108,43 @@ class _Read:
         self.def_names = def_names
         self.report = CheckReport()
         self.tol = max(1, int(round(TOL / dbu)))
+        self.narrow: list[tuple[int, _Piece]] = []  # boxes and polygons narrower alone: `settle_widths`
 
     def add_metal(self, li: int, piece: _Piece, path_width: int | None = None) -> None:
-        """A piece of copper on design layer `li`, its width checked by the shape it is."""
+        """A piece of copper on design layer `li`, its width checked by the shape it is: a
+        path by its width; a box or polygon narrower than the layer's width alone is judged
+        on its net's merged copper once all is read (`settle_widths`)."""
         self.metal[li].append(piece)
         lt = self.tech.layers[li]
         w = int(round(lt.width / self.dbu))
         if path_width is not None:
-            got = path_width
-            at = piece.anchor.bbox().p1 if isinstance(piece.anchor, db.Edges) else piece.poly.bbox().center()
-        elif piece.poly.is_box():
-            b = piece.poly.bbox()
-            got, at = min(b.width(), b.height()), b.center()
-        else:
-            worst = None
-            for ep in db.Region(piece.poly).width_check(w - self.tol, False, db.Metrics.Projection).each():
-                if worst is None or ep.distance() < worst.distance():
-                    worst = ep
-            if worst is None:
-                return
-            got, at = worst.distance(), worst.bbox().center()
-        if got < w - self.tol:
-            self.report.width.append(Width(piece.net or "?", lt.name, got * self.dbu, lt.width,
-                                           (at.x * self.dbu, at.y * self.dbu)))
+            if path_width < w - self.tol:
+                at = piece.anchor.bbox().p1 if isinstance(piece.anchor, db.Edges) else piece.poly.bbox().center()
+                self._narrow(li, piece.net, path_width, at)
+        elif _width_fault(db.Region(piece.poly), w - self.tol) is not None:
+            self.narrow.append((li, piece))
+
+    def settle_widths(self) -> None:
+        """The boxes and polygons narrower than their layer's width alone, judged on their
+        net's merged copper on the layer: a piece of a wire (a DEF segment shorter than its
+        width, read as a box; a LEF via's pad under a wider wire) is as wide as the copper
+        it is part of. Reported where the merged copper is still narrow at the piece."""
+        merged: dict[tuple[int, str | None], db.Region] = {}
+        for li, piece in self.narrow:
+            lt = self.tech.layers[li]
+            key = (li, piece.net)
+            if key not in merged:
+                merged[key] = db.Region([pc.poly for pc in self.metal[li] if pc.net == piece.net])
+            near = db.Region(piece.poly.bbox().enlarged(self.tol, self.tol))
+            worst = _width_fault(merged[key], int(round(lt.width / self.dbu)) - self.tol, near)
+            if worst is not None:
+                self._narrow(li, piece.net, worst.distance(), worst.bbox().center())
+        self.narrow = []
+
+    def _narrow(self, li: int, net: str | None, got: int, at: db.Point) -> None:
+        lt = self.tech.layers[li]
+        self.report.width.append(Width(net or "?", lt.name, got * self.dbu, lt.width,
+                                       (at.x * self.dbu, at.y * self.dbu)))
 
     def unknown(self, layer: str, kind: str, box: db.Box) -> None:
         d = self.dbu
@@ -497,11 +511,25 @@ def _pair_key(ep) -> frozenset:
     return frozenset((_key(ep.first), _key(ep.second)))
 
 
+def _width_fault(region: db.Region, d: int, near: db.Region | None = None) -> db.EdgePair | None:
+    """The narrowest place where `region` is less than `d` wide (projection metrics: only
+    facing edges count, not the chamfered corners of a 45-degree end), among those that
+    touch `near` if given; None if there is none."""
+    worst = None
+    for ep in region.width_check(d, False, db.Metrics.Projection).each():
+        if near is not None and not near.interacting(db.Region(ep.bbox())).count():
+            continue
+        if worst is None or ep.distance() < worst.distance():
+            worst = ep
+    return worst
+
+
 class _Engine:
     """One layout's pieces, drawn flat with the design's pins into a layout of its own,
     through every rule."""
 
     def __init__(self, design: Design, rd: _Read) -> None:
+        rd.settle_widths()
         self.design = design
         self.tech = rd.tech
         self.rd = rd
@@ -921,25 +949,30 @@ class _Engine:
             if old is None or dist - req < old[0] - old[1]:
                 worst[(a, b)] = (dist, req, (round(self.um(c.x), 6), round(self.um(c.y), 6)))
 
+        def apart(x: db.Region, y: db.Region, d: int) -> list:
+            f = x.separation_check(y, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
+                                   db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
+            b = y.separation_check(x, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
+                                   db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
+            return self._both(f, b)
+
         for wi, s in rows:
             d = self.d(s) - self.tol
             if wi > 0:
+                # the copper at least wi wide, against other nets' copper: where it is routing's
+                # (it reaches beyond the net's pins) against any, and any of it against their
+                # routed copper; a wide part within the pins facing another net's pin is the
+                # design's, as the native engine has it (`check._merged_wide`)
                 h = self.d(wi / 2.0) - self.tol
-                wide = _opening(A, h)  # the copper at least wi wide
-                fw = wide.separation_check(A, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
-                                           db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
-                bw = A.separation_check(wide, d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
-                                        db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
-                pairs = self._both(fw, bw)
+                wide = _opening(A, h)
+                pairs = apart(self._routed_wide(li, wide), A, d) + apart(wide, R, d)
             else:
                 ep = A.space_check(d, False, _EUCLID, None, None, None, True, db.Region.NoOppositeFilter,
                                    db.Region.NoRectFilter, False, _PC.DifferentPropertiesConstraint)
-                pairs = self._both(ep, ep)
+                pairs = [(nets, ep) for nets, ep in self._both(ep, ep) if self._touches(routed, ep)]
             for (na, nb), ep in pairs:
                 a, b = self._name(na), self._name(nb)
                 if a is None or b is None or a == b:
-                    continue
-                if not self._touches(routed, ep):
                     continue
                 note(a, b, self.um(ep.distance()), s, ep)
             # to obstacles: routed copper, the rule of the wider of the two

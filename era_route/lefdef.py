@@ -542,6 +542,10 @@ class DefSource:
     # vias made from a VIARULE GENERATE (no fixed LEF via for the pair): (name, ((layer,
     # rect um), ...) bottom, cut, top); the routed DEF defines the ones it uses in VIAS
     generated_vias: tuple[tuple[str, tuple[tuple[str, tuple[float, float, float, float]], ...]], ...] = ()
+    # the metal of a LEF via narrower than its layer's wire, which the model widens (pair,
+    # shape as `Via.alt`, layer name, widened rect um about the via's centre): the routed DEF
+    # covers it with a wire of the layer's width over that rect, so it draws what the model is
+    via_patches: tuple[tuple[int, int, str, tuple[float, float, float, float]], ...] = ()
     wiring: str = DEFAULT_WIRING
     fine: bool = False  # some layer's width + spacing is more than the pitch
 
@@ -814,6 +818,7 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
     vias: list[ViaDef] = []
     via_names: list[str] = []
     generated: list[tuple[str, tuple[tuple[str, tuple[float, float, float, float]], ...]]] = []
+    patches: list[tuple[int, int, str, tuple[float, float, float, float]]] = []
     taken = {v.name for v in tech.vias} | set(info.via_names)
     for k in range(len(chosen) - 1):
         lo, up = chosen[k], chosen[k + 1]
@@ -848,7 +853,9 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
                 wide = _widened(metal, ly.width)
                 warnings.append(f"via {name}: its {ly.name} metal {_rect_text(metal)} is narrower than the "
                                 f"{ly.name} wire width {ly.width:g} um: modelled as {_rect_text(wide)} (the "
-                                "wire that lands there covers it); the routed DEF writes the LEF via")
+                                "wire that lands there covers it); the routed DEF writes the LEF via, "
+                                "covered by a wire over the widened rect")
+                patches.append((k, 0, ly.name, wide))
                 metal = wide
             grown.append(metal)
         bottom, top = grown
@@ -859,10 +866,13 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         if best is not None:
             seen = {(bottom, cut, top)}
             for aname, ab, acut, at, acname in _fixed_vias(tech, lo, up, cname)[1:MAX_ALTERNATE_VIAS + 1]:
-                ab, at = _widened(ab, lo.width), _widened(at, up.width)
-                if (ab, acut, at) not in seen:
-                    seen.add((ab, acut, at))
-                    alternates.append(ViaShape(aname, ab, acut, at))
+                wb, wt = _widened(ab, lo.width), _widened(at, up.width)
+                if (wb, acut, wt) not in seen:
+                    seen.add((wb, acut, wt))
+                    alternates.append(ViaShape(aname, wb, acut, wt))
+                    for real, wide, ly in ((ab, wb, lo), (at, wt, up)):
+                        if wide != tuple(round(v, 9) for v in real):
+                            patches.append((k, len(alternates), ly.name, wide))
         vias.append(ViaDef(name=f"V{k + 1}_{name}", gds=(10 * (k + 1) + 5, 0), size=size,
                            lower=lo.name, upper=up.name, bottom=bottom, cut=cut, top=top,
                            cut_spacing=cut_spacing, alternates=tuple(alternates)))
@@ -935,6 +945,7 @@ def load_def(def_path: str | os.PathLike, lef_paths: Sequence[str | os.PathLike]
         imported=DefSource(def_path=dpath, lef_paths=tuple(lpaths), text=text, units=units,
                            via_names=tuple(via_names), skipped_nets=tuple(skipped),
                            warnings=tuple(warnings), generated_vias=tuple(generated),
+                           via_patches=tuple(patches),
                            wiring=wiring, fine=fine),
     )
     return design

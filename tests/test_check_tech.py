@@ -221,15 +221,27 @@ def test_width_below_the_layers_width(tmp_path):
     assert rep.width[0].width == pytest.approx(0.3)
 
 
-def test_narrow_box_on_a_layer(tmp_path):
+@pytest.mark.parametrize("engine", ["native", "klayout"])
+def test_narrow_box_on_a_layer(tmp_path, engine):
+    """A box narrower than the layer's width is judged on its net's merged copper: inside
+    the net's wire it is as wide as the wire; poking out of the wire's end by a narrow
+    tab, it is a violation there, as is a narrow box of the net standing alone."""
+    from era_route.drc import klayout_check_gds
+    check = check_gds if engine == "native" else klayout_check_gds
     d = make_design()
+    cases = [(db.DBox(5.55, 5, 5.85, 5.5), None),  # 0.3 wide, inside C's wire: clean
+             (db.DBox(5.55, 7.5, 5.85, 8.6), 0.3),  # out of the end of C's wire: a 0.3 um tab
+             (db.DBox(5.55, 8.7, 5.85, 9.2), 0.3)]  # standing alone
+    for k, (bx, got) in enumerate(cases):
+        def extra(ly, top, put, bx=bx):
+            put((20, 0), bx, "C")
 
-    def extra(ly, top, put):
-        put((20, 0), db.DBox(5.55, 5, 5.85, 5.5), "C")  # 0.3 wide, inside C's wire
-
-    rep = check_gds(d, write_gds(tmp_path / "a.gds", d, extra=extra))
-    assert kinds(rep) == {"width": 1}, rep.summary()
-    assert rep.width[0].width == pytest.approx(0.3) and rep.width[0].layer == "M2"
+        rep = check(d, write_gds(tmp_path / f"a{k}.gds", d, extra=extra))
+        if got is None:
+            assert kinds(rep) == {}, (k, rep.summary())
+        else:
+            assert kinds(rep).get("width") == 1, (k, rep.summary())
+            assert rep.width[0].width == pytest.approx(got) and rep.width[0].layer == "M2"
 
 
 def test_via_missing_its_bottom_metal_is_an_enclosure_violation(tmp_path):
@@ -436,8 +448,12 @@ def test_def_via_whose_top_metal_misses_the_cut_is_an_enclosure_violation(tmp_pa
     nets = {"a\\[0\\]": DEF_NETS["a\\[0\\]"], "c": [P("M1", 3, 10), P("M2", 5, 14)]}
     d, lef = write_def(tmp_path, routes, top="  LAYER M2 ;\n    RECT -0.3 0.05 0.5 0.2 ;\n")
     rep = check_def(def_design(nets), d, [lef])
-    assert kinds(rep) == {"enclosure": 1}, rep.summary()
+    # (that metal is 0.15 um of M2, narrower than the layer's 0.4 um where it leaves the M2
+    # wire: beside `a[0]`'s wire and all of it at `c`'s, which no M2 wire touches)
+    assert kinds(rep) == {"enclosure": 1, "width": 2}, rep.summary()
     assert rep.enclosure[0][:3] == ("c", "V12", "M2")
+    assert sorted(v.net for v in rep.width) == ["a\\[0\\]", "c"]
+    assert all(v.layer == "M2" and v.width == pytest.approx(0.15) for v in rep.width)
     # with the via's top metal it is clean
     d, lef = write_def(tmp_path, routes, name="u")
     assert check_def(def_design(nets), d, [lef]).ok

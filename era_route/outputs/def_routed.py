@@ -5,6 +5,7 @@ section, to the entry of every routed net (before its closing ``;``):
 
     + ROUTED <layer> ( x y ) ( x y ) ...          the first wire
       NEW <layer> ( x y ) ( x y ) ...             each further wire (pin stubs included)
+      NEW <layer> ( x y 0 ) ( x y 0 )             a via's patch (below)
       NEW <lower layer> ( x y ) <LEF via name>    each via
 
 Coordinates are in the input's DEF units (nodes lie on the DEF grid, so they are exact);
@@ -16,7 +17,10 @@ via of an alternate shape by that LEF via's own name), so a reader
 of the DEF with the input LEFs draws the real via: its bottom metal, cut and top metal.
 A pair with no fixed LEF via has a via the importer made from a VIARULE GENERATE
 (`DefSource.generated_vias`); the ones the routing uses are defined in the DEF's ``VIAS``
-section (added to it, or a new section before ``COMPONENTS``) as ``+ RECT`` shapes. Wires
+section (added to it, or a new section before ``COMPONENTS``) as ``+ RECT`` shapes. A LEF
+via whose metal on a layer is narrower than that layer's wire is modelled wider (the
+importer's warning); a flush wire of the layer's width over the widened rect covers it, so
+the DEF draws what the router kept clear and the GDS draws (`DefSource.via_patches`). Wires
 take their layer's LEF default WIDTH, which is the model's width of that layer. Nothing
 else of the input changes: failed nets, special nets and nets that already had wiring keep
 their entries as written, and net names keep the input's spelling (DEF escapes included:
@@ -68,16 +72,24 @@ def _net_ends(text: str, start: int, end: int) -> dict[str, int]:
     return out
 
 
-def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...], used: set[int]) -> list[str]:
+def _wiring(result: RoutingResult, nr, src, used: set[int]) -> list[str]:
+    units, via_names = src.units, src.via_names
+
     def u(v: float) -> int:
         return int(round(v * units))
 
     tech = Tech.of(result.design)
+    patches: dict[tuple[int, int], list[tuple[str, tuple[float, float, float, float]]]] = {}
+    for pair, alt, layer, rect in getattr(src, "via_patches", ()):
+        patches.setdefault((pair, alt), []).append((layer, rect))
     pieces: list[str] = []
     for wire in nr.wires:
         text, n = points_text(wire.points, u)  # flat ends (extension 0), as in every DEF we write
         if n >= 2:
             pieces.append(f"{wire.layer} {text}")
+    for via in nr.vias:
+        for layer, r in patches.get((via.index, via.alt), ()):
+            pieces.append(f"{layer} {points_text(_patch_points(r, via.x, via.y), u)[0]}")
     for via in nr.vias:
         if via.alt:  # an alternate shape: a fixed LEF via, by its own name
             name = tech.via(via.index, via.alt).name
@@ -86,6 +98,16 @@ def _wiring(result: RoutingResult, nr, units: int, via_names: tuple[str, ...], u
             name = via_names[via.index]
         pieces.append(f"{tech.layers[via.index].name} ( {u(via.x)} {u(via.y)} ) {name}")
     return pieces
+
+
+def _patch_points(r, x: float, y: float) -> list[tuple[float, float]]:
+    """The ends of a flush wire of the layer's width that covers a via's widened metal `r`
+    (about the via at (x, y); its shorter side is the layer's width): along its longer side,
+    through its centre."""
+    x0, y0, x1, y1 = x + r[0], y + r[1], x + r[2], y + r[3]
+    if x1 - x0 >= y1 - y0:
+        return [(x0, (y0 + y1) / 2.0), (x1, (y0 + y1) / 2.0)]
+    return [((x0 + x1) / 2.0, y0), ((x0 + x1) / 2.0, y1)]
 
 
 def _vias_piece(src, used: set[int]) -> list[tuple[str, str]]:
@@ -124,7 +146,7 @@ def routed_def_text(result: RoutingResult) -> str:
         at = ends.get(nr.name)
         if at is None:
             raise ValueError(f"net {nr.name!r} has no entry in the input DEF's NETS section")
-        pieces = _wiring(result, nr, src.units, src.via_names, used)
+        pieces = _wiring(result, nr, src, used)
         if not pieces:
             continue
         lines = [f"  + ROUTED {pieces[0]}"] + [f"    NEW {p}" for p in pieces[1:]]
