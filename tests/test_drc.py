@@ -352,6 +352,22 @@ def test_engines_agree_on_qrouter_watchdog(tmp_path):
     assert differences(native, ours) == [], (native.summary(), ours.summary())
 
 
+def test_both_engines_find_our_routed_watchdog_clean(tmp_path):
+    """era-route's own routed Watchdog, GDS and DEF, by both engines: clean. KLayout's DEF
+    reader gives a wire segment shorter than its width as a box (0.2 x 0.3 um on metal2),
+    which alone is narrower than the layer; on the net's merged copper it is not (it was
+    12 false width violations from the KLayout engine)."""
+    wd, d = _watchdog()
+    result = er.route(d)
+    files = er.write_all(result, tmp_path, formats=("gds", "def"))
+    failed = [n.name for n in result.failed]
+    lef = [wd / "osu018_stdcells.lef"]
+    for path, lefs in ((files["gds"], []), (files["def"], lef)):
+        native = check_gds(d, path, failed_nets=failed) if not lefs else er.check_def(d, path, lefs, failed_nets=failed)
+        ours = klayout_check(d, path, lefs, failed_nets=failed)
+        assert native.ok and ours.ok, (path.name, native.summary(), ours.summary())
+
+
 # --------------------------------------------------------------------------- other tools' layouts
 
 
