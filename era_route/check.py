@@ -1376,12 +1376,17 @@ def _settle_widths(items: "_Items", narrow: list, report: CheckReport) -> None:
     if not narrow:
         return
     items.flush()
+    wanted = {(ni, ri) for ni, ri, *_ in narrow}
+    pieces: dict[tuple[int, int], list[int]] = {}
+    for k, key in enumerate(zip(items.net, items.layer)):
+        if key in wanted:
+            pieces.setdefault(key, []).append(k)
     merged: dict[tuple[int, int], db.Region] = {}
     d = WIDTH_DBU
     for ni, ri, net, lname, w, bb in narrow:
         if (ni, ri) not in merged:
             copper = [items.core[k].buffer(items.radius[k], quad_segs=64) if items.radius[k] > 0 else items.core[k]
-                      for k in range(len(items.core)) if items.net[k] == ni and items.layer[k] == ri]
+                      for k in pieces[(ni, ri)]]
             region = db.Region()
             for part in shapely.get_parts(shapely.union_all(copper)):
                 if isinstance(part, Polygon) and not part.is_empty:

@@ -129,12 +129,18 @@ class _Read:
         net's merged copper on the layer: a piece of a wire (a DEF segment shorter than its
         width, read as a box; a LEF via's pad under a wider wire) is as wide as the copper
         it is part of. Reported where the merged copper is still narrow at the piece."""
+        wanted = {(li, piece.net) for li, piece in self.narrow}
+        polys: dict[tuple[int, str | None], list[db.Polygon]] = {}
+        for li in sorted({li for li, _ in wanted}):
+            for pc in self.metal[li]:
+                if (li, pc.net) in wanted:
+                    polys.setdefault((li, pc.net), []).append(pc.poly)
         merged: dict[tuple[int, str | None], db.Region] = {}
         for li, piece in self.narrow:
             lt = self.tech.layers[li]
             key = (li, piece.net)
             if key not in merged:
-                merged[key] = db.Region([pc.poly for pc in self.metal[li] if pc.net == piece.net])
+                merged[key] = db.Region(polys[key])
             near = db.Region(piece.poly.bbox().enlarged(self.tol, self.tol))
             worst = _width_fault(merged[key], int(round(lt.width / self.dbu)) - self.tol, near)
             if worst is not None:
