@@ -1387,14 +1387,9 @@ def _settle_widths(items: "_Items", narrow: list, report: CheckReport) -> None:
         if (ni, ri) not in merged:
             copper = [items.core[k].buffer(items.radius[k], quad_segs=64) if items.radius[k] > 0 else items.core[k]
                       for k in pieces[(ni, ri)]]
-            region = db.Region()
-            for part in shapely.get_parts(shapely.union_all(copper)):
-                if isinstance(part, Polygon) and not part.is_empty:
-                    dp = db.DPolygon([db.DPoint(x, y) for x, y in part.exterior.coords[:-1]])
-                    for hole in part.interiors:
-                        dp.insert_hole([db.DPoint(x, y) for x, y in hole.coords[:-1]])
-                    region.insert(dp.to_itype(d))
-            merged[(ni, ri)] = region
+            merged[(ni, ri)] = db.Region([_shapely_to_dpolygon(part).to_itype(d)
+                                          for part in shapely.get_parts(shapely.union_all(copper))
+                                          if isinstance(part, Polygon) and not part.is_empty])
         near = db.Region(db.DBox(*bb).enlarged(TOL, TOL).to_itype(d))
         worst = _width_fault(merged[(ni, ri)], w, d, near)
         if worst is not None:
@@ -1788,6 +1783,14 @@ def _def_spelling(name: str) -> str:
     and parentheses become '_', and a name starting with '-' or '*' gets a leading '_'."""
     out = "".join("_" if ch.isspace() or ch in ";()" else ch for ch in name)
     return "_" + out if (not out or out[0] in "-*") else out
+
+
+def _shapely_to_dpolygon(poly: Polygon) -> db.DPolygon:
+    """A Shapely polygon (holes and all) as a KLayout DPolygon, in um."""
+    dp = db.DPolygon([db.DPoint(x, y) for x, y in poly.exterior.coords[:-1]])
+    for hole in poly.interiors:
+        dp.insert_hole([db.DPoint(x, y) for x, y in hole.coords[:-1]])
+    return dp
 
 
 def _dpolygon_to_shapely(poly) -> Polygon:

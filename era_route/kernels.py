@@ -938,6 +938,9 @@ def _any_blocked(blocked, starts, goal):
     return False
 
 
+# find_era, find_ra and find_astar are written out, not made by a factory as `_make_search`
+# makes the kernels: the kernel they call would then be a dispatcher in a closure variable,
+# which numba cannot cache (module globals it can).
 @njit(**NUMBA_OPTS)
 def find_era(goal, max_expansions, gen, corner_cutting, starts, blocked, forbidden, shape, via_cost,
              mark, rec, prv, head, tail, tkey, gmask, inc_p, inc_q, low_bit):
