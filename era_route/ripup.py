@@ -24,6 +24,10 @@ RIPUP_WINDOWS = 3
 # a check of `rip_sets` (does f route with one blocker removed?) expands at most this many
 # times f's wire-free route (at least RIPUP_FLOOR): a way it finds only beyond is a detour
 RIPUP_CHECK_EFFORT = 32
+# the fewest-crossings search (`rip_sets`) expands at most this many times a check's cap:
+# the weighted search with wires priced explores more than a plain one (ispd18_test1's
+# 33-pin nets need 1.04-1.4 times a check's cap), and it stands in for all the checks
+RIPUP_CROSS_EFFORT = 4
 
 
 def _work(router: "Router") -> int:
@@ -67,9 +71,9 @@ def ripup(router: "Router", passes: int, deadline: float | None = None, budget: 
     search of each costs: its latest, failed, route and its wire-free route; ties in routing
     order), so that a budget that runs out stops at the costliest.
 
-    For a failed net f, routed nets in its way are ripped up (first each one of those in
-    its wire-free route's way, `explain`, whose removal alone lets f route; then those in
-    the way of its fewest-crossings route; then all of the first; see `rip_sets`); f is
+    For a failed net f, routed nets in its way are ripped up (first those in the way of its
+    fewest-crossings route; then each one of those in its wire-free route's way, `explain`,
+    whose removal alone lets f route; then all of the latter; see `rip_sets`); f is
     routed, then they are rerouted in routing order (or, when they cannot, the other way
     round, see `attempt`). An attempt is kept only if more of these nets are routed than
     before; otherwise the grid and the results go back exactly as they were. So the
@@ -180,13 +184,20 @@ def _left(router: "Router", start: int, budget: int | None, net_effort: float | 
 
 def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = None, crossing: bool = True):
     """(set, way) of the sets of routed nets to rip up for failed net f, in the order to
-    try them, each with a route of f that ripping the set clears (its paths): each single
-    net of `hit` whose removal alone lets f route (checked by a search on the grid without
-    that net's wires, of at most `check_cap` nodes if given); then, with `crossing`, the
-    nets in the way of f's route that crosses as few wires as it can
-    (`crossing_blockers`, of at most `check_cap` nodes too), where those are not `hit`
-    itself; then all of `hit`, with f's wire-free route. (`ripup` skips a set it has
-    tried for f before.)"""
+    try them, each with a route of f that ripping the set clears (its paths): first, with
+    `crossing`, the nets in the way of f's route that crosses as few wires as it can
+    (`crossing_blockers`, of at most RIPUP_CROSS_EFFORT times `check_cap` nodes if
+    given), where those are not `hit` itself; then each single net of `hit` whose removal
+    alone lets f route (checked by a search on the grid without that net's wires, of at
+    most `check_cap` nodes if given); then all of `hit`, with f's wire-free route.
+    (`ripup` skips a set it has tried for f before.) The one fewest-crossings search comes
+    first because it costs about one check, and where `hit` is long (ispd18_test1's
+    33-pin nets: 60-180 nets) the checks, one tree each, cost a hundred times more."""
+    if crossing and len(hit) > 1:
+        with limits(router, None if check_cap is None else RIPUP_CROSS_EFFORT * check_cap, router.max_windows):
+            cross = crossing_blockers(router, f)
+        if cross is not None and cross[0] and cross[0] != hit:
+            yield tuple(cross[0]), cross[1]
     for j in hit if len(hit) > 1 else ():
         paths = router.paths[j]
         router._uncommit(j)
@@ -201,11 +212,6 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
         router._register(j, paths)
         if reason is None:
             yield (j,), way
-    if crossing and len(hit) > 1:
-        with limits(router, check_cap, router.max_windows):
-            cross = crossing_blockers(router, f)
-        if cross is not None and cross[0] and cross[0] != hit:
-            yield tuple(cross[0]), cross[1]
     yield tuple(hit), router.ghost_paths[f][0]
 
 

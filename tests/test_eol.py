@@ -121,9 +121,9 @@ def test_random_designs_with_end_of_line_route_clean(tmp_path_factory, d):
 
 #: `benchmarks/drc_agree.py --eol` designs whose stubs made line ends no one kept clear: an
 #: L-shaped stub's short last piece, whose half width sticks out past the first piece's flush
-#: end (55, 145), a wire leaving its node back over the stub (66), and an obstacle in front of
-#: such an end (132)
-STUB_SEEDS = [55, 66, 132, 145]
+#: end (55, 145), a wire leaving its node back over the stub (66, 69), and an obstacle in front
+#: of such an end (132)
+STUB_SEEDS = [55, 66, 69, 132, 145]
 
 
 def _stub_design(seed: int):
