@@ -129,6 +129,9 @@ class RoutingResult:
     corridor_searches: tuple[int, int] | None = None
     # nodes expanded by each net's first-pass route (as `nets`), before rip-up rerouted any
     first_pass_expanded: list[int] | None = None
+    # the route phase's parts (s): "first pass", "rip-up", "repair", "diagnosis" (the
+    # final reasons of the nets still failing); wall-clock, like `timings`
+    route_phases: dict[str, float] = field(default_factory=dict)
 
     @property
     def failed(self) -> list[NetResult]:

@@ -1094,6 +1094,7 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         r = router.route_net(i)
         if progress is not None:
             progress(n + 1, total, r)
+    phases = {"first pass": time.perf_counter() - t0}
     first_pass = [router.results[i].expanded for i in router.order_idx]
     # the first pass's work, at least a floor, so that a first pass that expanded almost
     # nothing still leaves rip-up and repair room for a few searches
@@ -1102,8 +1103,12 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
     if ripup:
         deadline = None if ripup_time_s is None else time.perf_counter() + ripup_time_s
         budget = None if ripup_effort is None else int(ripup_effort * first_work)
+        t1 = time.perf_counter()
         stats = router.ripup(ripup_passes, deadline, budget, phase, ripup_net_effort)
+        t2 = time.perf_counter()
         repaired = repair_mod.repair(router, int(REPAIR_EFFORT * first_work), phase)
+        phases["rip-up"], phases["repair"] = t2 - t1, time.perf_counter() - t2
+    t3 = time.perf_counter()
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
     label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"
     if phase is not None and failed:
@@ -1114,10 +1119,11 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         if phase is not None:
             phase(label, k + 1, len(failed))
     stats.expanded = router.total_expanded + router.diagnose_expanded - sum(r.expanded for r in router.results)
+    phases["diagnosis"] = time.perf_counter() - t3
     router.timings["route"] = time.perf_counter() - t0
     return RoutingResult(design=design, nets=[router.results[i] for i in router.order_idx],
                          algorithm=algorithm, order=order, timings=dict(router.timings),
                          seed=(0 if seed is None else int(seed)) if order == "random" else None,
                          cleanup=router.cleanup, ripup=stats, repair=repaired, guides=written_guides,
                          corridor_searches=tuple(router.corridor_searches) if guides is not None else None,
-                         first_pass_expanded=first_pass)
+                         first_pass_expanded=first_pass, route_phases=phases)

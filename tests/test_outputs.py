@@ -363,7 +363,7 @@ def test_svg(tmp_path, result):
 def test_report(tmp_path, result):
     rep = report_dict(result, timings=True)
     assert list(rep) == ["design", "units", "algorithm", "order", "seed", "cleanup", "totals", "ripup", "repair",
-                         "failed", "expansions", "timings", "nets"]
+                         "failed", "expansions", "timings", "route_phases", "nets"]
     t = rep["totals"]
     assert (t["nets"], t["routed"], t["failed"], t["vias"], t["expanded"]) == (3, 2, 1, 1, 1095)
     assert t["rule_problems"] == 0 and [n["problems"] for n in rep["nets"]] == [0, 0, 0]

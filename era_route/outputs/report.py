@@ -159,6 +159,7 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
                          "searched_beyond": result.corridor_searches[1]}
     if timings:
         out["timings"] = {k: _f(v) for k, v in result.timings.items()}
+        out["route_phases"] = {k: _f(v) for k, v in result.route_phases.items()}
     out["nets"] = nets
     return out
 
@@ -173,10 +174,13 @@ def write_report(result: RoutingResult, path: str | os.PathLike[str], timings: b
 
 
 def timings_dict(result: RoutingResult) -> dict[str, Any]:
-    """Wall-clock times: {design, phases: {phase: s}, total_s, nets: {name: s}}."""
+    """Wall-clock times: {design, phases: {phase: s}, route_phases: {part: s}, total_s,
+    nets: {name: s}}; route_phases splits the phase "route" (first pass, rip-up, repair,
+    diagnosis), so total_s is the sum of phases alone."""
     return {
         "design": result.design.name,
         "phases": {k: _f(v) for k, v in result.timings.items()},
+        "route_phases": {k: _f(v) for k, v in result.route_phases.items()},
         "total_s": _f(sum(result.timings.values())),
         "nets": {n.name: _f(n.time_s) for n in result.nets},
     }
@@ -258,3 +262,6 @@ def print_summary(result: RoutingResult, console: Console | None = None, limit: 
         total = sum(result.timings.values())
         parts = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings.items())
         console.print(f"[bold]Time:[/] {parts} (total {total:.3f} s)")
+        if result.route_phases:
+            parts = ", ".join(f"{k} {v:.3f} s" for k, v in result.route_phases.items())
+            console.print(f"  route: {parts}", highlight=False)
