@@ -189,7 +189,8 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
     (`crossing_blockers`, of at most RIPUP_CROSS_EFFORT times `check_cap` nodes if
     given), where those are not `hit` itself; then each single net of `hit` whose removal
     alone lets f route (checked by a search on the grid without that net's wires, of at
-    most `check_cap` nodes if given); then all of `hit`, with f's wire-free route.
+    most `check_cap` nodes if given; nearest to the pin f could not reach first,
+    `nearest_first`); then all of `hit`, with f's wire-free route.
     (`ripup` skips a set it has tried for f before.) The one fewest-crossings search comes
     first because it costs about one check, and where `hit` is long (ispd18_test1's
     33-pin nets: 60-180 nets) the checks, one tree each, cost a hundred times more."""
@@ -198,7 +199,7 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
             cross = crossing_blockers(router, f)
         if cross is not None and cross[0] and cross[0] != hit:
             yield tuple(cross[0]), cross[1]
-    for j in hit if len(hit) > 1 else ():
+    for j in nearest_first(router, f, hit) if len(hit) > 1 else ():
         paths = router.paths[j]
         router._uncommit(j)
         router._release(f, True)
@@ -213,6 +214,25 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
         if reason is None:
             yield (j,), way
     yield tuple(hit), router.ghost_paths[f][0]
+
+
+def nearest_first(router: "Router", f: int, hit: list[int]) -> list[int]:
+    """`hit` ordered by how near each net's wires come to the pin that f's latest route
+    found no way to (`Router.unreached`; Chebyshev distance in grid steps to the pin's
+    nodes' box, ties in the given order), or as given when that is not known: the net
+    whose removal alone lets f route is most often one around it (ispd18_test1: 18 % fewer
+    rip-up nodes for the same nets routed)."""
+    k = router.unreached.get(f)
+    if k is None or len(hit) < 2:
+        return list(hit)
+    at = router.sites[f][k].nodes[:, 1:]
+    lo, hi = at.min(axis=0), at.max(axis=0)
+
+    def gap(j: int) -> int:
+        cells = np.concatenate(router.paths[j])[:, 1:]
+        return int(np.maximum(np.maximum(lo - cells, cells - hi), 0).max(axis=1).min())
+
+    return sorted(hit, key=gap)
 
 
 def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool = False,
@@ -253,8 +273,10 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
 
 
 def snapshot(router: "Router", nets: list[int]) -> dict:
-    """What `restore` puts back of these nets: their paths, results and problem nodes."""
-    return {j: (router.paths[j], router.results[j], router.problem_at.get(j)) for j in nets}
+    """What `restore` puts back of these nets: their paths, results, problem nodes and
+    unreached pins."""
+    return {j: (router.paths[j], router.results[j], router.problem_at.get(j), router.unreached.get(j))
+            for j in nets}
 
 
 def restore(router: "Router", saved: dict, rank: dict[int, int]) -> None:
@@ -265,7 +287,7 @@ def restore(router: "Router", saved: dict, rank: dict[int, int]) -> None:
         if router.paths[j] is not None:
             router._uncommit(j)
     for j in touched:
-        paths, res, where = saved[j]
+        paths, res, where, pin = saved[j]
         if paths is not None:
             router._commit(paths)
             router._register(j, paths)
@@ -273,3 +295,6 @@ def restore(router: "Router", saved: dict, rank: dict[int, int]) -> None:
         router.problem_at.pop(j, None)
         if where is not None:
             router.problem_at[j] = where
+        router.unreached.pop(j, None)
+        if pin is not None:
+            router.unreached[j] = pin

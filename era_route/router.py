@@ -403,6 +403,10 @@ class Router:
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
+        # failed net -> the pin (its index in the net) its latest route found no way to;
+        # `_grow` notes the last such pin in `_unreached`, `route_net` keeps it here
+        self.unreached: dict[int, int] = {}
+        self._unreached: int | None = None
         # rip-up's limits (era_route.ripup, `limits`): the nodes every search may still expand
         # (None: no limit), and the windows a search may take (None: all, then the whole grid)
         self.work_left: int | None = None
@@ -635,6 +639,8 @@ class Router:
             return res
 
         self._release(i, True)
+        self._unreached = None
+        self.unreached.pop(i, None)
         self._corridor = self.corridors[i] if self.corridors is not None else None
         try:
             paths, expanded, reason, wide, problems, where, shorts = self._route_tree(i, sites)
@@ -654,6 +660,8 @@ class Router:
                 self.problem_at[i] = (where, shorts)
         else:
             res.reason = reason
+            if self._unreached is not None:
+                self.unreached[i] = self._unreached
         res.time_s = time.perf_counter() - t0
         self.results[i] = res
         return res
@@ -828,6 +836,8 @@ class Router:
                     _restore(searcher, saved)
                     again = self._grow_tree(net, sites, None if wires else searcher, kept, no_vias, no_nodes)
                     return again[0], expanded + again[1], again[2]
+            if not path.found:
+                self._unreached = j
             if not path.found and cut_failed:
                 return paths, expanded, (f"no path from the routed part of the net to pin "
                                          f"{sites[j].pin.path} whose own vias keep their via layer's "

@@ -420,11 +420,13 @@ def test_fewest_crossings_and_held_ways_route_more(tmp_path, monkeypatch, seed, 
 
 def whole_state(router: Router) -> tuple:
     """Everything an attempt may change: the grids, each net's paths and result (the same
-    objects), the rule-problem nodes, the wide copper and the tile index."""
+    objects), the rule-problem nodes, the wide copper, the tile index and the pins failed
+    nets could not reach."""
     return (router.hard_blocked.copy(), router.hard_forb.copy(), router.searcher.blocked.copy(),
             router.searcher.forbidden.copy(), [None if p is None else [q.copy() for q in p] for p in router.paths],
             list(router.results), {i: (w.copy(), n) for i, (w, n) in router.problem_at.items()},
-            sorted(router.wide._paths), {t: set(v) for t, v in router._tile_nets.items() if v})
+            sorted(router.wide._paths), {t: set(v) for t, v in router._tile_nets.items() if v},
+            dict(router.unreached))
 
 
 def same_state(a: tuple, b: tuple) -> bool:
@@ -632,3 +634,41 @@ def test_cleanup_option(tmp_path):
     assert report_dict(results[0]) != report_dict(results[1])
     for k, (d, r) in enumerate([(lone, off), (lone, on), (design, results[0]), (design, results[1])]):
         assert_clean(d, r, tmp_path / str(k))
+
+
+def test_unreached_pin_and_nearest_first():
+    """A failed net's result keeps the pin its route found no way to (`Router.unreached`),
+    and the single-blocker checks take the blockers nearest to that pin first, by the
+    Chebyshev distance from their wires to the box of the pin's nodes."""
+    design = er.load_design(crowded(26, 1))
+    router = routed(Router(design))
+    failed = [i for i in router.order_idx if router.results[i].status != "routed"]
+    assert failed and set(router.unreached) <= set(failed)
+    checked = []
+    for f in failed:
+        if f not in router.unreached:
+            continue
+        k = router.unreached[f]
+        pin = router.sites[f][k]
+        assert pin.pin.path in router.results[f].reason
+        hit = router.explain(f)
+        if not hit or len(hit) < 2:
+            continue
+        order = ripup_mod.nearest_first(router, f, hit)
+        assert sorted(order) == sorted(hit)
+        rows, cols = pin.nodes[:, 1], pin.nodes[:, 2]
+
+        def brute(j):  # cell by cell: steps to the pin nodes' box
+            return min(max(max(rows.min() - r, r - rows.max(), 0), max(cols.min() - c, c - cols.max(), 0))
+                       for p in router.paths[j] for _, r, c in p.tolist())
+
+        gaps = [brute(j) for j in order]
+        assert gaps == sorted(gaps)
+        checked.append((f, len(hit), gaps[0], gaps[-1]))
+    assert any(lo < hi for _, _, lo, hi in checked)  # the order did something
+    for f in failed:  # a new route renews what it could not reach, or forgets it once routed
+        res = router.route_net(f)
+        if res.status == "routed":
+            assert f not in router.unreached
+        elif f in router.unreached:
+            assert router.sites[f][router.unreached[f]].pin.path in res.reason
