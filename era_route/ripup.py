@@ -220,8 +220,8 @@ def nearest_first(router: "Router", f: int, hit: list[int]) -> list[int]:
     """`hit` ordered by how near each net's wires come to the pin that f's latest route
     found no way to (`Router.unreached`; Chebyshev distance in grid steps to the pin's
     nodes' box, ties in the given order), or as given when that is not known: the net
-    whose removal alone lets f route is most often one around it (ispd18_test1: 18 % fewer
-    rip-up nodes for the same nets routed)."""
+    whose removal alone lets f route is most often one around it (ispd18_test1: 41 % fewer
+    rip-up nodes, 644 M against 1.10 G, for the same 3150 nets routed)."""
     k = router.unreached.get(f)
     if k is None or len(hit) < 2:
         return list(hit)
