@@ -223,7 +223,7 @@ def nearest_first(router: "Router", f: int, hit: list[int]) -> list[int]:
     whose removal alone lets f route is most often one around it (ispd18_test1: 41 % fewer
     rip-up nodes, 644 M against 1.10 G, for the same 3150 nets routed)."""
     k = router.unreached.get(f)
-    if k is None or len(hit) < 2:
+    if k is None:
         return list(hit)
     at = router.sites[f][k].nodes[:, 1:]
     lo, hi = at.min(axis=0), at.max(axis=0)

@@ -80,7 +80,7 @@ def _wiring(result: RoutingResult, nr, src, used: set[int]) -> list[str]:
 
     tech = Tech.of(result.design)
     patches: dict[tuple[int, int], list[tuple[str, tuple[float, float, float, float]]]] = {}
-    for pair, alt, layer, rect in getattr(src, "via_patches", ()):
+    for pair, alt, layer, rect in src.via_patches:
         patches.setdefault((pair, alt), []).append((layer, rect))
     pieces: list[str] = []
     for wire in nr.wires:
