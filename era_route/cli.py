@@ -65,6 +65,27 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
     raise typer.Exit(code)
 
 
+def _interrupted() -> None:
+    if _PROCESS:  # stopping now: a second Ctrl-C must not cut the exit short
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _fail("interrupted; nothing more was written", EXIT_INTERRUPTED)
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a Ctrl-C is behind `exc`: one that arrives during a call into compiled code
+    (a Numba kernel) surfaces as SystemError "returned a result with an exception set",
+    with the KeyboardInterrupt as its cause."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def _guard(what: str, body: Callable[[], None]) -> None:
     """Run a command body; turn every unexpected failure into one line and an exit code."""
     try:
@@ -72,15 +93,13 @@ def _guard(what: str, body: Callable[[], None]) -> None:
     except typer.Exit:
         raise
     except KeyboardInterrupt:
-        if _PROCESS:  # stopping now: a second Ctrl-C must not cut the exit short
-            import signal
-
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-        _fail("interrupted; nothing more was written", EXIT_INTERRUPTED)
+        _interrupted()
     except MemoryError:
         _fail(f"{what}: out of memory (the grid is too fine for this machine: try a coarser "
               "grid.pitch)", EXIT_INTERNAL)
     except Exception as exc:  # a bug: say so in one line rather than with a traceback
+        if _caused_by_interrupt(exc):
+            _interrupted()
         _fail(f"internal error while {what}: {type(exc).__name__}: {exc} "
               "(please report it with the design)", EXIT_INTERNAL)
 

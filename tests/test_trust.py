@@ -130,6 +130,29 @@ def test_interrupt_during_routing_writes_nothing(tmp_path, monkeypatch):
     assert not (tmp_path / "deep").exists()  # the folders it made for the output are gone again
 
 
+def test_interrupt_inside_a_compiled_call_is_an_interrupt(tmp_path, monkeypatch):
+    """A Ctrl-C that lands during a Numba kernel call surfaces as SystemError ("returned a
+    result with an exception set") caused by the KeyboardInterrupt: still exit 130, one
+    line, no output (not "internal error", exit 4; seen in test_real_sigint_while_routing)."""
+    real = er.route
+
+    def interrupted(design, **kw):
+        def progress(done, total, net):
+            kw["progress"](done, total, net)
+            if done == 2:
+                try:
+                    raise KeyboardInterrupt
+                except KeyboardInterrupt as ki:
+                    raise SystemError("<function straighten_kernel> returned a result with an exception set") from ki
+        return real(design, **{**kw, "progress": progress})
+
+    monkeypatch.setattr(er, "route", interrupted)
+    out = tmp_path / "deep" / "out"
+    r = invoke(TINY, "-o", out)
+    one_line_error(r, 130, "interrupted")
+    assert not (tmp_path / "deep").exists()
+
+
 def test_interrupt_while_writing_leaves_no_partial_file(tmp_path, monkeypatch):
     """Ctrl-C in the middle of writing a file (its bytes are in the temporary file, not yet
     synced and renamed): that file does not appear, no temporary is left, the ones before
