@@ -964,6 +964,45 @@ def routed_via(size: float) -> "shapely.Polygon":
     return shapely_box(-a, -a, a, a)
 
 
+def _rotated2(a: np.ndarray) -> np.ndarray:
+    """Node offsets turned by 90 degrees (planar move k becomes k + 2), sorted as `_offsets2`."""
+    return np.unique(np.stack([a[:, 1], -a[:, 0]], axis=1), axis=0) if len(a) else a
+
+
+def _rotated3(a: np.ndarray) -> np.ndarray:
+    """Move offsets (dr, dc, k') turned by 90 degrees, sorted as `_offsets3`."""
+    return np.unique(np.stack([a[:, 1], -a[:, 0], (a[:, 2] + 2) % 8], axis=1), axis=0) if len(a) else a
+
+
+@lru_cache(maxsize=64)
+def _segment_stencils(pitch: float, w: float, s: float, direct: bool = False) -> tuple[tuple, tuple]:
+    """(seg_nodes, seg_moves) of `LayerStencils` for wire width w and spacing s: the nodes
+    and moves a routed unit segment (a 45-degree one with its end octagons) blocks.
+
+    They depend on w and s alone, and the square grid with its octagons turns into itself
+    by 90 degrees, so moves 0 and 1 are computed and 2..7 are their turns; `direct`
+    computes all eight (what the tests compare the turns with)."""
+    g = _InfiniteGrid(pitch)
+    wire_wire = centre_to_centre(w, s)  # centreline vs centreline
+    wire_via = centre_clearance(w, s)  # centreline (or octagon copper) vs centreline
+    r = w / 2.0
+    nodes, moves = [], []
+    for k in range(8):
+        if k >= 2 and not direct:
+            nodes.append(_rotated2(nodes[k - 2]))
+            moves.append(_rotated3(moves[k - 2]))
+            continue
+        seg = routed_segment(k, pitch)
+        got_n, got_m = nodes_near(seg, g, wire_wire, fast=False), moves_near(seg, g, wire_wire, False, r)
+        if k % 2:  # its end octagons: copper, so at the copper clearance
+            octs = shapely.union_all(end_octagons(*np.asarray(seg.coords).T, r))
+            got_n = tuple(np.concatenate(x) for x in zip(got_n, nodes_near(octs, g, wire_via, fast=False)))
+            got_m = tuple(np.concatenate(x) for x in zip(got_m, moves_near(octs, g, wire_via, False, r)))
+        nodes.append(_offsets2(got_n))
+        moves.append(_offsets3(got_m))
+    return tuple(nodes), tuple(moves)
+
+
 def _layer_stencils(g, w: float, s: float, eol, sides) -> LayerStencils:
     wire_wire = centre_to_centre(w, s)  # centreline vs centreline
     wire_via = centre_clearance(w, s)  # centreline vs via metal
@@ -979,16 +1018,6 @@ def _layer_stencils(g, w: float, s: float, eol, sides) -> LayerStencils:
     octs = [shapely.union_all(end_octagons(*np.asarray(g_.coords).T, r)) if k % 2 else None
             for k, g_ in enumerate(segs)]
 
-    def with_octs(k, f_seg, f_oct, merge):
-        got = f_seg(segs[k])
-        return merge(got, f_oct(octs[k])) if octs[k] is not None else got
-
-    def cat2(a, b):
-        return (np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]))
-
-    def cat3(a, b):
-        return tuple(np.concatenate([x, y]) for x, y in zip(a, b))
-
     def site_offsets(parts, line, copper):
         """Via sites whose keep-out `parts` a centreline `line` (with its copper `copper`
         of a 45-degree piece's end octagons, or None) reaches."""
@@ -999,12 +1028,7 @@ def _layer_stencils(g, w: float, s: float, eol, sides) -> LayerStencils:
             got += [rects_near(copper, g, rect, c_cu, fast=False) for rect, _, c_cu in parts]
         return _offsets2(tuple(np.concatenate(a) for a in zip(*got)))
 
-    seg_nodes = tuple(_offsets2(with_octs(k, lambda q: nodes_near(q, g, wire_wire, fast=False),
-                                          lambda q: nodes_near(q, g, wire_via, fast=False), cat2))
-                      for k in range(8))
-    seg_moves = tuple(_offsets3(with_octs(k, lambda q: moves_near(q, g, wire_wire, False, r),
-                                          lambda q: moves_near(q, g, wire_via, False, r), cat3))
-                      for k in range(8))
+    seg_nodes, seg_moves = _segment_stencils(g.pitch, w, s)
     seg_vias = tuple(tuple(site_offsets(parts, segs[k], octs[k]) for k in range(8)) for parts in keep)
     pt = Point(0.0, 0.0)
     fronts = [end_front(k, w, eol) for k in (0, 2, 4, 6)]

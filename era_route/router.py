@@ -366,6 +366,7 @@ class Router:
         self._forb_owner = np.zeros(self.shape, dtype=own_t)
         self._pin_forb = np.zeros(self.shape, dtype=np.uint16)
         self._shared_forb: dict[int, dict[int, int]] = {}  # node -> {net: its pin-halo bits}
+        self._shared_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # `_shared_of`
         foreign = StubClearance(design)
         self.sites: list[list[PinSite]] = [[pin_site(design, self.grid, self.hard_blocked, foreign, i, p)
                                             for p in net.pins] for i, net in enumerate(design.nets)]
@@ -423,6 +424,7 @@ class Router:
         """Block, for every net but i, what is too close to net i's pin copper (`reserved`:
         its `pin_reservation`, if already computed)."""
         node_idx, flat, kbits = reserved if reserved is not None else pin_reservation(self.design, self.grid, sites)
+        self._shared_cache.clear()  # which nodes several nets' pins share may change
         own = self._owner.reshape(-1)
         cur = own[node_idx]
         own[node_idx] = np.where((cur == 0) | (cur == i + 1), i + 1, -1)
@@ -536,15 +538,23 @@ class Router:
         ix = np.unravel_index(mine, self.shape)
         srch.forbidden[ix] = hard_forb[ix] if on else (hard_forb[ix] | self._pin_forb[ix])
         # moves at nodes near several nets' pins: net i may take those that only its own forbid
-        for n in forb[owner == -1].tolist():
-            others = self._pin_forb.reshape(-1)[n]
-            if on:
-                others = 0
+        shared, others_on = self._shared_of(i, forb[owner == -1])
+        if len(shared):
+            ix = np.unravel_index(shared, self.shape)
+            srch.forbidden[ix] = hard_forb[ix] | (others_on if on else self._pin_forb[ix])
+
+    def _shared_of(self, i: int, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Net i's pin-halo nodes whose moves several nets forbid, and the moves the other
+        nets forbid there (built once per net from `_shared_forb`; `_reserve` renews them)."""
+        got = self._shared_cache.get(i)
+        if got is None:
+            others = np.zeros(len(nodes), dtype=np.uint16)
+            for m, n in enumerate(nodes.tolist()):
                 for j, b in self._shared_forb[n].items():
                     if j != i:
-                        others |= b
-            at = np.unravel_index(n, self.shape)
-            srch.forbidden[at] = hard_forb[at] | others
+                        others[m] |= b
+            got = self._shared_cache[i] = (nodes, others)
+        return got
 
     def _commit(self, paths: list[np.ndarray]) -> None:
         """Make a routed net's copper an obstacle for all later nets."""

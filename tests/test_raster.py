@@ -9,6 +9,7 @@ import shapely
 from hypothesis import HealthCheck, given, settings, strategies as st
 from shapely.geometry import LineString, Point, Polygon, box
 
+from era_route import raster
 from era_route.grid import DIRS, DOWN, UP, GridGeometry, opposite
 from era_route.model import Design, GridSpec, Layer, Obstacle, Rules, ViaDef
 from era_route.raster import (
@@ -341,6 +342,17 @@ def test_stencils_equal_brute_force(pitch, wf, sf, vf):
             for side, j2 in enumerate((lay - 1, lay)):
                 want = brute_stencil_squares(sq, pitch, vias[j2] / 2, s) if 0 <= j2 < len(vias) else set()
                 assert tset(ms.vias[side]) == want
+
+
+@pytest.mark.parametrize("pitch, w, s", [(0.1, 0.1, 0.1), (0.05, 0.14, 0.14), (0.07, 0.07, 0.065), (0.2, 0.3, 0.3),
+                                          (0.19, 0.46, 0.14), (0.1, 1.6, 1.6), (1.0, 0.4, 0.4), (1.7, 0.3, 1.2)])
+def test_turned_segment_stencils_equal_the_computed_ones(pitch, w, s):
+    """Moves 2..7 are moves 0 and 1 turned by 90 degrees: the same arrays, bit for bit, as
+    computing each of the eight (the pitches and rules of the real designs among them)."""
+    turned, direct = raster._segment_stencils(pitch, w, s), raster._segment_stencils(pitch, w, s, True)
+    for a, b in zip(turned[0] + turned[1], direct[0] + direct[1]):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    assert len(tset(direct[1][3])) == len(tset(direct[1][1])) > 0
 
 
 def test_stencil_cache_and_symmetry():
