@@ -23,6 +23,7 @@ _DC = np.ascontiguousarray(grid.DIRS[:, 1])
 UP, DOWN = 8, 9
 assert (UP, DOWN) == (grid.UP, grid.DOWN)
 _ALL = np.zeros((0, 4), dtype=np.int64)  # no boxes: stamp the whole path
+_NO_TILES = np.zeros((0, 0), dtype=np.bool_)  # no tile mask
 
 # stencil ids in the packed table: per layer l from l * _PER_LAYER (seg_nodes[k], seg_moves[k],
 # seg_vias[side][k], node_nodes, node_moves, node_vias[side], end_nodes[i], end_moves[i],
@@ -159,12 +160,23 @@ def _flat_end(lay, r, c, k, off, start, forb, forb2, blocked, blocked2, dr, dc, 
 
 
 @njit(**NUMBA_OPTS)
-def _near(path, s, boxes, reach):
-    """Whether path node s lies within `reach` of one of the (m, 4) boxes (r0, r1, c0, c1);
-    with no boxes, every node does."""
+def _near(path, s, boxes, tiles, tile, reach):
+    """Whether path node s lies within `reach` of one of the (m, 4) boxes (r0, r1, c0, c1),
+    or, with `tiles` (a bool mask over the tile x tile tiles of the grid; reach <= tile),
+    of a marked tile: only the 3 x 3 tiles around the node's own can be that near. With
+    neither, every node does."""
+    r, c = path[s, 1], path[s, 2]
+    if tiles.shape[0] > 0:
+        tr, tc = r // tile, c // tile
+        for ar in range(max(tr - 1, 0), min(tr + 2, tiles.shape[0])):
+            if not ar * tile - reach <= r < ar * tile + tile + reach:
+                continue
+            for ac in range(max(tc - 1, 0), min(tc + 2, tiles.shape[1])):
+                if tiles[ar, ac] and ac * tile - reach <= c < ac * tile + tile + reach:
+                    return True
+        return False
     if boxes.shape[0] == 0:
         return True
-    r, c = path[s, 1], path[s, 2]
     for b in range(boxes.shape[0]):
         if boxes[b, 0] - reach <= r < boxes[b, 1] + reach and boxes[b, 2] - reach <= c < boxes[b, 3] + reach:
             return True
@@ -172,22 +184,22 @@ def _near(path, s, boxes, reach):
 
 
 @njit(**NUMBA_OPTS)
-def _stamp(path, boxes, reach, off, start, blocked, forb, blocked2, forb2, dr, dc):
+def _stamp(path, boxes, tiles, tile, reach, off, start, blocked, forb, blocked2, forb2, dr, dc):
     L = blocked.shape[0]
     n = path.shape[0]
-    if n == 1 and _near(path, 0, boxes, reach):
+    if n == 1 and _near(path, 0, boxes, tiles, tile, reach):
         _end(path[0, 0], path[0, 1], path[0, 2], off, start, forb, forb2, blocked, blocked2, dr, dc, L)
     if n >= 2:  # the flat ends of an orthogonal first and last piece
         k = _move(path, 0, dr, dc)
-        if k >= 0 and k % 2 == 0 and _near(path, 0, boxes, reach):
+        if k >= 0 and k % 2 == 0 and _near(path, 0, boxes, tiles, tile, reach):
             _flat_end(path[0, 0], path[0, 1], path[0, 2], (k + 4) % 8, off, start, forb, forb2,
                       blocked, blocked2, dr, dc, L)
         k = _move(path, n - 2, dr, dc)
-        if k >= 0 and k % 2 == 0 and _near(path, n - 1, boxes, reach):
+        if k >= 0 and k % 2 == 0 and _near(path, n - 1, boxes, tiles, tile, reach):
             _flat_end(path[n - 1, 0], path[n - 1, 1], path[n - 1, 2], k, off, start, forb, forb2,
                       blocked, blocked2, dr, dc, L)
     for s in range(n - 1):
-        if not _near(path, s, boxes, reach):  # every stencil of step s lies within reach of node s
+        if not _near(path, s, boxes, tiles, tile, reach):  # every stencil of step s lies within reach of node s
             continue
         la, ra, ca = path[s, 0], path[s, 1], path[s, 2]
         lb = path[s + 1, 0]
@@ -224,21 +236,26 @@ def stamp_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbid
         if j >= len(stencils.vias) or stencils.vias[j] is None:
             raise ValueError(f"no via for layers {j}-{j + 1}")
     off, start = pack(stencils)
-    _stamp(path, _ALL, 0, off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
+    _stamp(path, _ALL, _NO_TILES, 1, 0, off, start, blocked, forbidden, blocked2, forbidden2, _DR, _DC)
 
 
 def stamp_checked_path(path: np.ndarray, stencils: Stencils, blocked: np.ndarray, forbidden: np.ndarray,
-                       boxes: np.ndarray | None = None) -> None:
+                       boxes: np.ndarray | None = None, tiles: np.ndarray | None = None, tile: int = 1) -> None:
     """`stamp_path` into one pair of arrays, for a path that has been through `stamp_path`
     before (a contiguous int64 (n, 3) array of moves): no checks, no copies. Rip-up
     re-stamps the remaining nets with it, many times per net. With `boxes` ((m, 4) int64
     rows r0, r1, c0, c1), only the parts of the path whose halo can reach into a box are
-    stamped (the rest of the grid already holds them: stamps are ORs)."""
+    stamped (the rest of the grid already holds them: stamps are ORs); with `tiles` (a
+    bool mask over the grid's `tile` x `tile` tiles, tile >= the halo's reach), likewise for
+    the marked tiles, at a cost per node that does not grow with their number."""
     off, start = pack(stencils)
-    if boxes is None:
-        _stamp(path, _ALL, 0, off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
+    if tiles is not None:
+        _stamp(path, _ALL, tiles, tile, reach(stencils), off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
+    elif boxes is None:
+        _stamp(path, _ALL, _NO_TILES, 1, 0, off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
     else:
-        _stamp(path, boxes, reach(stencils), off, start, blocked, forbidden, blocked, forbidden, _DR, _DC)
+        _stamp(path, boxes, _NO_TILES, 1, reach(stencils), off, start, blocked, forbidden, blocked, forbidden,
+               _DR, _DC)
 
 
 @lru_cache(maxsize=16)
@@ -258,3 +275,5 @@ def warmup() -> None:
     stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z)
     stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, pb[:, 1:-1, 1:-1], pf[:, 1:-1, 1:-1])
     stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, np.array([[0, 1, 0, 1]]))
+    stamp_checked_path(np.array([[0, 1, 1], [1, 1, 1], [1, 1, 2]]), st, *z, tiles=np.ones((1, 1), dtype=np.bool_),
+                       tile=reach(st))

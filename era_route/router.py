@@ -392,6 +392,7 @@ class Router:
         self.paths: list[list[np.ndarray] | None] = [None] * n  # the grid paths of routed nets
         self.reach = halo_reach(self.stencils)  # halo extent from a path node
         self.tile = max(TILE, 2 * self.reach)
+        self._tiles_marked: np.ndarray | None = None  # `_tile_mask`
         self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
@@ -624,14 +625,26 @@ class Router:
         for r0, r1, c0, c1 in boxes:
             self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
             self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
-        near = np.array(boxes, dtype=np.int64).reshape(-1, 4)
+        mask = self._tile_mask()
+        for tr, tc in tiles:
+            mask[tr, tc] = True
         for j in self._nets_in(tiles):  # the parts of their paths whose halos reach into the tiles
             for path in self.paths[j]:
-                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb, near)
+                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb, tiles=mask, tile=T)
+        for tr, tc in tiles:
+            mask[tr, tc] = False
         for r0, r1, c0, c1 in boxes:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
             self.searcher.forbidden[w] = self.hard_forb[w] | self._pin_forb[w]
+
+    def _tile_mask(self) -> np.ndarray:
+        """A bool mask over the tiles, all False (made once; `_uncommit` marks its tiles in
+        it and clears them again)."""
+        if self._tiles_marked is None:
+            _, R, C = self.shape
+            self._tiles_marked = np.zeros((-(-R // self.tile), -(-C // self.tile)), dtype=np.bool_)
+        return self._tiles_marked
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:
