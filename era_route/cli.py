@@ -327,9 +327,11 @@ def _warm_kernels() -> None:
     clean-up is loaded from Numba's cache (or compiled) before the output folder exists."""
     import era_route as er
 
+    from era_route.floodk import warmup as flood_warmup
     from era_route.router import route  # the router itself, whatever er.route is patched to
 
     route(er.load_design(_WARM_DESIGN), ripup=False)
+    flood_warmup()  # rip-up's pocket flood, which the tiny route does not reach
 
 
 def _writable_dir(out_dir: Path) -> list[Path]:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Callable, Iterator
 import numpy as np
 
 from .diagnose import crossing_blockers, explain, wire_free_routes
+from .floodk import pocket
 from .result import RipupSummary
 
 if TYPE_CHECKING:
@@ -28,6 +29,9 @@ RIPUP_CHECK_EFFORT = 32
 # the weighted search with wires priced explores more than a plain one (ispd18_test1's
 # 33-pin nets need 1.04-1.4 times a check's cap), and it stands in for all the checks
 RIPUP_CROSS_EFFORT = 4
+# the window (the unreached pin's nodes grown by this many rows and columns, every layer) in
+# which `could_free` looks for the pin's pocket of free space
+POCKET_MARGIN = 64
 
 
 def _work(router: "Router") -> int:
@@ -189,8 +193,9 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
     (`crossing_blockers`, of at most RIPUP_CROSS_EFFORT times `check_cap` nodes if
     given), where those are not `hit` itself; then each single net of `hit` whose removal
     alone lets f route (checked by a search on the grid without that net's wires, of at
-    most `check_cap` nodes if given; nearest to the pin f could not reach first,
-    `nearest_first`); then all of `hit`, with f's wire-free route.
+    most `check_cap` nodes if given; only the nets that `could_free` keeps, nearest to the
+    pin f could not reach first, `nearest_first`); then all of `hit`, with f's wire-free
+    route.
     (`ripup` skips a set it has tried for f before.) The one fewest-crossings search comes
     first because it costs about one check, and where `hit` is long (ispd18_test1's
     33-pin nets: 60-180 nets) the checks, one tree each, cost a hundred times more."""
@@ -199,7 +204,7 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
             cross = crossing_blockers(router, f)
         if cross is not None and cross[0] and cross[0] != hit:
             yield tuple(cross[0]), cross[1]
-    for j in nearest_first(router, f, hit) if len(hit) > 1 else ():
+    for j in nearest_first(router, f, could_free(router, f, hit)) if len(hit) > 1 else ():
         paths = router.paths[j]
         router._uncommit(j)
         router._release(f, True)
@@ -214,6 +219,64 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
         if reason is None:
             yield (j,), way
     yield tuple(hit), router.ghost_paths[f][0]
+
+
+def could_free(router: "Router", f: int, hit: list[int]) -> list[int]:
+    """The nets of `hit` whose removal alone could let failed net f route, as far as the
+    free space around the pin f's latest route could not reach (`Router.unreached`) tells:
+    where that pin's free nodes and those joined to them (`floodk.pocket`, every move
+    allowed either way, within POCKET_MARGIN of the pin) are closed in and miss some other
+    pin of f, no route of f exists, and taking out a net changes that only if its copper
+    frees a node or a move at the pocket: only a net with a path node within the halo's
+    reach + 1 rows and columns and one layer of the pocket can. Otherwise (no pin known,
+    the pocket open, or holding a node of every pin) all of `hit`. Order kept."""
+    k = router.unreached.get(f)
+    if k is None or len(hit) < 2:
+        return list(hit)
+    L, R, C = router.shape
+    at = router.sites[f][k].nodes
+    m = POCKET_MARGIN
+    r0, r1 = max(int(at[:, 1].min()) - m, 0), min(int(at[:, 1].max()) + m + 1, R)
+    c0, c1 = max(int(at[:, 2].min()) - m, 0), min(int(at[:, 2].max()) + m + 1, C)
+    h, w = r1 - r0, c1 - c0
+    rim = np.array([0 if r0 > 0 else -1, h - 1 if r1 < R else h, 0 if c0 > 0 else -1, w - 1 if c1 < C else w])
+    seeds = (at[:, 0] * h + at[:, 1] - r0) * w + at[:, 2] - c0
+    router._release(f, True)  # the grid as f's checks see it (with the nets of hit)
+    try:
+        srch = router.searcher
+        seen, open_ = pocket(np.ascontiguousarray(~srch.blocked[:, r0:r1, c0:c1]),
+                             np.ascontiguousarray(srch.forbidden[:, r0:r1, c0:c1]), seeds.astype(np.int64), rim)
+    finally:
+        router._release(f, False)
+    if open_:
+        return list(hit)
+    for o, site in enumerate(router.sites[f]):
+        n = site.nodes
+        inside = (n[:, 1] >= r0) & (n[:, 1] < r1) & (n[:, 2] >= c0) & (n[:, 2] < c1)
+        if o != k and not seen[n[inside, 0], n[inside, 1] - r0, n[inside, 2] - c0].any():
+            break  # pin o is not in the pocket: f has no route now
+    else:
+        return list(hit)  # every pin in the pocket: its being closed proves nothing
+    # near[l, r, c]: the pocket within one layer and `d` rows and columns, by 2-D prefix sums
+    d = router.reach + 1
+    lay = seen.copy()
+    lay[1:] |= seen[:-1]
+    lay[:-1] |= seen[1:]
+    acc = np.zeros((L, h + 1, w + 1), dtype=np.int64)
+    acc[:, 1:, 1:] = lay.cumsum(axis=1).cumsum(axis=2)
+    keep = []
+    for j in hit:
+        cells = np.concatenate(router.paths[j])
+        cells = cells[(cells[:, 1] >= r0 - d) & (cells[:, 1] < r1 + d) & (cells[:, 2] >= c0 - d) & (cells[:, 2] < c1 + d)]
+        if not len(cells):
+            continue
+        ya, yb = np.clip(cells[:, 1] - r0 - d, 0, h), np.clip(cells[:, 1] - r0 + d + 1, 0, h)
+        xa, xb = np.clip(cells[:, 2] - c0 - d, 0, w), np.clip(cells[:, 2] - c0 + d + 1, 0, w)
+        ll = cells[:, 0]
+        box = acc[ll, yb, xb] - acc[ll, ya, xb] - acc[ll, yb, xa] + acc[ll, ya, xa]
+        if (box > 0).any():
+            keep.append(j)
+    return keep
 
 
 def nearest_first(router: "Router", f: int, hit: list[int]) -> list[int]:

@@ -672,3 +672,50 @@ def test_unreached_pin_and_nearest_first():
             assert f not in router.unreached
         elif f in router.unreached:
             assert router.sites[f][router.unreached[f]].pin.path in res.reason
+
+
+COULD_FREE_CASES = [(26, 1), (4, 1), (12, 1), (14, 2), (3, 1), (11, 2)]
+
+
+@pytest.mark.parametrize("seed,layers", COULD_FREE_CASES)
+def test_could_free_keeps_every_single_blocker_that_helps(seed, layers):
+    """`could_free` drops only nets whose removal alone does not let the failed net route:
+    every net of `hit` whose single check (`rip_sets`'s search without its wires) routes
+    the failed net is kept, and the grid is exactly as before."""
+    _check_could_free(seed, layers)
+
+
+def _check_could_free(seed: int, layers: int) -> int:
+    """The test above on one design; returns how many nets `could_free` dropped."""
+    design = er.load_design(crowded(seed, 1) if layers == 1 and seed in (26, 4, 12) else congested(seed, layers))
+    router = routed(Router(design))
+    failed = [i for i in router.order_idx if router.results[i].status != "routed"]
+    dropped = 0
+    for f in failed:
+        hit = router.explain(f)
+        if len(hit) < 2:
+            continue
+        keep = ripup_mod.could_free(router, f, hit)
+        assert [j for j in hit if j in keep] == keep  # a subsequence: order kept
+        helps = []
+        for j in hit:
+            paths = router.paths[j]
+            router._uncommit(j)
+            router._release(f, True)
+            try:
+                _, _, reason = router._grow_tree(design.nets[f], router.sites[f])
+            finally:
+                router._release(f, False)
+            router._commit(paths)
+            router._register(j, paths)
+            if reason is None:
+                helps.append(j)
+        assert set(helps) <= set(keep), (design.name, f, helps, keep)
+        dropped += len(hit) - len(keep)
+    assert_state_exact(router)
+    return dropped
+
+
+def test_could_free_drops_nets():
+    """On these designs the pocket test does drop nets (the test above is not vacuous)."""
+    assert sum(_check_could_free(s, l) for s, l in COULD_FREE_CASES) > 0
