@@ -183,6 +183,7 @@ class WideCopper:
         self._paths: dict[int, tuple[list, list]] = {}  # routed net -> (paths, [(layer, wide part, spacing)])
         self._removed: dict[int, tuple[list, list]] = {}  # the same of nets taken out, for `known`
         self._tiles: dict[tuple[int, int], set[int]] = {}  # router tile -> nets with wide parts there
+        self._bounds: dict[int, list[tuple[int, int, int, int, int]]] = {}  # `_bounds_of`
 
     def _tiles_of(self, bounds, margin: float) -> list[tuple[int, int]]:
         g, T = self.router.grid, self.router.tile
@@ -199,6 +200,7 @@ class WideCopper:
     def commit(self, i: int, paths: list[np.ndarray], parts: list[tuple[int, object, float]]) -> None:
         """Net i is routed along `paths` with these wide parts (`check`'s or `parts_of`)."""
         self._removed.pop(i, None)
+        self._bounds.pop(i, None)
         self._paths[i] = (paths, parts)
         for lay, gm, s in parts:
             for t in self._tiles_of(gm.bounds, s):
@@ -208,6 +210,7 @@ class WideCopper:
         """Net i's copper is taken out (its wide parts are kept for `known` while its paths
         may come back, as rip-up's trials put them)."""
         paths, parts = self._paths.pop(i, (None, []))
+        self._bounds.pop(i, None)
         for lay, gm, s in parts:
             for t in self._tiles_of(gm.bounds, s):
                 got = self._tiles.get(t)
@@ -230,16 +233,33 @@ class WideCopper:
         router._ensure_index()
         x0, y0, x1, y1 = gm.bounds
         reach = s + _node_reach(router, lay) + router.grid.pitch
+        (ox, oy), p = router.grid.origin, router.grid.pitch
+        # the rows and columns the test below can keep, one more each side (the paths' boxes
+        # rule most paths out without it)
+        ra, rb = math.floor((y0 - reach - oy) / p) - 1, math.ceil((y1 + reach - oy) / p) + 1
+        ca, cb = math.floor((x0 - reach - ox) / p) - 1, math.ceil((x1 + reach - ox) / p) + 1
         out = []
         for j in router._nets_in(self._tiles_of(gm.bounds, reach)):
             if j == i or router.paths[j] is None:
                 continue
-            for path in router.paths[j]:
+            for path, (lays, r0, r1, c0, c1) in zip(router.paths[j], self._bounds_of(j)):
+                if not (lays >> lay) & 1 or r1 < ra or r0 > rb or c1 < ca or c0 > cb:
+                    continue
                 xs, ys = router.grid.xy(path[:, 1], path[:, 2])
                 keep = (path[:, 0] == lay) & (xs > x0 - reach) & (xs < x1 + reach) & (ys > y0 - reach) & (ys < y1 + reach)
                 if keep.any():
                     out += [cop for cop, _ in _path_copper(router, path, lay, keep)]
         return out
+
+    def _bounds_of(self, j: int) -> list[tuple[int, int, int, int, int]]:
+        """(layer bits, first row, last row, first col, last col) of each path of routed net
+        j (kept until the net is committed or removed again)."""
+        got = self._bounds.get(j)
+        if got is None:
+            got = self._bounds[j] = [(int(np.bitwise_or.reduce(np.left_shift(1, p[:, 0]))), int(p[:, 1].min()),
+                                      int(p[:, 1].max()), int(p[:, 2].min()), int(p[:, 2].max()))
+                                     for p in self.router.paths[j]]
+        return got
 
     def _wide(self, sites: list[PinSite], paths: list[np.ndarray], lay: int, rows):
         """(pins, wired, pin union, [(wide parts, spacing) per row]) of a net's copper on
@@ -329,10 +349,12 @@ class WideCopper:
         if not self._tiles:
             return []
         T = self.router.tile
+        n_cols = -(-self.router.shape[2] // T)
         tiles = set()
         for p in paths:
             on = p[p[:, 0] == lay]
-            tiles |= {(int(a), int(b)) for a, b in np.unique(on[:, 1:] // T, axis=0).tolist()}
+            flat = np.unique(on[:, 1] // T * n_cols + on[:, 2] // T)  # (one 1-D unique, not rows)
+            tiles |= {(int(t // n_cols), int(t % n_cols)) for t in flat.tolist()}
         nets = set()
         for t in tiles:
             nets |= self._tiles.get(t, set())

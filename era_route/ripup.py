@@ -257,17 +257,19 @@ def could_free(router: "Router", f: int, hit: list[int]) -> list[int]:
             break  # pin o is not in the pocket: f has no route now
     else:
         return list(hit)  # every pin in the pocket: its being closed proves nothing
-    # near[l, r, c]: the pocket within one layer and `d` rows and columns, by 2-D prefix sums
+    # a path node within one layer and `d` rows and columns of the pocket: by 2-D prefix
+    # sums of the pocket grown by a layer up and down
     d = router.reach + 1
-    lay = seen.copy()
-    lay[1:] |= seen[:-1]
-    lay[:-1] |= seen[1:]
+    near = seen.copy()
+    near[1:] |= seen[:-1]
+    near[:-1] |= seen[1:]
     acc = np.zeros((L, h + 1, w + 1), dtype=np.int64)
-    acc[:, 1:, 1:] = lay.cumsum(axis=1).cumsum(axis=2)
+    acc[:, 1:, 1:] = near.cumsum(axis=1).cumsum(axis=2)
     keep = []
     for j in hit:
         cells = np.concatenate(router.paths[j])
-        cells = cells[(cells[:, 1] >= r0 - d) & (cells[:, 1] < r1 + d) & (cells[:, 2] >= c0 - d) & (cells[:, 2] < c1 + d)]
+        rows, cols = cells[:, 1], cells[:, 2]
+        cells = cells[(rows >= r0 - d) & (rows < r1 + d) & (cols >= c0 - d) & (cols < c1 + d)]
         if not len(cells):
             continue
         ya, yb = np.clip(cells[:, 1] - r0 - d, 0, h), np.clip(cells[:, 1] - r0 + d + 1, 0, h)
