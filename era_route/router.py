@@ -392,7 +392,8 @@ class Router:
         self.paths: list[list[np.ndarray] | None] = [None] * n  # the grid paths of routed nets
         self.reach = halo_reach(self.stencils)  # halo extent from a path node
         self.tile = max(TILE, 2 * self.reach)
-        self._tiles_marked: np.ndarray | None = None  # `_tile_mask`
+        _, R, C = self.shape  # a mask over the tiles, all False between `_uncommit`s
+        self._tiles_marked = np.zeros((-(-R // self.tile), -(-C // self.tile)), dtype=np.bool_)
         self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
@@ -539,16 +540,18 @@ class Router:
         ix = np.unravel_index(mine, self.shape)
         srch.forbidden[ix] = hard_forb[ix] if on else (hard_forb[ix] | self._pin_forb[ix])
         # moves at nodes near several nets' pins: net i may take those that only its own forbid
-        shared, others_on = self._shared_of(i, forb[owner == -1])
+        shared, others_on = self._shared_of(i)
         if len(shared):
             ix = np.unravel_index(shared, self.shape)
             srch.forbidden[ix] = hard_forb[ix] | (others_on if on else self._pin_forb[ix])
 
-    def _shared_of(self, i: int, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _shared_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Net i's pin-halo nodes whose moves several nets forbid, and the moves the other
         nets forbid there (built once per net from `_shared_forb`; `_reserve` renews them)."""
         got = self._shared_cache.get(i)
         if got is None:
+            forb = self._halo_forb[i]
+            nodes = forb[self._forb_owner.reshape(-1)[forb] == -1]
             others = np.zeros(len(nodes), dtype=np.uint16)
             for m, n in enumerate(nodes.tolist()):
                 for j, b in self._shared_forb[n].items():
@@ -625,7 +628,7 @@ class Router:
         for r0, r1, c0, c1 in boxes:
             self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
             self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
-        mask = self._tile_mask()
+        mask = self._tiles_marked
         for tr, tc in tiles:
             mask[tr, tc] = True
         for j in self._nets_in(tiles):  # the parts of their paths whose halos reach into the tiles
@@ -637,14 +640,6 @@ class Router:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
             self.searcher.forbidden[w] = self.hard_forb[w] | self._pin_forb[w]
-
-    def _tile_mask(self) -> np.ndarray:
-        """A bool mask over the tiles, all False (made once; `_uncommit` marks its tiles in
-        it and clears them again)."""
-        if self._tiles_marked is None:
-            _, R, C = self.shape
-            self._tiles_marked = np.zeros((-(-R // self.tile), -(-C // self.tile)), dtype=np.bool_)
-        return self._tiles_marked
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:

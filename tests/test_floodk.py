@@ -12,6 +12,15 @@ from era_route.floodk import escaping, pocket
 from era_route.grid import DIRS, DOWN, UP
 
 
+def shifted(k: int, h: int, w: int) -> tuple[tuple, tuple]:
+    """(src, dst): the slices of a (layers, h, w) array whose nodes are one planar move k
+    apart, src + d_k = dst."""
+    dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
+    src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
+    dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
+    return src, dst
+
+
 def escaping_reference(free: np.ndarray, fb: np.ndarray) -> np.ndarray:
     """The rim's free nodes, then every free node whose allowed move leads to a reached
     node, until nothing changes (whole-array shifts)."""
@@ -22,9 +31,7 @@ def escaping_reference(free: np.ndarray, fb: np.ndarray) -> np.ndarray:
     while True:
         new = reach.copy()
         for k in range(8):
-            dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
-            src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
-            dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
+            src, dst = shifted(k, h, w)
             new[src] |= reach[dst] & free[src] & (((fb[src] >> k) & 1) == 0)
         new[:-1] |= reach[1:] & free[:-1] & (((fb[:-1] >> UP) & 1) == 0)
         new[1:] |= reach[:-1] & free[1:] & (((fb[1:] >> DOWN) & 1) == 0)
@@ -68,9 +75,7 @@ def pocket_reference(free: np.ndarray, fb: np.ndarray, seeds: np.ndarray) -> np.
     while True:
         new = seen.copy()
         for k in range(8):
-            dr, dc = int(DIRS[k, 0]), int(DIRS[k, 1])
-            src = (slice(None), slice(max(-dr, 0), h - max(dr, 0)), slice(max(-dc, 0), w - max(dc, 0)))
-            dst = (slice(None), slice(max(dr, 0), h - max(-dr, 0)), slice(max(dc, 0), w - max(-dc, 0)))
+            src, dst = shifted(k, h, w)
             ok = (((fb[src] >> k) & 1) == 0) | (((fb[dst] >> ((k + 4) % 8)) & 1) == 0)
             new[dst] |= seen[src] & free[dst] & ok
         up = (((fb[:-1] >> UP) & 1) == 0) | (((fb[1:] >> DOWN) & 1) == 0)
