@@ -51,9 +51,16 @@ def run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int, 
         for nb in (idx - 1, idx + 1):
             if 0 <= nb < len(path) and path[nb, 0] != layer:
                 lo = min(layer, int(path[nb, 0]))
-                rect = tech.via(lo).metal(layer)
+                rect = tech.via(lo, router.via_alt.get((lo, int(rc[k, 1]), int(rc[k, 2])), 0)).metal(layer)
                 parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
     return shapely.union_all(parts) if parts else None
+
+
+def path_vias(path: np.ndarray) -> list[tuple[int, int, int]]:
+    """(lower layer, row, col) of each via along a grid path (where it changes layer)."""
+    k = np.flatnonzero(path[1:, 0] != path[:-1, 0])
+    lo = np.minimum(path[k, 0], path[k + 1, 0])
+    return [(int(a), int(b), int(c)) for a, b, c in zip(lo, path[k, 1], path[k, 2])]
 
 
 def _pad_reach(router: "Router", layer: int) -> float:

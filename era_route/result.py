@@ -111,6 +111,11 @@ class RepairSummary:
     budget: int = 0  # the nodes it could expand (effort x the first pass's; 0 = no limit)
     work: int = 0  # the nodes it expanded
     stopped: str = "off"  # "off", "done" (no pass left to run, or one kept nothing) or "budget"
+    # then, with or without repair, the via shapes (`era_route.viashape`): grid vias given
+    # another shape of their via, and the rule problems before and after
+    vias_reshaped: int = 0
+    problems_routed: int = 0
+    problems_final: int = 0
 
 
 @dataclass

@@ -46,7 +46,7 @@ from .floodk import escaping
 from .halo import stamp_checked_path, stamp_path
 from .halo import warmup as halo_warmup
 from .merged import WideCopper
-from .minarea import min_area_stubs, short_vias
+from .minarea import min_area_stubs, path_vias, short_vias
 from .pins import (PinSite, StubClearance, access_cut_sites, access_via, pin_reservation, pin_reservations,
                    pin_site, used_sites)
 from .raster import Stencils, rasterise
@@ -55,6 +55,7 @@ from . import diagnose
 from . import repair as repair_mod
 from . import ripup as ripup_mod
 from .result import NetResult, RepairSummary, RipupSummary, RoutingResult
+from .viashape import reshape_vias
 from .wires import fill_geometry
 from .resources import check_grid_size
 from .search import ALGORITHMS, MoveCosts, Path, Searcher, warmup
@@ -403,6 +404,9 @@ class Router:
         self.rule_stats = {"first with problems": 0, "retries": 0, "retries failed": 0, "kept with problems": 0}
         # routed net with rule problems -> (the nodes that make them, how many are short pieces)
         self.problem_at: dict[int, tuple[np.ndarray, int]] = {}
+        # (lower layer, row, col) of a routed grid via -> the alternate shape it takes
+        # (`era_route.viashape`, after routing); absent: the pair's via
+        self.via_alt: dict[tuple[int, int, int], int] = {}
         self.ghost_paths: dict[int, tuple] = {}  # net -> its wire-free route, or why there is none
         self.diagnose_expanded = 0  # nodes expanded by wire-free routes and rip-set checks
         self.ghost_work: dict[int, int] = {}  # net -> nodes its wire-free route expanded
@@ -620,6 +624,9 @@ class Router:
         for t in tiles:
             self._tile_nets[t].discard(i)
         self._net_tiles[i] = []
+        for path in self.paths[i]:
+            for key in path_vias(path):
+                self.via_alt.pop(key, None)
         self.paths[i] = None
         self.wide.remove(i)
         T = self.tile
@@ -1136,6 +1143,12 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
         t2 = time.perf_counter()
         repaired = repair_mod.repair(router, int(REPAIR_EFFORT * first_work), phase)
         phases["rip-up"], phases["repair"] = t2 - t1, time.perf_counter() - t2
+    t4 = time.perf_counter()
+    if router.problem_at:
+        if phase is not None:
+            phase("via shapes", 0, 0)
+        repaired.vias_reshaped, repaired.problems_routed, repaired.problems_final = reshape_vias(router)
+    phases["via shapes"] = time.perf_counter() - t4
     t3 = time.perf_counter()
     failed = [i for i in router.order_idx if router.results[i].status != "routed"]
     label = f"diagnosis: {len(failed)} failed net{'s' if len(failed) != 1 else ''}"

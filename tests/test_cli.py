@@ -130,7 +130,7 @@ def test_cli_outputs_are_byte_identical(tmp_path):
     timings = json.loads((tmp_path / "run0" / "tiny.timings.json").read_text())
     assert set(timings["phases"]) == {"load", "rasterise", "route", "write"}
     # the route phase's parts, in the order they ran, within it
-    assert list(timings["route_phases"]) == ["first pass", "rip-up", "repair", "diagnosis"]
+    assert list(timings["route_phases"]) == ["first pass", "rip-up", "repair", "via shapes", "diagnosis"]
     assert 0 < sum(timings["route_phases"].values()) <= timings["phases"]["route"] + 1e-3
     assert set(timings["nets"]) == {"clk", "data_a", "data_b", "sense"}
 

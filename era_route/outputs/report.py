@@ -7,7 +7,7 @@
     ripup:   enabled, passes, attempts, accepted, ripped {net: times}, expanded, budget, work,
              stopped (off, done, passes, budget, time), net_effort
     repair:  enabled, passes, nets, attempts, accepted, problems_before, problems_after, budget, work,
-             stopped (off, done, budget)
+             stopped (off, done, budget), via_shapes {vias, problems_before, problems_after}
     failed:  [{name, reason, blocked_by}]
     expansions: first_pass {nets, total, p50, p90, p99, max, max_net},
              ripup {nets, total, p50, p90, p99, max, max_net, capped, by_net {net: nodes}}
@@ -20,7 +20,9 @@ expanded by failure diagnosis and by rip-up and rule-repair work that did not en
 kept route.
 `problems` (and `rule_problems`, their sum) count the rule problems the router knows it left
 in a routed net's copper (merged-width spacing, a piece below minimum area); `repair` says
-what rule repair (`era_route.repair`) did about them. The checker's report is the verdict:
+what rule repair (`era_route.repair`) did about them, and `repair.via_shapes` how many grid vias
+then took another shape of their via to clear one (`era_route.viashape`, with or without
+repair; the problems before and after). The checker's report is the verdict:
 these are the router's own count, which can differ from it.
 `expansions` says where the work went: the distribution over nets (nearest-rank
 percentiles) of the nodes each net's first-pass route expanded, and of the nodes rip-up's
@@ -144,6 +146,8 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
             "budget": rep.budget,
             "work": rep.work,
             "stopped": rep.stopped,
+            "via_shapes": {"vias": rep.vias_reshaped, "problems_before": rep.problems_routed,
+                           "problems_after": rep.problems_final},
         },
         "failed": [{"name": n.name, "reason": n.reason, "blocked_by": list(n.blocked_by)} for n in failed],
     }
