@@ -18,9 +18,10 @@ a wire there would be too close to the other net's pin).
 Routed copper is kept so that it can be taken out again (rip-up and reroute, see
 docs/algorithm.md): `base_*` is the rasterised design alone, `hard_*` = base | the stamps
 of the routed nets, and every routed net is registered in the tiles (TILE x TILE nodes)
-its halo touches. Removing a net resets its tiles to the base state and re-stamps the
-routed nets registered there: exact (stamps are ORs, so the state is a function of the set
-of routed nets), and proportional to the length of the nets involved, not to the grid.
+its halo touches. Removing a net resets the finer tiles (FINE_TILE) within its halo to the
+base state and re-stamps there the routed nets registered in its tiles: exact (stamps are
+ORs, so the state is a function of the set of routed nets), and proportional to the
+length of the nets' paths near it, not to the grid.
 
 The router is split by job: `era_route.pins` finds where each pin meets the grid and what
 its copper reserves; this module owns the grid (reservations, commit / uncommit, the tile
@@ -63,6 +64,7 @@ from .search import ALGORITHMS, MoveCosts, Path, Searcher, warmup
 ORDERS = ("hpwl", "-hpwl", "name", "file", "pins", "constrained", "random")
 WITH_WIRES, WITHOUT_WIRES = ", other nets' pins or wires", " or other nets' pins"
 TILE = 32  # nodes per side of the tiles that index routed nets (rip-up, blockers)
+FINE_TILE = 8  # nodes per side of the tiles `_uncommit` resets and re-stamps (at least the halo's reach)
 CONSTRAINED_RADIUS = 3  # nodes: the window around a pin whose free nodes "constrained" counts
 # bounded searches: the window around the tree and the next pin grows by these margins
 # (nodes: at least the first number, at least the second times the window's span), then
@@ -394,7 +396,8 @@ class Router:
         self.reach = halo_reach(self.stencils)  # halo extent from a path node
         self.tile = max(TILE, 2 * self.reach)
         _, R, C = self.shape  # a mask over the tiles, all False between `_uncommit`s
-        self._tiles_marked = np.zeros((-(-R // self.tile), -(-C // self.tile)), dtype=np.bool_)
+        self.fine = max(FINE_TILE, self.reach)  # `_uncommit`'s tiles, and a mask over them
+        self._tiles_marked = np.zeros((-(-R // self.fine), -(-C // self.fine)), dtype=np.bool_)
         self._net_tiles: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         self._tile_nets: dict[tuple[int, int], set[int]] = {}
         self._indexed = False  # whether _net_tiles / _tile_nets are built (`_ensure_index`)
@@ -571,12 +574,13 @@ class Router:
                        self.searcher.blocked, self.searcher.forbidden)
 
     # routed nets: register, remove ---------------------------------------------------------
-    def _tiles_of(self, paths: list[np.ndarray], reach: int) -> list[tuple[int, int]]:
-        """Sorted (tile row, tile col) of every tile within `reach` nodes of the paths."""
+    def _tiles_of(self, paths: list[np.ndarray], reach: int, T: int | None = None) -> list[tuple[int, int]]:
+        """Sorted (tile row, tile col) of every tile (T x T nodes, default the index's) within
+        `reach` nodes of the paths."""
         cells = np.concatenate(paths) if paths else np.zeros((0, 3), dtype=np.int64)
         if not len(cells):
             return []
-        T = self.tile
+        T = self.tile if T is None else T
         _, R, C = self.shape
         # offsets at most a tile apart, so no tile between the extremes is skipped
         offs = sorted(set(range(-reach, reach + 1, T)) | {reach})
@@ -616,33 +620,41 @@ class Router:
         return sorted(found)
 
     def _uncommit(self, i: int) -> None:
-        """Take routed net i's copper out of the grid, exactly: its tiles go back to the
-        base state, then the routed nets registered there are stamped again, and the
-        searcher's tiles become hard | pin halos (no net's pins are released now)."""
+        """Take routed net i's copper out of the grid, exactly: the fine tiles (`fine` x
+        `fine` nodes) within its halo's reach go back to the base state, then the routed
+        nets registered in its index tiles are stamped again where their halos reach into
+        those fine tiles, and the searcher's fine tiles become hard | pin halos (no net's
+        pins are released now). (Stamps are ORs, so any region holding net i's halo would
+        do; the fine tiles keep the re-stamping near the net.)"""
         self._ensure_index()
         tiles = self._net_tiles[i]
         for t in tiles:
             self._tile_nets[t].discard(i)
         self._net_tiles[i] = []
+        F = self.fine
+        fine = self._tiles_of(self.paths[i], self.reach, F)
         for path in self.paths[i]:
             for key in path_vias(path):
                 self.via_alt.pop(key, None)
         self.paths[i] = None
         self.wide.remove(i)
-        T = self.tile
         _, R, C = self.shape
-        boxes = [(tr * T, min(tr * T + T, R), tc * T, min(tc * T + T, C)) for tr, tc in tiles]
+        boxes = []  # one box per run of fine tiles along a tile row (`fine` is sorted)
+        for tr, tc in fine:
+            if boxes and boxes[-1][0] == tr * F and boxes[-1][3] == tc * F:
+                boxes[-1] = (tr * F, boxes[-1][1], boxes[-1][2], min(tc * F + F, C))
+            else:
+                boxes.append((tr * F, min(tr * F + F, R), tc * F, min(tc * F + F, C)))
         for r0, r1, c0, c1 in boxes:
             self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
             self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
         mask = self._tiles_marked
-        for tr, tc in tiles:
-            mask[tr, tc] = True
-        for j in self._nets_in(tiles):  # the parts of their paths whose halos reach into the tiles
+        at = np.array(fine, dtype=np.int64).reshape(-1, 2)
+        mask[at[:, 0], at[:, 1]] = True
+        for j in self._nets_in(tiles):  # the parts of their paths whose halos reach into the fine tiles
             for path in self.paths[j]:
-                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb, tiles=mask, tile=T)
-        for tr, tc in tiles:
-            mask[tr, tc] = False
+                stamp_checked_path(path, self.stencils, self.hard_blocked, self.hard_forb, tiles=mask, tile=F)
+        mask[at[:, 0], at[:, 1]] = False
         for r0, r1, c0, c1 in boxes:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)

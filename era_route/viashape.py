@@ -9,9 +9,9 @@ Metal1 pad is vertical) may stay narrow. This pass tries them, last, when no net
 any more: a shape is kept only when the net's rule problems fall (`WideCopper.check`, which
 also counts other nets' wide copper the new pad comes near), no piece of its copper drops
 below a layer's minimum area that did not before, and its metal keeps, on each layer where
-it differs, the layer's spacing and end-of-line spacing from all foreign copper (other
-nets' routed copper, pins, obstacles) and a spacing-table row's spacing from the parts of
-foreign pins and obstacles at least that row wide. Only shapes with the same cut that reach
+it differs, the layer's spacing and end-of-line spacing (both ways) from all foreign copper
+(other nets' routed copper, pins, obstacles) and a spacing-table row's spacing from the
+parts of foreign pins and obstacles at least that row wide (`_clear`). Only shapes with the same cut that reach
 no further from the via centre than the pair's via are tried, so the router's bounds on a
 node's copper (`merged._node_reach`, `minarea._pad_reach`) still hold.
 """
@@ -29,7 +29,7 @@ from .merged import TOL, table_rows
 from .minarea import MIN_AREA_MARGIN, _pieces, path_vias
 from .pins import used_sites
 from .result import Via
-from .tech import ViaTech, shifted, wide_part
+from .tech import ViaTech, eol_fronts, shifted, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -53,29 +53,77 @@ def _fits(v: ViaTech, alt: ViaTech) -> bool:
     return True
 
 
-def _clear(router: "Router", i: int, lay: int, pad) -> bool:
-    """Whether via metal `pad` of net i on layer `lay` keeps the layer's spacing and its
-    end-of-line spacing (both taken as a plain distance: conservative) from every other
-    net's copper and the obstacles, and each spacing-table row's spacing from the parts of
-    other nets' pins and the obstacles at least that row wide."""
+def _clear(router: "Router", i: int, lay: int, rect) -> bool:
+    """Whether via metal `rect` (absolute) of net i on layer `lay` keeps from every other
+    net's copper and the obstacles: the layer's spacing; each spacing-table row's spacing
+    from the parts of their pins and the obstacles at least that row wide (by each net's
+    merged shapes); and end-of-line spacing both ways: nothing of theirs in front of the
+    metal's short edges (each taken as a line end), and the metal in front of none of their
+    line ends (`_line_ends`, on each net's merged copper near it)."""
     lt = router.tech.layers[lay]
-    d0 = max(lt.spacing, lt.end_of_line.spacing if lt.end_of_line is not None else 0.0)
-    rows = [(wi, s) for wi, s in table_rows(router, lay) if s > d0]
-    dmax = max([d0] + [s for _, s in rows])
+    rule = lt.end_of_line
+    pad = box(*rect)
+    rows = table_rows(router, lay)
+    dmax = max([lt.spacing] + [s for _, s in rows] + ([rule.spacing + rule.within] if rule else []))
     tree, nets = router.wide.setup._tree(lay)
-    if len(nets):
-        hit = tree.query(pad, predicate="dwithin", distance=dmax)
-        hit = hit[nets[hit] != i]
-        geoms = tree.geometries[hit]
-        if len(hit) and float(shapely.distance(pad, geoms).min()) < d0 - TOL:
-            return False
-        for wi, s in rows:  # foreign copper as wide as a row, by each net's merged shapes
-            for j in np.unique(nets[hit]):
-                wide = wide_part(np.array([shapely.union_all(geoms[nets[hit] == j])]), wi, TOL)[0]
-                if not wide.is_empty and float(shapely.distance(pad, wide)) < s - TOL:
-                    return False
-    near = router.wide._routed_near(i, lay, pad, dmax)
-    return not near or float(shapely.distance(pad, shapely.union_all(near))) >= d0 - TOL
+    hit = tree.query(pad, predicate="dwithin", distance=dmax) if len(nets) else np.zeros(0, dtype=np.int64)
+    hit = hit[nets[hit] != i]
+    geoms, owners = list(tree.geometries[hit]), list(nets[hit])
+    for wi, s in rows:  # their pins and the obstacles as wide as a row, by each net's merged shapes
+        for j in sorted(set(owners)):
+            wide = wide_part(np.array([shapely.union_all([g for g, o in zip(geoms, owners) if o == j])]), wi, TOL)[0]
+            if not wide.is_empty and float(shapely.distance(pad, wide)) < s - TOL:
+                return False
+    routed = router.wide._routed_near(i, lay, pad, dmax)
+    geoms += routed
+    owners += [-2] * len(routed)  # (other nets' routed copper near the pad: one group)
+    if not geoms:
+        return True
+    arr = np.array(geoms, dtype=object)
+    if float(shapely.distance(pad, arr).min()) < lt.spacing - TOL:
+        return False
+    if rule is None:
+        return True
+    fronts = [box(*f) for f in eol_fronts(rect, rule)]
+    if fronts and shapely.intersects(np.array(fronts, dtype=object)[:, None], arr[None, :]).any():
+        return False
+    for j in sorted(set(owners)):  # their line ends facing the pad
+        merged = shapely.union_all([g for g, o in zip(geoms, owners) if o == j])
+        for part in getattr(merged, "geoms", [merged]):
+            if part.geom_type == "Polygon" and any(front.intersects(pad) for front in _line_ends(part, rule)):
+                return False
+    return True
+
+
+def _line_ends(part, rule) -> list:
+    """The end-of-line fronts of polygon `part`: in front of each edge shorter than
+    `rule.width` whose two corners both turn outward by EOL_TURN or more, the edge widened
+    by `rule.within` each side and pushed out by `rule.spacing`."""
+    ring = shapely.geometry.polygon.orient(part.simplify(1e-4), 1.0)
+    out = []
+    for lr in [ring.exterior, *ring.interiors]:
+        pts = np.array(lr.coords)[:-1]
+        if len(pts) < 3:
+            continue
+        d = np.roll(pts, -1, axis=0) - pts
+        ln = np.hypot(d[:, 0], d[:, 1])
+        prev = np.roll(d, 1, axis=0)
+        cross = prev[:, 0] * d[:, 1] - prev[:, 1] * d[:, 0]
+        turn = np.degrees(np.arctan2(cross, (prev * d).sum(axis=1)))  # at the start of each edge
+        n = len(pts)
+        for k in np.flatnonzero((ln > 0) & (ln < rule.width)):
+            if turn[k] >= EOL_TURN and turn[(k + 1) % n] >= EOL_TURN:
+                (ax, ay), (bx, by) = pts[k], pts[(k + 1) % n]
+                tx, ty = (bx - ax) / ln[k], (by - ay) / ln[k]
+                nx, ny, w, s = ty, -tx, rule.within, rule.spacing  # outward: the interior is on the left
+                out.append(shapely.Polygon([(ax - tx * w, ay - ty * w), (bx + tx * w, by + ty * w),
+                                            (bx + tx * w + nx * s, by + ty * w + ny * s),
+                                            (ax - tx * w + nx * s, ay - ty * w + ny * s)]))
+    return out
+
+
+EOL_TURN = 44.0  # degrees: a corner turning outward this much bounds a line end (the checkers
+# ask 90: more line ends here only makes the test stricter)
 
 
 def _short(router: "Router", i: int, paths: list[np.ndarray], layers: set[int]) -> int:
@@ -129,7 +177,7 @@ def reshape_vias(router: "Router") -> tuple[int, int, int]:
                     if a.alt == old:
                         continue
                     diff = {lay for lay in (lo, lo + 1) if a.metal(lay) != cur.metal(lay)}
-                    if not all(_clear(router, i, lay, box(*shifted(a.metal(lay), x, y))) for lay in sorted(diff)):
+                    if not all(_clear(router, i, lay, shifted(a.metal(lay), x, y)) for lay in sorted(diff)):
                         continue
                     short0 = _short(router, i, paths, diff)
                     router.via_alt[key] = a.alt

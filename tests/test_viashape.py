@@ -83,3 +83,27 @@ def test_a_ripped_net_leaves_no_shape_behind():
     assert reshape_vias(router) == (1, 1, 0) and router.via_alt == {(0, 5, 5): 1}
     router._uncommit(0)
     assert router.via_alt == {}
+
+
+def test_clearance_reads_end_of_line_both_ways():
+    """`_clear` on M1 (spacing 0.6; end-of-line 1.0 in front of edges under 0.5, within 0.1)
+    beside a 0.4 um bar whose top edge is a line end: metal 0.8 above that end is in its
+    front; the same 0.8 off to the side is not, nor is metal whose long side faces the bar
+    at 0.8; metal whose own short edge faces the bar at 0.8 has the bar in its front."""
+    from era_route.viashape import _clear
+
+    d = er.load_design({
+        "name": "eol", "die": [0, 0, 16, 16], "grid": {"pitch": 1.0, "origin": [0, 0]},
+        "rules": {"wire_width": 0.4, "spacing": 0.6},
+        "layers": [{"name": "M1", "gds": [10, 0], "end_of_line": {"spacing": 1.0, "width": 0.5, "within": 0.1}},
+                   {"name": "M2", "gds": [20, 0]}],
+        "vias": [{"name": "V1", "gds": [15, 0], "size": 0.4}],
+        "obstacles": [{"rect": [8.0, 2.0, 8.4, 6.0], "layer": "M1"}],
+        "nets": [{"name": "n", "pins": [{"at": [1.0, 12.0], "layer": "M1"}, {"at": [3.0, 12.0], "layer": "M1"}]}],
+    })
+    router = Router(d)
+    assert not _clear(router, 0, 0, (8.0, 6.8, 8.4, 7.5))  # above the bar's end, in its front
+    assert _clear(router, 0, 0, (9.2, 6.8, 9.6, 7.5))  # beside the front: 0.8 of plain spacing
+    assert _clear(router, 0, 0, (9.2, 3.0, 9.6, 4.0))  # its long side faces the bar
+    assert not _clear(router, 0, 0, (9.2, 3.0, 10.2, 3.4))  # its short edge faces the bar at 0.8
+    assert not _clear(router, 0, 0, (8.9, 3.0, 9.3, 4.0))  # 0.5 from the bar: under the spacing
