@@ -47,12 +47,13 @@ def run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int, 
     parts = []
     if len(rc) >= 2:
         parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style=cap, join_style="mitre"))
-    for k, idx in enumerate(run):
-        for nb in (idx - 1, idx + 1):
-            if 0 <= nb < len(path) and path[nb, 0] != layer:
-                lo = min(layer, int(path[nb, 0]))
-                rect = tech.via(lo, router.via_alt.get((lo, int(rc[k, 1]), int(rc[k, 2])), 0)).metal(layer)
-                parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
+    # the path leaves the layer only before the run's first node and after its last (the
+    # nodes between are the run's own): a via pad there, first before last
+    for k, nb in ((0, int(run[0]) - 1), (len(run) - 1, int(run[-1]) + 1)):
+        if 0 <= nb < len(path) and path[nb, 0] != layer:
+            lo = min(layer, int(path[nb, 0]))
+            rect = tech.via(lo, router.via_alt.get((lo, int(rc[k, 1]), int(rc[k, 2])), 0)).metal(layer)
+            parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
     return shapely.union_all(parts) if parts else None
 
 

@@ -165,3 +165,67 @@ def test_straight_length():
     rc = np.array([[1, 0, 0], [1, 0, 1], [1, 0, 2], [1, 1, 3], [1, 2, 4], [1, 3, 5], [1, 3, 6]])
     assert minarea._straight_length(rc, 0.5) == pytest.approx(3 * 0.5 * 2 ** 0.5)
     assert minarea._straight_length(rc[:1], 0.5) == 0.0
+
+
+def _reference_run_copper(router, path, run, layer, cap="flat"):
+    """`minarea.run_copper` as first written: every node of the run looks at both its
+    neighbours along the path for a via."""
+    import numpy as np
+    import shapely
+    from shapely.geometry import LineString, box
+
+    from era_route.tech import shifted
+    tech, g = router.tech, router.grid
+    rc = path[run]
+    xs, ys = g.xy(rc[:, 1], rc[:, 2])
+    parts = []
+    if len(rc) >= 2:
+        parts.append(LineString(np.column_stack([xs, ys])).buffer(tech.layers[layer].width / 2.0, cap_style=cap,
+                                                                   join_style="mitre"))
+    for k, idx in enumerate(run):
+        for nb in (idx - 1, idx + 1):
+            if 0 <= nb < len(path) and path[nb, 0] != layer:
+                lo = min(layer, int(path[nb, 0]))
+                rect = tech.via(lo, router.via_alt.get((lo, int(rc[k, 1]), int(rc[k, 2])), 0)).metal(layer)
+                parts.append(box(*shifted(rect, float(xs[k]), float(ys[k]))))
+    return shapely.union_all(parts) if parts else None
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_run_copper_equals_the_node_by_node_reading(seed):
+    """`run_copper` looks for vias only at a run's two ends: on random walks with vias and
+    stacks, for every run and every consecutive part of one, the same geometry (to the
+    coordinate, in the same order) as looking at every node's neighbours."""
+    import numpy as np
+    from era_route.grid import DIRS
+    from era_route.router import Router
+    rng = np.random.default_rng(100 + seed)
+    router = Router(_stack(None))
+    L, R, C = router.shape
+    node = [int(rng.integers(0, L)), int(rng.integers(2, R - 2)), int(rng.integers(2, C - 2))]
+    cells, last = [tuple(node)], int(rng.integers(0, 8))
+    for _ in range(40):
+        if rng.random() < 0.3:
+            node[0] = node[0] + 1 if node[0] == 0 or (node[0] < L - 1 and rng.random() < 0.5) else node[0] - 1
+        else:
+            k = int(rng.integers(0, 8)) if rng.random() < 0.3 else last
+            r, c = node[1] + int(DIRS[k, 0]), node[2] + int(DIRS[k, 1])
+            if not (0 <= r < R and 0 <= c < C):
+                continue
+            node[1], node[2], last = r, c, k
+        cells.append(tuple(node))
+    path = np.array(cells, dtype=np.int64)
+    checked = 0
+    for layer in range(L):
+        on = np.flatnonzero(path[:, 0] == layer)
+        for run in np.split(on, np.flatnonzero(np.diff(on) != 1) + 1) if len(on) else []:
+            for a in range(len(run)):
+                for b in range(a + 1, len(run) + 1):
+                    for cap in ("flat", "square"):
+                        got = minarea.run_copper(router, path, run[a:b], layer, cap)
+                        want = _reference_run_copper(router, path, run[a:b], layer, cap)
+                        assert (got is None) == (want is None)
+                        if got is not None:
+                            assert got.equals_exact(want, 0.0) and got.wkb == want.wkb
+                        checked += 1
+    assert checked > 20
