@@ -26,7 +26,7 @@ from shapely.geometry import box
 from .minarea import run_copper
 from .model import Design
 from .pins import PinSite, pin_rects, site_copper
-from .tech import Tech, wide_part
+from .tech import Tech, merge, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -270,10 +270,10 @@ class WideCopper:
         if _area_bound(router, sites, paths, lay) < (min(wi for wi, _ in rows) - 2 * TOL) ** 2:
             return None, None, None, []
         pins, wired = _layer_copper(router, sites, paths, lay)
-        pin_union = shapely.union_all(pins) if pins else None
+        pin_union = merge(pins) if pins else None
         out = []
         if wired:
-            merged = shapely.union_all([gm for gm, _, _ in wired] + pins)
+            merged = merge([gm for gm, _, _ in wired] + pins)
             pieces = np.array(list(merged.geoms) if hasattr(merged, "geoms") else [merged], dtype=object)
             b = shapely.bounds(pieces)
             for wi, s in rows:
@@ -331,7 +331,7 @@ class WideCopper:
                 continue
             if wired is None:
                 pins, wired = _layer_copper(router, sites, paths, lay)
-                pin_union = shapely.union_all(pins) if pins else None
+                pin_union = merge(pins) if pins else None
             own = [(gm, pi, run) for gm, pi, run in wired if pi >= 0]
             if not own:
                 continue

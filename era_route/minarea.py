@@ -26,7 +26,7 @@ from shapely.geometry import LineString, box
 
 from .grid import DIRS
 from .pins import MIN_AREA_MARGIN, PinSite, site_copper
-from .tech import shifted
+from .tech import merge, shifted
 
 if TYPE_CHECKING:
     from .router import Router
@@ -122,7 +122,7 @@ def _pieces(router: "Router", sites: list["PinSite"], paths: list[np.ndarray], l
                 cells.append(rc)
     if not geoms:
         return []
-    merged = shapely.union_all(geoms)
+    merged = merge(geoms)
     parts = list(merged.geoms) if hasattr(merged, "geoms") else [merged]
     out = []
     tree = shapely.STRtree(geoms)

@@ -127,6 +127,19 @@ def wide_part(geoms: np.ndarray, w: float, tol: float) -> np.ndarray:
     return shapely.intersection(grown, geoms)
 
 
+#: um: the precision at which a net's copper is merged (`merge`)
+MERGE_GRID = 1e-6
+
+
+def merge(geoms) -> object:
+    """The union of copper pieces with their coordinates snapped to MERGE_GRID: pieces that
+    meet edge to edge (a wire's side at x + w/2 and a via pad's at x' - h, one coordinate
+    computed two ways, 1e-15 um apart) merge into one, as the checkers and DRC decks see
+    them in integer database units, instead of leaving a crack that splits the copper or
+    cuts a wide part in two."""
+    return shapely.union_all(geoms, grid_size=MERGE_GRID)
+
+
 #: `wide_part`'s mitre limit: whole mitres at corners down to 11.5 degrees, as KLayout's
 #: `Region.sized` mode 4 draws them (it caps a mitre at about 10 times the size)
 WIDE_MITRE = 10.0

@@ -29,7 +29,7 @@ from .merged import TOL, table_rows
 from .minarea import MIN_AREA_MARGIN, _pieces, path_vias
 from .pins import used_sites
 from .result import Via
-from .tech import ViaTech, eol_fronts, shifted, wide_part
+from .tech import ViaTech, eol_fronts, merge, shifted, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -71,7 +71,7 @@ def _clear(router: "Router", i: int, lay: int, rect) -> bool:
     geoms, owners = list(tree.geometries[hit]), list(nets[hit])
     for wi, s in rows:  # their pins and the obstacles as wide as a row, by each net's merged shapes
         for j in sorted(set(owners)):
-            wide = wide_part(np.array([shapely.union_all([g for g, o in zip(geoms, owners) if o == j])]), wi, TOL)[0]
+            wide = wide_part(np.array([merge([g for g, o in zip(geoms, owners) if o == j])]), wi, TOL)[0]
             if not wide.is_empty and float(shapely.distance(pad, wide)) < s - TOL:
                 return False
     routed = router.wide._routed_near(i, lay, pad, dmax)
@@ -88,7 +88,7 @@ def _clear(router: "Router", i: int, lay: int, rect) -> bool:
     if fronts and shapely.intersects(np.array(fronts, dtype=object)[:, None], arr[None, :]).any():
         return False
     for j in sorted(set(owners)):  # their line ends facing the pad
-        merged = shapely.union_all([g for g, o in zip(geoms, owners) if o == j])
+        merged = merge([g for g, o in zip(geoms, owners) if o == j])
         for part in getattr(merged, "geoms", [merged]):
             if part.geom_type == "Polygon" and any(front.intersects(pad) for front in _line_ends(part, rule)):
                 return False

@@ -302,3 +302,24 @@ def test_a_connection_ends_where_it_first_reaches_the_goal_pin():
     assert ends & pin_nodes and ends & p1_nodes
     assert sum(c in pin_nodes for c in cells) == 1 and sum(c in p1_nodes for c in cells) == 1
     assert min(r for _, r, _ in ends & pin_nodes) >= 26  # reached over the wall's top, and stopped there
+
+
+def test_copper_meeting_edge_to_edge_merges_into_one_wide_part():
+    """A wire's side at x + w/2 and a via pad's at x' - h are one coordinate computed two
+    ways (12.83 + 0.03 and 12.925 - 0.065 differ by 1e-15): merged, the pieces make one
+    polygon, and the 0.1 um square their corner holds is a wide part, as the checkers see it
+    in database units (ispd18_test1's net111 beside inst2877/B0). A plain union leaves them
+    apart."""
+    import shapely
+    from shapely.geometry import LineString, box
+
+    from era_route.tech import merge, wide_part
+    wire = LineString([(12.83, 86.305), (12.83, 86.9)]).buffer(0.03, cap_style="square", join_style="mitre")
+    pad = box(12.925 - 0.065, 86.605, 12.925 + 0.065, 86.675)
+    diag = LineString([(12.83, 86.735), (12.925, 86.64)]).buffer(0.03, cap_style="square", join_style="mitre")
+    assert 12.83 + 0.03 != 12.925 - 0.065
+    assert shapely.union_all([wire, pad]).geom_type == "MultiPolygon"  # the crack
+    assert merge([wire, pad]).geom_type == "Polygon"
+    wide = wide_part(np.array([merge([wire, pad, diag])], dtype=object), 0.1, 0.001)[0]
+    assert not wide.is_empty and wide.bounds[0] <= 12.8 + 1e-6 and wide.bounds[2] >= 12.9 - 1e-6
+    assert wide_part(np.array([shapely.union_all([wire, pad, diag])], dtype=object), 0.1, 0.001)[0].is_empty

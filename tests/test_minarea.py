@@ -103,6 +103,7 @@ def _reference_short(router, sites, paths, layer, need):
     import numpy as np
     import shapely
     from era_route.pins import site_copper
+    from era_route.tech import merge
     w = router.tech.layers[layer].width
     geoms, cells = [], []
     for site in sites:
@@ -119,7 +120,7 @@ def _reference_short(router, sites, paths, layer, need):
                 cells.append(path[run])
     if not geoms:
         return []
-    merged = shapely.union_all(geoms)
+    merged = merge(geoms)  # (as the router merges copper: snapped, so pieces meeting edge to edge join)
     out = []
     for part in shapely.get_parts(merged):
         if part.area < need:
