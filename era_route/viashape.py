@@ -68,18 +68,20 @@ def _clear(router: "Router", i: int, lay: int, rect) -> bool:
     tree, nets = router.wide.setup._tree(lay)
     hit = tree.query(pad, predicate="dwithin", distance=dmax) if len(nets) else np.zeros(0, dtype=np.int64)
     hit = hit[nets[hit] != i]
-    geoms, owners = list(tree.geometries[hit]), list(nets[hit])
-    for wi, s in rows:  # their pins and the obstacles as wide as a row, by each net's merged shapes
-        for j in sorted(set(owners)):
-            wide = wide_part(np.array([merge([g for g, o in zip(geoms, owners) if o == j])]), wi, TOL)[0]
+    geoms, owners = tree.geometries[hit], nets[hit]
+    # their pins and the obstacles near, each net's merged, then other nets' routed copper
+    # near (one group: different nets' copper never overlaps)
+    groups = [merge(geoms[owners == j]) for j in np.unique(owners)]
+    routed = router.wide._routed_near(i, lay, pad, dmax)
+    for wi, s in rows:  # their pins and the obstacles as wide as a row
+        for wide in wide_part(np.array(groups, dtype=object), wi, TOL):
             if not wide.is_empty and float(shapely.distance(pad, wide)) < s - TOL:
                 return False
-    routed = router.wide._routed_near(i, lay, pad, dmax)
-    geoms += routed
-    owners += [-2] * len(routed)  # (other nets' routed copper near the pad: one group)
-    if not geoms:
+    if routed:
+        groups.append(merge(routed))
+    if not groups:
         return True
-    arr = np.array(geoms, dtype=object)
+    arr = np.array(groups, dtype=object)
     if float(shapely.distance(pad, arr).min()) < lt.spacing - TOL:
         return False
     if rule is None:
@@ -87,8 +89,7 @@ def _clear(router: "Router", i: int, lay: int, rect) -> bool:
     fronts = [box(*f) for f in eol_fronts(rect, rule)]
     if fronts and shapely.intersects(np.array(fronts, dtype=object)[:, None], arr[None, :]).any():
         return False
-    for j in sorted(set(owners)):  # their line ends facing the pad
-        merged = merge([g for g, o in zip(geoms, owners) if o == j])
+    for merged in groups:  # their line ends facing the pad
         for part in getattr(merged, "geoms", [merged]):
             if part.geom_type == "Polygon" and any(front.intersects(pad) for front in _line_ends(part, rule)):
                 return False

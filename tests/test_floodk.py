@@ -40,12 +40,19 @@ def escaping_reference(free: np.ndarray, fb: np.ndarray) -> np.ndarray:
         reach = new
 
 
+def random_window(rng, dense: float) -> tuple[np.ndarray, np.ndarray]:
+    """(free, forbidden) of a random window of 1-3 layers and 1-13 rows and columns, with
+    between `dense` and 0.7 of its nodes blocked and random forbidden moves."""
+    L, h, w = int(rng.integers(1, 4)), int(rng.integers(1, 14)), int(rng.integers(1, 14))
+    free = rng.random((L, h, w)) > rng.uniform(dense, 0.7)
+    fb = (rng.integers(0, 1 << 10, size=(L, h, w)) & rng.integers(0, 1 << 10, size=(L, h, w))).astype(np.uint16)
+    return free, fb
+
+
 @pytest.mark.parametrize("seed", range(40))
 def test_escaping_matches_the_fixpoint(seed):
     rng = np.random.default_rng(seed)
-    L, h, w = int(rng.integers(1, 4)), int(rng.integers(1, 14)), int(rng.integers(1, 14))
-    free = rng.random((L, h, w)) > rng.uniform(0.2, 0.7)
-    fb = (rng.integers(0, 1 << 10, size=(L, h, w)) & rng.integers(0, 1 << 10, size=(L, h, w))).astype(np.uint16)
+    free, fb = random_window(rng, 0.2)
     got = escaping(free, fb)
     want = escaping_reference(free, fb)
     assert got.dtype == np.bool_ and got.shape == free.shape
@@ -89,9 +96,8 @@ def pocket_reference(free: np.ndarray, fb: np.ndarray, seeds: np.ndarray) -> np.
 @pytest.mark.parametrize("seed", range(40))
 def test_pocket_matches_the_fixpoint(seed):
     rng = np.random.default_rng(seed)
-    L, h, w = int(rng.integers(1, 4)), int(rng.integers(1, 14)), int(rng.integers(1, 14))
-    free = rng.random((L, h, w)) > rng.uniform(0.3, 0.7)
-    fb = (rng.integers(0, 1 << 10, size=(L, h, w)) & rng.integers(0, 1 << 10, size=(L, h, w))).astype(np.uint16)
+    free, fb = random_window(rng, 0.3)
+    L, h, w = free.shape
     seeds = rng.choice(L * h * w, size=min(int(rng.integers(1, 4)), L * h * w), replace=False).astype(np.int64)
     want = pocket_reference(free, fb, seeds)
     no_rim = np.array([-1, h, -1, w])  # every side on the grid's edge: the whole component

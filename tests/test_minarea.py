@@ -129,32 +129,37 @@ def _reference_short(router, sites, paths, layer, need):
     return sorted(out)
 
 
+def _walk(rng, shape, steps, turn):
+    """A random grid path with vias (layer changes 3 in 10 steps) that keeps its direction
+    but for a new one `turn` of the time; `steps` moves, or 0..23 drawn after the start."""
+    import numpy as np
+    from era_route.grid import DIRS
+    L, R, C = shape
+    node = [int(rng.integers(0, L)), int(rng.integers(2, R - 2)), int(rng.integers(2, C - 2))]
+    cells, last = [tuple(node)], int(rng.integers(0, 8))
+    for _ in range(int(rng.integers(0, 24)) if steps is None else steps):
+        if rng.random() < 0.3:  # a via
+            node[0] = node[0] + 1 if node[0] == 0 or (node[0] < L - 1 and rng.random() < 0.5) else node[0] - 1
+        else:
+            k = int(rng.integers(0, 8)) if rng.random() < turn else last
+            r, c = node[1] + int(DIRS[k, 0]), node[2] + int(DIRS[k, 1])
+            if not (0 <= r < R and 0 <= c < C):
+                continue
+            node[1], node[2], last = r, c, k
+        cells.append(tuple(node))
+    return np.array(cells, dtype=np.int64)
+
+
 @pytest.mark.parametrize("seed", range(20))
 def test_pieces_skip_big_copper_and_find_the_same_short_pieces(seed):
     """`_pieces` merges only the copper that is not big by itself: the pieces it finds below
     the area are those of merging everything, on random walks with vias and stacks."""
     import numpy as np
-    from era_route.grid import DIRS
     from era_route.router import Router
     rng = np.random.default_rng(seed)
     d = _stack(0.3)
     router = Router(d)
-    L, R, C = router.shape
-    paths = []
-    for _ in range(int(rng.integers(1, 5))):
-        node = [int(rng.integers(0, L)), int(rng.integers(2, R - 2)), int(rng.integers(2, C - 2))]
-        cells, last = [tuple(node)], int(rng.integers(0, 8))
-        for _ in range(int(rng.integers(0, 24))):
-            if rng.random() < 0.3:  # a via
-                node[0] = node[0] + 1 if node[0] == 0 or (node[0] < L - 1 and rng.random() < 0.5) else node[0] - 1
-            else:
-                k = int(rng.integers(0, 8)) if rng.random() < 0.2 else last
-                r, c = node[1] + int(DIRS[k, 0]), node[2] + int(DIRS[k, 1])
-                if not (0 <= r < R and 0 <= c < C):
-                    continue
-                node[1], node[2], last = r, c, k
-            cells.append(tuple(node))
-        paths.append(np.array(cells, dtype=np.int64))
+    paths = [_walk(rng, router.shape, None, 0.2) for _ in range(int(rng.integers(1, 5)))]
     need = 0.3 * minarea.MIN_AREA_MARGIN
     got = sorted((round(p.area, 9), sorted(map(tuple, c.tolist())))
                  for p, c in minarea._pieces(router, router.sites[0], paths, 1, need) if p.area < need)
@@ -198,24 +203,11 @@ def test_run_copper_equals_the_node_by_node_reading(seed):
     stacks, for every run and every consecutive part of one, the same geometry (to the
     coordinate, in the same order) as looking at every node's neighbours."""
     import numpy as np
-    from era_route.grid import DIRS
     from era_route.router import Router
     rng = np.random.default_rng(100 + seed)
     router = Router(_stack(None))
-    L, R, C = router.shape
-    node = [int(rng.integers(0, L)), int(rng.integers(2, R - 2)), int(rng.integers(2, C - 2))]
-    cells, last = [tuple(node)], int(rng.integers(0, 8))
-    for _ in range(40):
-        if rng.random() < 0.3:
-            node[0] = node[0] + 1 if node[0] == 0 or (node[0] < L - 1 and rng.random() < 0.5) else node[0] - 1
-        else:
-            k = int(rng.integers(0, 8)) if rng.random() < 0.3 else last
-            r, c = node[1] + int(DIRS[k, 0]), node[2] + int(DIRS[k, 1])
-            if not (0 <= r < R and 0 <= c < C):
-                continue
-            node[1], node[2], last = r, c, k
-        cells.append(tuple(node))
-    path = np.array(cells, dtype=np.int64)
+    L = router.shape[0]
+    path = _walk(rng, router.shape, 40, 0.3)
     checked = 0
     for layer in range(L):
         on = np.flatnonzero(path[:, 0] == layer)
