@@ -82,22 +82,24 @@ def _try(router: "Router", i: int, rip: tuple[int, ...], rank: dict[int, int]) -
     """Rip up net i and `rip`, route i, then `rip` in routing order; keep it (True) when
     every one of them routed and their problems add up to fewer, else put everything back
     exactly (False). Stops at the first net that fails."""
-    nets = [i, *rip]
-    before = sum(router.results[j].problems for j in nets)
-    saved = snapshot(router, nets)
-    for j in nets:
-        router._uncommit(j)
-    ok = True
-    for j in [i, *sorted(rip, key=rank.__getitem__)]:
-        if router.route_net(j).status != "routed":
-            ok = False
-            break
-    if ok and sum(router.results[j].problems for j in nets) < before:
-        for j in nets:  # what rip-up counted of them stays theirs
-            router.results[j].ripped = saved[j][1].ripped
-        return True
-    restore(router, saved, rank)
-    return False
+    with router.components.trial() as labels:
+        nets = [i, *rip]
+        before = sum(router.results[j].problems for j in nets)
+        saved = snapshot(router, nets)
+        for j in nets:
+            router._uncommit(j)
+        ok = True
+        for j in [i, *sorted(rip, key=rank.__getitem__)]:
+            if router.route_net(j).status != "routed":
+                ok = False
+                break
+        if ok and sum(router.results[j].problems for j in nets) < before:
+            for j in nets:  # what rip-up counted of them stays theirs
+                router.results[j].ripped = saved[j][1].ripped
+            return True
+        restore(router, saved, rank)
+        labels.undo()
+        return False
 
 
 def _recount(router: "Router") -> int:

@@ -206,16 +206,18 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
             yield tuple(cross[0]), cross[1]
     for j in nearest_first(router, f, could_free(router, f, hit)) if len(hit) > 1 else ():
         paths = router.paths[j]
-        router._uncommit(j)
-        router._release(f, True)
-        try:
-            with limits(router, check_cap, router.max_windows):
-                way, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
-        finally:
-            router._release(f, False)
-        router.diagnose_expanded += expanded
-        router._commit(paths)
-        router._register(j, paths)
+        with router.components.trial() as labels:
+            router._uncommit(j)
+            router._release(f, True)
+            try:
+                with limits(router, check_cap, router.max_windows):
+                    way, expanded, reason = router._grow_tree(router.design.nets[f], router.sites[f])
+            finally:
+                router._release(f, False)
+            router.diagnose_expanded += expanded
+            router._commit(paths)
+            router._register(j, paths)
+            labels.undo()
         if reason is None:
             yield (j,), way
     yield tuple(hit), router.ghost_paths[f][0]
@@ -308,6 +310,12 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
     With `way` (a route of f that ripping `rip` clears), when that fails because a net
     of `rip` finds no way back (f took it), once more the other way round: `rip` rerouted
     while `way` holds f's place, then f routed."""
+    with router.components.trial() as labels:
+        return _attempt(router, f, rip, rank, early, way, labels)
+
+
+def _attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool,
+             way: list[np.ndarray] | None, labels) -> bool:
     saved = snapshot(router, [f] + rip)
     for j in rip:
         router._uncommit(j)
@@ -321,6 +329,7 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
     again = way is not None and router.paths[f] is not None and \
         (router.work_left is None or router.work_left > 1)
     restore(router, saved, rank)
+    labels.undo()
     if not again:
         return False
     for j in rip:
@@ -334,6 +343,7 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
     if all(router.paths[j] is not None for j in rip) and router.route_net(f).status == "routed":
         return True
     restore(router, saved, rank)
+    labels.undo()
     return False
 
 

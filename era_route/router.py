@@ -58,6 +58,7 @@ from . import ripup as ripup_mod
 from .result import NetResult, RepairSummary, RipupSummary, RoutingResult
 from .viashape import reshape_vias
 from .wires import fill_geometry
+from .components import Components
 from .resources import check_grid_size
 from .search import ALGORITHMS, MoveCosts, Path, Searcher, warmup
 
@@ -425,6 +426,10 @@ class Router:
         # (`diagnose.crossing_blockers`: routed wires made crossable at a price)
         self.penalty: np.ndarray | None = None
         self.total_expanded = 0  # nodes expanded by every route of every net
+        # the net whose own pins `_release` has released on the grid with wires (None: none,
+        # or a grid without wires): the free-space labels then hold for its searches
+        self._released: int | None = None
+        self.components = Components(self)
         free = [self._free_around(i) for i in range(n)] if order == "constrained" else None
         self.order_idx = net_order(design, order, seed=seed, free=free)
         self.timings["rasterise"] = time.perf_counter() - t0
@@ -536,6 +541,7 @@ class Router:
         """Unblock (on=True) or re-block what only net i's own pins block, on a grid whose
         state without pins is `hard` (default: hard_*; base_* for the wire-free routes)."""
         srch = self.searcher
+        self._released = i if on and hard is None else None
         hard_blocked, hard_forb = (self.hard_blocked, self.hard_forb) if hard is None else hard
         nodes = self._halo_nodes[i]
         mine = nodes[self._owner.reshape(-1)[nodes] == i + 1]
@@ -659,6 +665,7 @@ class Router:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
             self.searcher.forbidden[w] = self.hard_forb[w] | self._pin_forb[w]
+        self.components.freed(boxes)
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:
@@ -943,7 +950,26 @@ class Router:
         not found in it, and at last on the whole grid. A window is fenced by blocking the
         ring of nodes just outside it (restored after), so the search inside costs work
         proportional to the window, not to the grid. When the first window fails, a goal
-        that is walled in is recognised at the cost of its pocket (`_walled_in`)."""
+        that the free-space labels put apart from the tree (`era_route.components`) has no
+        way, at no search cost, and one that is walled in is recognised at the cost of its
+        pocket (`_from_goal`). What searches that prove there is no way expand pays for the
+        labels."""
+        path, expanded = self._seek(searcher, tree, goal)
+        if path.status == "unreachable" and self._labelled(searcher):  # what labels would have saved
+            self.components.failed(expanded)
+        return path, expanded
+
+    def _labelled(self, searcher: Searcher) -> bool:
+        """Whether the search is on the grid the free-space labels describe: the router's,
+        with wires, the routing net's own pins released."""
+        return self._released is not None and searcher is self.searcher and self.penalty is None
+
+    def _apart(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the free-space labels prove that no search of the net being routed
+        joins the tree to the goal."""
+        return self._labelled(searcher) and self.components.apart(self._released, tree, goal)
+
+    def _seek(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray):
         L, R, C = self.shape
         expanded = 0
         if self._corridor and searcher is self.searcher:  # the net's global-route corridor first
@@ -961,6 +987,7 @@ class Router:
             span = int((hi - lo).max())
             reachable = False  # a search from the goal has met the tree
             whole = False  # a window reached the whole grid
+            searched = False  # a window was searched
             for w, (least, times) in enumerate(WINDOW_MARGINS[:self.max_windows]):
                 m = max(least, int(math.ceil(times * span)))
                 r0, c0 = (int(v) for v in np.maximum(lo - m, 0))
@@ -973,12 +1000,15 @@ class Router:
                     # exhausted without reaching the window's edge: the tree is walled in
                     shut = path.status == "unreachable" and not searcher.discovered(fence.border()).any()
                 expanded += path.expanded
+                searched = True
                 if path.found:
                     self.window_searches[w] += 1
                     return path, expanded
                 if shut:
                     self.walled_in += 1
                     return path, expanded
+                if w == 0 and self._apart(searcher, tree, goal):
+                    return dataclasses.replace(path, status="unreachable"), expanded
                 if self.work_left is not None and self.work_left <= 1:
                     return path, expanded  # rip-up's work limit: no wider search
                 if not reachable:  # the goal may be walled in: then nothing wider can help
@@ -989,6 +1019,8 @@ class Router:
                     reachable = back.found
             if self.max_windows is not None and not whole:
                 return path, expanded
+            if not searched and self._apart(searcher, tree, goal):  # the first window is the grid
+                return self._none("unreachable"), expanded
             if not reachable and expanded:  # before the whole grid: the goal's side, up to half of it
                 back = self._from_goal(searcher, tree, goal, L * R * C // 2, self.cleanup)
                 expanded += back.expanded
@@ -1008,9 +1040,7 @@ class Router:
         left = self.work_left
         if left is not None:
             if left <= 1:  # used up: no query (a kernel cap of 0 would mean no limit)
-                weighted = self.costs is not None or self.penalty is not None
-                return Path(False, np.empty((0, 3), dtype=np.int64), 0.0, 0, 0.0, 0,
-                            "weighted" if weighted else self.algorithm, "limit")
+                return self._none("limit")
             cap = left - 1 if cap == 0 else min(cap, left - 1)  # the kernel stops after cap + 1
         if self.costs is not None or self.penalty is not None:
             path = searcher.find(start, goal, algorithm="weighted", max_expansions=cap, costs=self.costs,
@@ -1021,6 +1051,12 @@ class Router:
         if left is not None:
             self.work_left = left - path.expanded
         return path
+
+    def _none(self, status: str) -> Path:
+        """The result of a query not made: no path, nothing expanded, `status`."""
+        weighted = self.costs is not None or self.penalty is not None
+        return Path(False, np.empty((0, 3), dtype=np.int64), 0.0, 0, 0.0, 0,
+                    "weighted" if weighted else self.algorithm, status)
 
     def _from_goal(self, searcher: Searcher, tree: np.ndarray, goal: np.ndarray, cap: int, cleanup: bool):
         """A search from the goal to the tree's node nearest to it, of at most `cap`
