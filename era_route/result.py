@@ -137,6 +137,8 @@ class RoutingResult:
     # the route phase's parts (s): "first pass", "rip-up", "repair", "diagnosis" (the
     # final reasons of the nets still failing); wall-clock, like `timings`
     route_phases: dict[str, float] = field(default_factory=dict)
+    # (connections the free-space labels proved to have no way, labellings made: era_route.components)
+    proved_apart: tuple[int, int] = (0, 0)
 
     @property
     def failed(self) -> list[NetResult]:

@@ -1215,4 +1215,5 @@ def route(design: Design, *, algorithm: str = "era", order: str = "hpwl", corner
                          seed=(0 if seed is None else int(seed)) if order == "random" else None,
                          cleanup=router.cleanup, ripup=stats, repair=repaired, guides=written_guides,
                          corridor_searches=tuple(router.corridor_searches) if guides is not None else None,
-                         first_pass_expanded=first_pass, route_phases=phases)
+                         first_pass_expanded=first_pass, route_phases=phases,
+                         proved_apart=(router.components.proved, router.components.labellings))

@@ -255,3 +255,13 @@ def test_a_trial_put_back_puts_the_labels_back(monkeypatch):
             assert res.expanded == 0
         else:  # joined across the gap while a was out, they no longer prove it
             assert res.expanded > 0
+
+
+def test_the_report_says_what_the_labels_proved():
+    from era_route.outputs import report_dict
+
+    result = er.route(_gap_design(), ripup=False)
+    got = report_dict(result)["expansions"]["proved_apart"]
+    assert got == {"connections": 1, "labellings": 1}  # as the router's own run above
+    assert report_dict(er.route(_gap_design(n_long=0)))["expansions"]["proved_apart"] == \
+        {"connections": 0, "labellings": 0}

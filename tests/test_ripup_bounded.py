@@ -190,7 +190,8 @@ def test_report_says_where_the_work_went():
     result = er.route(design)
     rep = report_dict(result)
     exp = rep["expansions"]
-    assert list(exp) == ["first_pass", "ripup"]
+    assert list(exp) == ["first_pass", "ripup", "proved_apart"]
+    assert exp.pop("proved_apart") == {"connections": result.proved_apart[0], "labellings": result.proved_apart[1]}
     first = er.route(design, ripup=False)
     # the first pass's distribution is that of the first run's nets, whatever rip-up rerouted
     assert exp["first_pass"] == reference_distribution({n.name: n.expanded for n in first.nets})

@@ -156,6 +156,7 @@ def report_dict(result: RoutingResult, timings: bool = False) -> dict[str, Any]:
         "first_pass": distribution({n.name: e for n, e in zip(result.nets, first)}),
         "ripup": {**distribution(rip.work_by_net), "capped": rip.capped,
                   "by_net": dict(sorted(rip.work_by_net.items()))},
+        "proved_apart": {"connections": result.proved_apart[0], "labellings": result.proved_apart[1]},
     }
     if result.corridor_searches is not None:  # routed with guides
         out["guides"] = {"from": "global route" if result.guides is not None else "file",
