@@ -56,10 +56,20 @@ class Components:
         """A search expanded this many nodes to find that its connection has no way."""
         self.failed_work += int(expanded)
 
-    def freed(self, boxes: list[tuple[int, int, int, int]]) -> None:
-        """Rows [r0, r1) x cols [c0, c1) (every layer) of each box hold the grid after a
-        net's wires were taken out there: join the labels across them."""
+    def before(self, boxes: list[tuple[int, int, int, int]]) -> list | None:
+        """The grid (hard blocked, forbidden) in these boxes (rows [r0, r1) x cols [c0, c1),
+        every layer) before a net's wires are taken out there, for `freed`; None when there
+        are no labels to keep."""
         if self.labels is None:
+            return None
+        rt = self.router
+        return [(rt.hard_blocked[:, r0:r1, c0:c1].copy(), rt.hard_forb[:, r0:r1, c0:c1].copy())
+                for r0, r1, c0, c1 in boxes]
+
+    def freed(self, boxes: list[tuple[int, int, int, int]], was: list | None) -> None:
+        """The boxes hold the grid after a net's wires were taken out there (`was`: as
+        `before` gave them): join the labels across what changed."""
+        if self.labels is None or was is None:
             return
         rt = self.router
         L = rt.shape[0]
@@ -68,11 +78,11 @@ class Components:
             grown = np.arange(max(need, 2 * len(self.alias)), dtype=np.int32)
             grown[:len(self.alias)] = self.alias
             self.alias = grown
-        for r0, r1, c0, c1 in boxes:
+        for (r0, r1, c0, c1), (hard_was, forb_was) in zip(boxes, was):
             if self._depth:
                 self._log.append((r0, r1, c0, c1, self.labels[:, r0:r1, c0:c1].copy()))
             self.count = merge_box(self.labels, self.alias, self.count, rt.hard_blocked, rt._owner, rt.hard_forb,
-                                   rt.corner_cutting, r0, r1, c0, c1)
+                                   rt.corner_cutting, r0, r1, c0, c1, hard_was, forb_was)
 
     @contextmanager
     def trial(self) -> Iterator["_Mark"]:

@@ -230,31 +230,52 @@ def label_free(hard: np.ndarray, owner: np.ndarray, forb: np.ndarray, corner_cut
 
 
 @njit(**NUMBA_OPTS)
+def _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c, k) -> None:
+    """Join the label sets of node (lay, r, c) and its neighbour by move k where that step
+    joins two nodes free for every net (`label_free`'s rule)."""
+    ok, nl, nr, nc = _near(L, R, C, lay, r, c, k)
+    if ok and not hard[lay, r, c] and owner[lay, r, c] == 0 and not hard[nl, nr, nc] and \
+            owner[nl, nr, nc] == 0 and _step_ok(hard, owner, forb, corner_cutting, lay, r, c, k, nl, nr, nc):
+        _union(alias, labels[lay, r, c], labels[nl, nr, nc])
+
+
+@njit(**NUMBA_OPTS)
 def merge_box(labels: np.ndarray, alias: np.ndarray, count: int, hard: np.ndarray, owner: np.ndarray,
-              forb: np.ndarray, corner_cutting: bool, r0: int, r1: int, c0: int, c1: int) -> int:
+              forb: np.ndarray, corner_cutting: bool, r0: int, r1: int, c0: int, c1: int,
+              hard_was: np.ndarray, forb_was: np.ndarray) -> int:
     """After nodes of rows [r0, r1) x cols [c0, c1) (every layer) were freed or moves
-    there allowed, keep `labels` true: a free node there without a label takes a new one
-    (count + 1, ...), and the labels of every two free nodes a step joins, one of them in
-    the box, become one set of `alias` (a union-find over the labels, with room for the
-    new ones). Returns the new count. Work proportional to the box."""
+    there allowed (`hard_was` / `forb_was`: the box as it was), keep `labels` true: a node
+    that changed and is free for every net takes a new label if it has none (count + 1,
+    ...), and `alias` (a union-find over the labels, with room for the new ones) joins the
+    sets of every step that may now join two free nodes: the steps of each changed node,
+    and, where a node was freed, the diagonals that pass it. Returns the new count. Work
+    proportional to the box."""
     L, R, C = hard.shape
     for lay in range(L):
         for r in range(r0, r1):
             for c in range(c0, c1):
-                if labels[lay, r, c] == 0 and not hard[lay, r, c] and owner[lay, r, c] == 0:
+                freed = hard_was[lay, r - r0, c - c0] and not hard[lay, r, c]
+                if not freed and forb_was[lay, r - r0, c - c0] == forb[lay, r, c]:
+                    continue
+                if not hard[lay, r, c] and owner[lay, r, c] == 0 and labels[lay, r, c] == 0:
                     count += 1
                     labels[lay, r, c] = count
                     alias[count] = count
     for lay in range(L):
         for r in range(r0, r1):
             for c in range(c0, c1):
-                if hard[lay, r, c] or owner[lay, r, c] != 0:
+                freed = hard_was[lay, r - r0, c - c0] and not hard[lay, r, c]
+                if not freed and forb_was[lay, r - r0, c - c0] == forb[lay, r, c]:
                     continue
                 for k in range(10):
-                    ok, nl, nr, nc = _near(L, R, C, lay, r, c, k)
-                    if ok and not hard[nl, nr, nc] and owner[nl, nr, nc] == 0 and \
-                            _step_ok(hard, owner, forb, corner_cutting, lay, r, c, k, nl, nr, nc):
-                        _union(alias, labels[lay, r, c], labels[nl, nr, nc])
+                    _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c, k)
+                if freed and not corner_cutting:  # the diagonals between its orthogonal neighbours
+                    if c > 0:
+                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 7)
+                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 1)
+                    if c < C - 1:
+                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 5)
+                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 3)
     return count
 
 
@@ -329,5 +350,6 @@ def warmup() -> None:
         owner = np.zeros(free.shape, dtype=own_t)
         labels, count = label_free(~free, owner, forb, False)
         alias = np.arange(count + 1 + free.size, dtype=np.int32)
-        merge_box(labels, alias, count, ~free, owner, forb, False, 0, 2, 0, 2)
+        merge_box(labels, alias, count, ~free, owner, forb, False, 0, 2, 0, 2,
+                  np.ones((2, 2, 2), dtype=np.bool_), forb[:, :2, :2].copy())
     joined(labels, alias, np.array([4], dtype=np.int64), np.array([13], dtype=np.int64), 0)

@@ -651,6 +651,7 @@ class Router:
                 boxes[-1] = (tr * F, boxes[-1][1], boxes[-1][2], min(tc * F + F, C))
             else:
                 boxes.append((tr * F, min(tr * F + F, R), tc * F, min(tc * F + F, C)))
+        was = self.components.before(boxes)
         for r0, r1, c0, c1 in boxes:
             self.hard_blocked[:, r0:r1, c0:c1] = self.base_blocked[:, r0:r1, c0:c1]
             self.hard_forb[:, r0:r1, c0:c1] = self.base_forb[:, r0:r1, c0:c1]
@@ -665,7 +666,7 @@ class Router:
             w = (slice(None), slice(r0, r1), slice(c0, c1))
             self.searcher.blocked[w] = self.hard_blocked[w] | (self._owner[w] != 0)
             self.searcher.forbidden[w] = self.hard_forb[w] | self._pin_forb[w]
-        self.components.freed(boxes)
+        self.components.freed(boxes, was)
 
     # routing -----------------------------------------------------------------------------
     def route_net(self, i: int) -> NetResult:

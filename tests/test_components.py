@@ -112,10 +112,11 @@ def test_a_freed_box_joins_the_labels_as_the_components(seed):
     r0, c0 = int(rng.integers(0, R)), int(rng.integers(0, C))
     r1, c1 = int(rng.integers(r0 + 1, R + 1)), int(rng.integers(c0 + 1, C + 1))
     box = (slice(None), slice(r0, r1), slice(c0, c1))
+    was = hard[box].copy(), fb[box].copy()
     hard[box] &= rng.random(hard[box].shape) < 0.3  # nodes freed, moves allowed, in the box only
     fb[box] &= rng.integers(0, 1 << 10, size=fb[box].shape).astype(np.uint16)
     alias = np.arange(count + 1 + hard.size, dtype=np.int32)
-    count = merge_box(labels, alias, count, hard, owner, fb, cc, r0, r1, c0, c1)
+    count = merge_box(labels, alias, count, hard, owner, fb, cc, r0, r1, c0, c1, *was)
     assert ((labels > 0) >= (~hard & (owner == 0))).all()
     assert same_partition(labels, alias, flood_components(hard, owner, fb, cc))
 
@@ -158,9 +159,10 @@ def test_joined_is_its_graph_and_never_below_the_search(seed):
     alias = np.arange(count + 1 + hard.size, dtype=np.int32)
     if seed % 2:  # labels joined after a freed box, as the router keeps them
         box = (slice(None), slice(0, hard.shape[1] // 2 + 1), slice(None))
+        was = hard[box].copy(), fb[box].copy()
         hard[box] &= rng.random(hard[box].shape) < 0.5
         blocked = hard | ((owner != 0) & (owner != own_id))
-        count = merge_box(labels, alias, count, hard, owner, fb, cc, 0, hard.shape[1] // 2 + 1, 0, hard.shape[2])
+        count = merge_box(labels, alias, count, hard, owner, fb, cc, 0, hard.shape[1] // 2 + 1, 0, hard.shape[2], *was)
     mine = np.sort(np.flatnonzero(~hard & (owner == own_id))).astype(np.int64)
     flat = np.array([np.ravel_multi_index(s, hard.shape) for s in starts], dtype=np.int64)
     got = joined(labels, alias, mine, flat, int(np.ravel_multi_index(goal, hard.shape)))
@@ -226,7 +228,7 @@ def test_a_wire_taken_out_joins_the_labels(monkeypatch):
     monkeypatch.setattr(components, "LABEL_WORK", 0.0)
     router = _route_all(d)
     monkeypatch.setattr(components, "LABEL_WORK", float("inf"))
-    monkeypatch.setattr(components.Components, "freed", lambda self, boxes: None)
+    monkeypatch.setattr(components.Components, "freed", lambda self, boxes, was: None)
     router._uncommit(a)
     assert router.route_net(b).status == "failed" and router.components.proved == 2
 
@@ -265,3 +267,35 @@ def test_the_report_says_what_the_labels_proved():
     assert got == {"connections": 1, "labellings": 1}  # as the router's own run above
     assert report_dict(er.route(_gap_design(n_long=0)))["expansions"]["proved_apart"] == \
         {"connections": 0, "labellings": 0}
+
+
+def test_a_freed_corner_joins_the_diagonal_past_it():
+    """p and q are diagonal neighbours, walled in; the two corners their diagonal passes
+    are freed (each in a box of its own) with every move from them and towards them
+    forbidden, so only the diagonal p-q, which their being free now allows (no corner
+    cutting), joins p and q."""
+    hard = np.ones((1, 4, 4), dtype=bool)
+    p, q, x = (0, 2, 1), (0, 1, 2), (0, 2, 2)  # q = p + (-1, +1): the diagonal passes x and (1, 1)
+    hard[p] = hard[q] = False
+    owner = np.zeros(hard.shape, dtype=np.int16)
+    fb = np.zeros(hard.shape, dtype=np.uint16)
+    labels, count = label_free(hard, owner, fb, False)
+    assert labels[p] != labels[q]
+    box = (slice(None), slice(2, 3), slice(2, 3))
+    was = hard[box].copy(), fb[box].copy()
+    hard[x] = False
+    fb[x] = (1 << 10) - 1  # x's moves forbidden ...
+    fb[p] |= 1 << 0  # ... and from p and q towards x, so x joins neither
+    fb[q] |= 1 << 2
+    hard[0, 1, 1] = False  # the diagonal's other corner free too (it was blocked before)
+    fb[0, 1, 1] = (1 << 10) - 1
+    fb[p] |= 1 << 6
+    fb[q] |= 1 << 4
+    was2 = hard[0:1, 1:2, 1:2].copy(), np.zeros((1, 1, 1), dtype=np.uint16)
+    was2[0][...] = True
+    alias = np.arange(count + 10, dtype=np.int32)
+    count = merge_box(labels, alias, count, hard, owner, fb, False, 2, 3, 2, 3, *was)
+    count = merge_box(labels, alias, count, hard, owner, fb, False, 1, 2, 1, 2, *was2)
+    comp = flood_components(hard, owner, fb, False)
+    assert comp[p] == comp[q]  # the plain flood joins them by the diagonal ...
+    assert same_partition(labels, alias, comp)  # ... and so do the labels
