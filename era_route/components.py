@@ -15,9 +15,9 @@ more.
 
 Labelling costs a pass over the grid, so it is done once the searches that proved a
 connection has no way (`unreachable`: what labels made then would have saved; not those
-stopped by a work limit) have expanded LABEL_WORK times the grid's nodes since the last
-labels (or since the start): at most about what they cost, and never on a design whose
-connections are all found. As wires are routed and taken out the labels grow weaker
+stopped by a work limit, nor those of rip-up's limited trials) have expanded LABEL_WORK
+times the grid's nodes since the last labels (or since the start): at most about what
+they cost, and never on a design whose searches all find their way. As wires are routed and taken out the labels grow weaker
 (sets only ever join), and the failures they no longer catch pay for new ones, made
 outside trials only.
 """
@@ -120,7 +120,7 @@ class Components:
 
 
 class _Mark:
-    """The labels as at the start of a `Components.trial`."""
+    """The labels as at the start of a `Components.trial`; `undo()` puts them back."""
 
     def __init__(self, comp: Components) -> None:
         self.comp = comp
@@ -131,9 +131,8 @@ class _Mark:
 
     def undo(self) -> None:
         comp = self.comp
-        if comp.labels is not self.labels or comp.labels is None:
-            # labelled afresh since (or not labelled then): the new labels, kept true by
-            # `freed` since, hold for the grid as it is back
+        assert comp.labels is self.labels  # no labels are made inside a trial (`apart`)
+        if comp.labels is None:
             return
         for r0, r1, c0, c1, before in reversed(comp._log[self.at:]):
             comp.labels[:, r0:r1, c0:c1] = before

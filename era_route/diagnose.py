@@ -37,7 +37,9 @@ def _without_wires(router: "Router", box: tuple[int, int, int, int] | None = Non
     `Router._release`); after, the grid with wires again. Work proportional to the box,
     each way."""
     srch = router.searcher
-    router._released = None  # the free-space labels do not hold here (`Router._apart`)
+    # the free-space labels do not hold here (`Router._apart`); not set back after: a later
+    # `_release` sets it, and until then the labels are only not used
+    router._released = None
     r0, r1, c0, c1 = (0, router.shape[1], 0, router.shape[2]) if box is None else box
     w = (slice(None), slice(r0, r1), slice(c0, c1))
     pins = router._owner[w] != 0

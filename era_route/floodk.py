@@ -132,7 +132,7 @@ def _union(parent: np.ndarray, a: int, b: int) -> None:
 
 
 @njit(**NUMBA_OPTS)
-def _step_ok(hard, owner, forb, corner_cutting, lay, r, c, k, nl, nr, nc) -> bool:
+def _step_ok(hard, forb, corner_cutting, lay, r, c, k, nl, nr, nc) -> bool:
     """Whether the step by move k from node (lay, r, c) to (nl, nr, nc), both free for
     every net, joins them (`label_free`)."""
     back = (k + 4) % 8 if k < 8 else 17 - k  # the opposite move
@@ -235,7 +235,7 @@ def _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r
     joins two nodes free for every net (`label_free`'s rule)."""
     ok, nl, nr, nc = _near(L, R, C, lay, r, c, k)
     if ok and not hard[lay, r, c] and owner[lay, r, c] == 0 and not hard[nl, nr, nc] and \
-            owner[nl, nr, nc] == 0 and _step_ok(hard, owner, forb, corner_cutting, lay, r, c, k, nl, nr, nc):
+            owner[nl, nr, nc] == 0 and _step_ok(hard, forb, corner_cutting, lay, r, c, k, nl, nr, nc):
         _union(alias, labels[lay, r, c], labels[nl, nr, nc])
 
 

@@ -82,7 +82,7 @@ def _try(router: "Router", i: int, rip: tuple[int, ...], rank: dict[int, int]) -
     """Rip up net i and `rip`, route i, then `rip` in routing order; keep it (True) when
     every one of them routed and their problems add up to fewer, else put everything back
     exactly (False). Stops at the first net that fails."""
-    with router.components.trial() as labels:
+    with router.components.trial() as mark:
         nets = [i, *rip]
         before = sum(router.results[j].problems for j in nets)
         saved = snapshot(router, nets)
@@ -98,7 +98,7 @@ def _try(router: "Router", i: int, rip: tuple[int, ...], rank: dict[int, int]) -
                 router.results[j].ripped = saved[j][1].ripped
             return True
         restore(router, saved, rank)
-        labels.undo()
+        mark.undo()
         return False
 
 

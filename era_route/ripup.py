@@ -16,6 +16,7 @@ from .floodk import pocket
 from .result import RipupSummary
 
 if TYPE_CHECKING:
+    from .components import _Mark
     from .router import Router
 
 RIPUP_FLOOR = 1000  # nodes: the least work a net counts for (in the budget too, router.py)
@@ -206,7 +207,7 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
             yield tuple(cross[0]), cross[1]
     for j in nearest_first(router, f, could_free(router, f, hit)) if len(hit) > 1 else ():
         paths = router.paths[j]
-        with router.components.trial() as labels:
+        with router.components.trial() as mark:
             router._uncommit(j)
             router._release(f, True)
             try:
@@ -217,7 +218,7 @@ def rip_sets(router: "Router", f: int, hit: list[int], check_cap: int | None = N
             router.diagnose_expanded += expanded
             router._commit(paths)
             router._register(j, paths)
-            labels.undo()
+            mark.undo()
         if reason is None:
             yield (j,), way
     yield tuple(hit), router.ghost_paths[f][0]
@@ -310,12 +311,12 @@ def attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], earl
     With `way` (a route of f that ripping `rip` clears), when that fails because a net
     of `rip` finds no way back (f took it), once more the other way round: `rip` rerouted
     while `way` holds f's place, then f routed."""
-    with router.components.trial() as labels:
-        return _attempt(router, f, rip, rank, early, way, labels)
+    with router.components.trial() as mark:
+        return _attempt(router, f, rip, rank, early, way, mark)
 
 
 def _attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], early: bool,
-             way: list[np.ndarray] | None, labels) -> bool:
+             way: list[np.ndarray] | None, mark: "_Mark") -> bool:
     saved = snapshot(router, [f] + rip)
     for j in rip:
         router._uncommit(j)
@@ -329,7 +330,7 @@ def _attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], ear
     again = way is not None and router.paths[f] is not None and \
         (router.work_left is None or router.work_left > 1)
     restore(router, saved, rank)
-    labels.undo()
+    mark.undo()
     if not again:
         return False
     for j in rip:
@@ -343,7 +344,7 @@ def _attempt(router: "Router", f: int, rip: list[int], rank: dict[int, int], ear
     if all(router.paths[j] is not None for j in rip) and router.route_net(f).status == "routed":
         return True
     restore(router, saved, rank)
-    labels.undo()
+    mark.undo()
     return False
 
 

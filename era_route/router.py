@@ -344,6 +344,9 @@ class Router:
         self.corridors: list[list] | None = None  # per net, its corridor's node boxes (global route)
         self._corridor: list | None = None  # the routing net's, while it routes
         self.corridor_searches = [0, 0]  # connections found in their corridor, and not
+        # the net whose own pins `_release` has released on the grid with wires (None: none,
+        # or a grid without wires): the free-space labels then hold for its searches
+        self._released: int | None = None
         self.timings: dict[str, float] = {}
 
         t0 = time.perf_counter()
@@ -426,9 +429,6 @@ class Router:
         # (`diagnose.crossing_blockers`: routed wires made crossable at a price)
         self.penalty: np.ndarray | None = None
         self.total_expanded = 0  # nodes expanded by every route of every net
-        # the net whose own pins `_release` has released on the grid with wires (None: none,
-        # or a grid without wires): the free-space labels then hold for its searches
-        self._released: int | None = None
         self.components = Components(self)
         free = [self._free_around(i) for i in range(n)] if order == "constrained" else None
         self.order_idx = net_order(design, order, seed=seed, free=free)
@@ -541,6 +541,8 @@ class Router:
         """Unblock (on=True) or re-block what only net i's own pins block, on a grid whose
         state without pins is `hard` (default: hard_*; base_* for the wire-free routes)."""
         srch = self.searcher
+        # one net's pins at a time: the free-space labels know of one net's own nodes
+        assert not on or self._released in (None, i), "two nets' pins released at once"
         self._released = i if on and hard is None else None
         hard_blocked, hard_forb = (self.hard_blocked, self.hard_forb) if hard is None else hard
         nodes = self._halo_nodes[i]
@@ -955,8 +957,12 @@ class Router:
         way, at no search cost, and one that is walled in is recognised at the cost of its
         pocket (`_from_goal`). What searches that prove there is no way expand pays for the
         labels."""
+        proved = self.components.proved
         path, expanded = self._seek(searcher, tree, goal)
-        if path.status == "unreachable" and self._labelled(searcher):  # what labels would have saved
+        # what labels made now would have saved: a search free of rip-up's limits that proved
+        # there is no way (not one the labels proved, nor one cut short)
+        if path.status == "unreachable" and self.components.proved == proved and self.work_left is None \
+                and self.max_windows is None and self._labelled(searcher):
             self.components.failed(expanded)
         return path, expanded
 

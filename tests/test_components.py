@@ -269,33 +269,33 @@ def test_the_report_says_what_the_labels_proved():
         {"connections": 0, "labellings": 0}
 
 
-def test_a_freed_corner_joins_the_diagonal_past_it():
-    """p and q are diagonal neighbours, walled in; the two corners their diagonal passes
-    are freed (each in a box of its own) with every move from them and towards them
-    forbidden, so only the diagonal p-q, which their being free now allows (no corner
-    cutting), joins p and q."""
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_a_freed_corner_joins_the_diagonal_past_it(side):
+    """p and q are diagonal neighbours, walled in. Of the two corners their diagonal passes,
+    one is free from the start and the other, x, is freed later, and neither has a move to or
+    from p or q: so only the diagonal p-q, which x's being free now allows (no corner
+    cutting), joins them. x has p on its left (move 7, p to q) or on its right (move 5)."""
     hard = np.ones((1, 4, 4), dtype=bool)
-    p, q, x = (0, 2, 1), (0, 1, 2), (0, 2, 2)  # q = p + (-1, +1): the diagonal passes x and (1, 1)
-    hard[p] = hard[q] = False
-    owner = np.zeros(hard.shape, dtype=np.int16)
     fb = np.zeros(hard.shape, dtype=np.uint16)
+    everything = (1 << 10) - 1
+    if side == "left":  # p = x's west, q = x's north
+        p, q, x, other = (0, 2, 1), (0, 1, 2), (0, 2, 2), (0, 1, 1)
+        fb[p] |= 1 << 0 | 1 << 6  # towards x and the other corner
+        fb[q] |= 1 << 2 | 1 << 4
+    else:  # p = x's east, q = x's north
+        p, q, x, other = (0, 2, 2), (0, 1, 1), (0, 2, 1), (0, 1, 2)
+        fb[p] |= 1 << 4 | 1 << 6
+        fb[q] |= 1 << 2 | 1 << 0
+    hard[p] = hard[q] = hard[other] = False
+    fb[other] = everything
+    owner = np.zeros(hard.shape, dtype=np.int16)
     labels, count = label_free(hard, owner, fb, False)
     assert labels[p] != labels[q]
-    box = (slice(None), slice(2, 3), slice(2, 3))
-    was = hard[box].copy(), fb[box].copy()
-    hard[x] = False
-    fb[x] = (1 << 10) - 1  # x's moves forbidden ...
-    fb[p] |= 1 << 0  # ... and from p and q towards x, so x joins neither
-    fb[q] |= 1 << 2
-    hard[0, 1, 1] = False  # the diagonal's other corner free too (it was blocked before)
-    fb[0, 1, 1] = (1 << 10) - 1
-    fb[p] |= 1 << 6
-    fb[q] |= 1 << 4
-    was2 = hard[0:1, 1:2, 1:2].copy(), np.zeros((1, 1, 1), dtype=np.uint16)
-    was2[0][...] = True
+    r, c = x[1], x[2]
+    was = hard[:, r:r + 1, c:c + 1].copy(), fb[:, r:r + 1, c:c + 1].copy()
+    hard[x], fb[x] = False, everything  # only x changes, inside its box
     alias = np.arange(count + 10, dtype=np.int32)
-    count = merge_box(labels, alias, count, hard, owner, fb, False, 2, 3, 2, 3, *was)
-    count = merge_box(labels, alias, count, hard, owner, fb, False, 1, 2, 1, 2, *was2)
+    merge_box(labels, alias, count, hard, owner, fb, False, r, r + 1, c, c + 1, *was)
     comp = flood_components(hard, owner, fb, False)
     assert comp[p] == comp[q]  # the plain flood joins them by the diagonal ...
     assert same_partition(labels, alias, comp)  # ... and so do the labels
