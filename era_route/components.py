@@ -8,18 +8,18 @@ nodes the grid joins, so they stay sound (only weaker). Taking a net's wires out
 (`Router._uncommit`) frees nodes and moves in the boxes it resets: `freed` joins the labels
 there (`floodk.merge_box`, sets of labels in a union-find), in work proportional to the
 boxes; a trial that puts the grid back exactly as it was (rip-up's attempts, `trial`)
-puts the labels back too, so that failed trials do not weaken them. A search of net i may use, besides the labelled nodes, its own pin reservations;
-`floodk.joined` joins the label sets through those. Everything else a search adds (a
-window's fence, a corridor, forbidden vias and nodes, pin halos, cut spacing) only blocks
-more.
+puts the labels back too, so that failed trials do not weaken them. A search of net i may
+use, besides the labelled nodes, its own pin reservations; `floodk.joined` joins the label
+sets through those. Everything else a search adds (a window's fence, a corridor,
+forbidden vias and nodes, pin halos, cut spacing) only blocks more.
 
 Labelling costs a pass over the grid, so it is done once the searches that proved a
 connection has no way (`unreachable`: what labels made then would have saved; not those
 stopped by a work limit, nor those of rip-up's limited trials) have expanded LABEL_WORK
 times the grid's nodes since the last labels (or since the start): at most about what
-they cost, and never on a design whose searches all find their way. As wires are routed and taken out the labels grow weaker
-(sets only ever join), and the failures they no longer catch pay for new ones, made
-outside trials only.
+they cost, and never on a design whose searches all find their way. As wires are routed
+and taken out the labels grow weaker (sets only ever join), and the failures they no
+longer catch pay for new ones, made outside trials only.
 """
 
 from __future__ import annotations
