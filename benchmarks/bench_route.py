@@ -504,6 +504,7 @@ def grid_scale_main(args: argparse.Namespace, argv: list[str] | None) -> int:
 CONG_SIZES = (300, 600, 1200)
 CONG_MODES = (("no rip-up", {"ripup": False}), ("rip-up, per-net limits", {}),
               ("rip-up, no per-net limits", {"ripup_net_effort": None}))
+CONG_MODE_KEYS = {"off": 0, "limits": 1, "nolimits": 2}  # --modes
 
 
 def congested_main(args: argparse.Namespace, argv: list[str] | None) -> int:
@@ -513,13 +514,14 @@ def congested_main(args: argparse.Namespace, argv: list[str] | None) -> int:
     from era_route.outputs.report import distribution
 
     sizes = tuple(int(v) for v in args.sizes.split(",")) if args.sizes else CONG_SIZES
+    modes = [CONG_MODES[CONG_MODE_KEYS[k.strip()]] for k in args.modes.split(",")]
     er.warmup()
     t_start = time.perf_counter()
     rows = []
     for n in sizes:
-        data = make_congested(n)
+        data = make_congested(n, walls=args.walls, nets=args.nets)
         design = er.load_design(data)
-        for label, opts in CONG_MODES:
+        for label, opts in modes:
             w0, c0 = time.perf_counter(), time.process_time()
             res = er.route(design, **opts)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -527,9 +529,10 @@ def congested_main(args: argparse.Namespace, argv: list[str] | None) -> int:
             first_routed = n_routed = len(res.nets) - len(res.failed)
             if rip.enabled:  # the first pass's count: the same run without rip-up (deterministic)
                 first_routed = next((r["after"] for r in rows if r["design"] == data["name"]
-                                     and r["mode"] == "no rip-up"), None)
+                                     and r["mode"] == "no rip-up"), "-")
             per = distribution(rip.work_by_net)
-            rows.append({"design": data["name"], "n": n, "nets": len(res.nets), "mode": label,
+            rows.append({"design": data["name"], "description": data["description"], "n": n,
+                         "nets": len(res.nets), "mode": label,
                          "first": first_routed, "after": n_routed, "first_work": sum(res.first_pass_expanded or []),
                          "work": rip.work, "budget": rip.budget, "attempts": rip.attempts,
                          "accepted": rip.accepted, "capped": rip.capped, "stopped": rip.stopped,
@@ -570,7 +573,10 @@ def congested_main(args: argparse.Namespace, argv: list[str] | None) -> int:
         "without rip-up; with it (defaults: at most `--ripup-effort` 10 times the first pass's nodes, each "
         "failed net's trials at most 4 times the work of the nets involved, searched in windows, never "
         "the whole grid); and with it but no per-net limits (`ripup_net_effort=None`, the behaviour before: the "
-        "budget checked only between trials, searches free to take the whole grid).",
+        "budget checked only between trials, searches free to take the whole grid)."
+        + ("" if args.walls is None and args.nets is None else
+           " Walls and nets here as `--walls` / `--nets` set them: "
+           + "; ".join(sorted({r["description"] for r in rows})) + "."),
         "",
         "Columns: `first pass routed` = routed without rip-up; `rip-up work` = nodes expanded by rip-up "
         "(diagnosis, checks, attempts; `RipupSummary.work`) against its `budget`; `capped` = failed nets whose "
@@ -592,6 +598,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--congested", action="store_true",
                     help="rip-up on the congested family, with and without per-net limits (own table)")
     ap.add_argument("--ripup-out", type=Path, default=REPO / "docs" / "bench" / "ripup_table.md")
+    ap.add_argument("--walls", type=int, default=None, help="--congested: walls per design (default: one every 75 nodes)")
+    ap.add_argument("--nets", type=int, default=None, help="--congested: nets per design (default: 150 per 300 x 300)")
+    ap.add_argument("--modes", default="off,limits,nolimits",
+                    help="--congested: comma list of off (no rip-up), limits (the default), nolimits")
     ap.add_argument("--grid-scale", action="store_true",
                     help="time per net and memory on 500/2000/4000 grids and 2000 nets on 2000x2000 (own table)")
     ap.add_argument("--no-many", action="store_true", help="--grid-scale without the 2000-net design")
