@@ -64,7 +64,6 @@ the rules checked and not checked.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple, Sequence
@@ -75,13 +74,12 @@ import klayout.db as db
 import numpy as np
 import shapely
 import shapely.affinity
-import shapely.geometry.polygon
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from .errors import CheckError
 from .model import Design
-from .tech import Tech, ViaTech, wide_part
+from .tech import Tech, ViaTech, line_end_front, line_ends, wide_part
 
 TOL = 0.001  # um: GDS database unit; spacing may be short by this much
 TOUCH = 1e-6  # um: copper closer than this touches (connects, or shorts)
@@ -996,28 +994,6 @@ def _merged_wide(items: _Items, li: int, pieces: list, pins_of: dict, core, radi
     return out
 
 
-def _line_ends(part: Polygon, max_len: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Edges (a, b) of `part`, interior on their left, shorter than `max_len` and turning
-    outward by at least `EOL_TURN` degrees at both ends."""
-    # simplify: the union of shapes whose edges should be collinear leaves steps of 1e-15 um
-    part = shapely.geometry.polygon.orient(part.simplify(1e-4), 1.0)
-    out = []
-    for ring in [part.exterior, *part.interiors]:
-        pts = np.array(ring.coords)[:-1]
-        n = len(pts)
-        if n < 3:
-            continue
-        d = np.roll(pts, -1, axis=0) - pts  # edge i: pts[i] -> pts[i+1]
-        length = np.hypot(d[:, 0], d[:, 1])
-        dprev = np.roll(d, 1, axis=0)
-        turn = np.degrees(np.arctan2(dprev[:, 0] * d[:, 1] - dprev[:, 1] * d[:, 0],
-                                     (dprev * d).sum(axis=1)))  # the turn at the start of edge i
-        for i in np.flatnonzero((length < max_len - 1e-9) & (length > 0)):
-            if turn[i] >= EOL_TURN and turn[(i + 1) % n] >= EOL_TURN:
-                out.append((tuple(pts[i]), tuple(pts[(i + 1) % n])))
-    return out
-
-
 EOL_ON_ROUTED = 1e-3  # um: a line end whose midpoint is this close to routed copper is the router's
 
 
@@ -1036,16 +1012,9 @@ def _check_eol(items: _Items, report: CheckReport, li: int, lt, pieces, idx, geo
     tree = shapely.STRtree(shapes)
     worst: dict[tuple[str, str], EndOfLine] = {}
     for ni, part, wired in pieces:
-        for a, b in _line_ends(part, rule.width):
-            ax, ay = a
-            bx, by = b
-            ln = math.hypot(bx - ax, by - ay)
-            tx, ty = (bx - ax) / ln, (by - ay) / ln
-            nx, ny = ty, -tx  # outward: the interior is on the left
-            w = rule.within
-            front = Polygon([(ax - tx * w, ay - ty * w), (bx + tx * w, by + ty * w),
-                             (bx + tx * w + nx * depth, by + ty * w + ny * depth),
-                             (ax - tx * w + nx * depth, ay - ty * w + ny * depth)])
+        for a, b in line_ends(part, rule.width, EOL_TURN):
+            (ax, ay), (bx, by) = a, b
+            front = line_end_front(a, b, rule.within, depth)
             edge = LineString([a, b])
             mine = wired and shapely.distance(Point((ax + bx) / 2, (ay + by) / 2), wired_of[ni]) <= EOL_ON_ROUTED
             for q in tree.query(front, predicate="intersects"):

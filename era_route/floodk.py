@@ -251,31 +251,33 @@ def merge_box(labels: np.ndarray, alias: np.ndarray, count: int, hard: np.ndarra
     and, where a node was freed, the diagonals that pass it. Returns the new count. Work
     proportional to the box."""
     L, R, C = hard.shape
+    changed = np.empty(L * (r1 - r0) * (c1 - c0), dtype=np.int64)  # (lay * R + r) * C + c
+    was_freed = np.empty(len(changed), dtype=np.bool_)
+    m = 0
     for lay in range(L):
         for r in range(r0, r1):
             for c in range(c0, c1):
                 freed = hard_was[lay, r - r0, c - c0] and not hard[lay, r, c]
                 if not freed and forb_was[lay, r - r0, c - c0] == forb[lay, r, c]:
                     continue
+                changed[m], was_freed[m] = (lay * R + r) * C + c, freed
+                m += 1
                 if not hard[lay, r, c] and owner[lay, r, c] == 0 and labels[lay, r, c] == 0:
                     count += 1
                     labels[lay, r, c] = count
                     alias[count] = count
-    for lay in range(L):
-        for r in range(r0, r1):
-            for c in range(c0, c1):
-                freed = hard_was[lay, r - r0, c - c0] and not hard[lay, r, c]
-                if not freed and forb_was[lay, r - r0, c - c0] == forb[lay, r, c]:
-                    continue
-                for k in range(10):
-                    _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c, k)
-                if freed and not corner_cutting:  # the diagonals between its orthogonal neighbours
-                    if c > 0:
-                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 7)
-                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 1)
-                    if c < C - 1:
-                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 5)
-                        _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 3)
+    for j in range(m):
+        lay, rc = changed[j] // (R * C), changed[j] % (R * C)
+        r, c = rc // C, rc % C
+        for k in range(10):
+            _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c, k)
+        if was_freed[j] and not corner_cutting:  # the diagonals between its orthogonal neighbours
+            if c > 0:
+                _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 7)
+                _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c - 1, 1)
+            if c < C - 1:
+                _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 5)
+                _join_step(labels, alias, hard, owner, forb, corner_cutting, L, R, C, lay, r, c + 1, 3)
     return count
 
 

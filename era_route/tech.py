@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.geometry.polygon
 
 from .errors import DesignError
 from .model import Design, EndOfLine, Layer, Rect, SpacingTable, ViaDef
@@ -152,6 +153,41 @@ def rect_width(r: Rect) -> float:
 
 def shifted(r: Rect, x: float, y: float) -> Rect:
     return (r[0] + x, r[1] + y, r[2] + x, r[3] + y)
+
+
+def line_ends(part, max_len: float, min_turn: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Edges (a, b) of polygon `part`, interior on their left, shorter than `max_len` and
+    turning outward by at least `min_turn` degrees at both corners: its line ends, of any
+    direction. (Simplified first: the union of shapes whose edges should be collinear
+    leaves steps of 1e-15 um.)"""
+    part = shapely.geometry.polygon.orient(part.simplify(1e-4), 1.0)
+    out = []
+    for ring in [part.exterior, *part.interiors]:
+        pts = np.array(ring.coords)[:-1]
+        n = len(pts)
+        if n < 3:
+            continue
+        d = np.roll(pts, -1, axis=0) - pts  # edge i: pts[i] -> pts[i+1]
+        length = np.hypot(d[:, 0], d[:, 1])
+        dprev = np.roll(d, 1, axis=0)
+        turn = np.degrees(np.arctan2(dprev[:, 0] * d[:, 1] - dprev[:, 1] * d[:, 0],
+                                     (dprev * d).sum(axis=1)))  # the turn at the start of edge i
+        for i in np.flatnonzero((length < max_len - 1e-9) & (length > 0)):
+            if turn[i] >= min_turn and turn[(i + 1) % n] >= min_turn:
+                out.append((tuple(pts[i]), tuple(pts[(i + 1) % n])))
+    return out
+
+
+def line_end_front(a: tuple[float, float], b: tuple[float, float], within: float, depth: float):
+    """The polygon in front of line end a -> b (interior on its left, `line_ends`): the edge
+    widened by `within` at each end and pushed out by `depth`."""
+    (ax, ay), (bx, by) = a, b
+    ln = float(np.hypot(bx - ax, by - ay))
+    tx, ty = (bx - ax) / ln, (by - ay) / ln
+    nx, ny = ty, -tx  # outward: the interior is on the left
+    return shapely.Polygon([(ax - tx * within, ay - ty * within), (bx + tx * within, by + ty * within),
+                            (bx + tx * within + nx * depth, by + ty * within + ny * depth),
+                            (ax - tx * within + nx * depth, ay - ty * within + ny * depth)])
 
 
 def eol_fronts(rect: Rect, rule: EndOfLine | None, shrink: float = 0.0) -> list[Rect]:

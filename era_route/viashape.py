@@ -29,7 +29,7 @@ from .merged import TOL, table_rows
 from .minarea import MIN_AREA_MARGIN, _pieces, path_vias
 from .pins import used_sites
 from .result import Via
-from .tech import ViaTech, eol_fronts, merge, shifted, wide_part
+from .tech import ViaTech, eol_fronts, line_end_front, line_ends, merge, shifted, wide_part
 
 if TYPE_CHECKING:
     from .router import Router
@@ -97,30 +97,10 @@ def _clear(router: "Router", i: int, lay: int, rect) -> bool:
 
 
 def _line_ends(part, rule) -> list:
-    """The end-of-line fronts of polygon `part`: in front of each edge shorter than
-    `rule.width` whose two corners both turn outward by EOL_TURN or more, the edge widened
-    by `rule.within` each side and pushed out by `rule.spacing`."""
-    ring = shapely.geometry.polygon.orient(part.simplify(1e-4), 1.0)
-    out = []
-    for lr in [ring.exterior, *ring.interiors]:
-        pts = np.array(lr.coords)[:-1]
-        if len(pts) < 3:
-            continue
-        d = np.roll(pts, -1, axis=0) - pts
-        ln = np.hypot(d[:, 0], d[:, 1])
-        prev = np.roll(d, 1, axis=0)
-        cross = prev[:, 0] * d[:, 1] - prev[:, 1] * d[:, 0]
-        turn = np.degrees(np.arctan2(cross, (prev * d).sum(axis=1)))  # at the start of each edge
-        n = len(pts)
-        for k in np.flatnonzero((ln > 0) & (ln < rule.width)):
-            if turn[k] >= EOL_TURN and turn[(k + 1) % n] >= EOL_TURN:
-                (ax, ay), (bx, by) = pts[k], pts[(k + 1) % n]
-                tx, ty = (bx - ax) / ln[k], (by - ay) / ln[k]
-                nx, ny, w, s = ty, -tx, rule.within, rule.spacing  # outward: the interior is on the left
-                out.append(shapely.Polygon([(ax - tx * w, ay - ty * w), (bx + tx * w, by + ty * w),
-                                            (bx + tx * w + nx * s, by + ty * w + ny * s),
-                                            (ax - tx * w + nx * s, ay - ty * w + ny * s)]))
-    return out
+    """The end-of-line fronts of polygon `part`: in front of each of its line ends (edges
+    shorter than `rule.width` whose two corners turn outward by EOL_TURN or more), the edge
+    widened by `rule.within` each side and pushed out by `rule.spacing`."""
+    return [line_end_front(a, b, rule.within, rule.spacing) for a, b in line_ends(part, rule.width, EOL_TURN)]
 
 
 EOL_TURN = 44.0  # degrees: a corner turning outward this much bounds a line end (the checkers
