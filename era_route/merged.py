@@ -23,7 +23,7 @@ import numpy as np
 import shapely
 from shapely.geometry import box
 
-from .minarea import run_copper
+from .minarea import run_copper, wire_pieces
 from .model import Design
 from .pins import PinSite, pin_rects, site_copper
 from .tech import Tech, merge, wide_part
@@ -101,8 +101,8 @@ def table_rows(router: "Router", lay: int) -> list[tuple[float, float]]:
 
 def _path_copper(router: "Router", path: np.ndarray, lay: int, keep: np.ndarray | None = None) -> list:
     """(geometry, node slice) of each run of `path` on layer `lay` (of its nodes where `keep`
-    is true, if given, with their neighbours along the path): the wire with square ends and
-    mitred bends, and the metal of the vias where the path leaves the layer."""
+    is true, if given, with their neighbours along the path): the wire as the files draw it
+    (`minarea.wire_pieces`), and the metal of the vias where the path leaves the layer."""
     w = router.tech.layers[lay].width
     on = path[:, 0] == lay
     if keep is not None:
@@ -115,7 +115,7 @@ def _path_copper(router: "Router", path: np.ndarray, lay: int, keep: np.ndarray 
     if not len(idx):
         return out
     for run in np.split(idx, np.flatnonzero(np.diff(idx) != 1) + 1):
-        gm = run_copper(router, path, run, lay, cap="square")
+        gm = run_copper(router, path, run, lay, cap="pieces")
         if gm is None:  # a single node, no via: its square end
             x, y = router.grid.xy(path[run[0], 1], path[run[0], 2])
             gm = shapely.Point(float(x), float(y)).buffer(w / 2.0, cap_style="square")
@@ -363,9 +363,11 @@ class WideCopper:
 
 
 def _stub_copper(line, w: float):
-    """A stub's (or area patch's) copper from its centreline: square ends, which hold the
-    flat ends the files draw."""
-    return line.buffer(w / 2.0, cap_style="square", join_style="mitre")
+    """A stub's (or area patch's) copper from its centreline, as the files draw it."""
+    xy = np.asarray(line.coords, dtype=float)
+    if len(xy) < 2 or not line.length:
+        return line.buffer(w / 2.0, cap_style="square", join_style="mitre")
+    return wire_pieces(xy[:, 0], xy[:, 1], w)
 
 
 def _node_reach(router: "Router", lay: int) -> float:

@@ -26,6 +26,7 @@ from shapely.geometry import LineString, box
 
 from .grid import DIRS
 from .pins import MIN_AREA_MARGIN, PinSite, site_copper
+from .raster import OCT_UNIT
 from .tech import merge, shifted
 
 if TYPE_CHECKING:
@@ -35,18 +36,46 @@ MAX_STUB = 64  # nodes: the longest stub tried
 SQRT2 = math.sqrt(2.0)
 
 
+def wire_pieces(xs: np.ndarray, ys: np.ndarray, w: float):
+    """The copper that the routed DEF and GDS draw for a wire of width `w` through the
+    points (xs, ys) (at least two, each step horizontal, vertical or at 45 degrees): each
+    step on its own, a horizontal or vertical one a rectangle ending flat at its points, a
+    45-degree one the hull of the octagons around its two points (`outputs.gds.wire_piece`,
+    `raster.end_octagons`): no outer corner square at a 90-degree bend, no half width
+    beyond an end."""
+    x0, y0, x1, y1 = xs[:-1], ys[:-1], xs[1:], ys[1:]
+    h = w / 2.0
+    vertical, horizontal = np.abs(x1 - x0) < 1e-9, np.abs(y1 - y0) < 1e-9
+    s = np.flatnonzero(vertical | horizontal)
+    ex, ey = h * vertical[s], h * ~vertical[s]  # half widths across each straight step
+    parts = list(shapely.box(np.minimum(x0[s], x1[s]) - ex, np.minimum(y0[s], y1[s]) - ey,
+                             np.maximum(x0[s], x1[s]) + ex, np.maximum(y0[s], y1[s]) + ey))
+    d = np.flatnonzero(~(vertical | horizontal))
+    if len(d):
+        ends = np.concatenate([np.stack([x0[d], y0[d]], axis=-1)[:, None, :],
+                               np.stack([x1[d], y1[d]], axis=-1)[:, None, :]], axis=1)  # (n, 2, 2)
+        pts = (ends[:, :, None, :] + h * OCT_UNIT[None, None, :-1, :]).reshape(len(d), -1, 2)
+        parts += list(shapely.convex_hull(shapely.multipoints(pts)))
+    return shapely.union_all(parts)
+
+
 def run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int, cap: str = "flat"):
     """The copper of the nodes path[run] (consecutive, on `layer`): the wire through them
-    (`cap` ends: flat as the GDS and DEF draw them; "square" also holds the octagon ends of
-    45-degree pieces) and the via metal where the path changes layer at one of them; None
-    if neither."""
+    and the via metal where the path changes layer at one of them; None if neither. `cap`:
+    "pieces", the wire exactly as the GDS and DEF draw it (`wire_pieces`); "flat", the
+    polyline with flat ends and mitred bends (the outer corner square of a 90-degree bend
+    more); "square", ends half a width further, which holds the octagon ends of 45-degree
+    pieces."""
     tech, g = router.tech, router.grid
     w = tech.layers[layer].width
     rc = path[run]
     xs, ys = g.xy(rc[:, 1], rc[:, 2])
     parts = []
     if len(rc) >= 2:
-        parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style=cap, join_style="mitre"))
+        if cap == "pieces":
+            parts.append(wire_pieces(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float), w))
+        else:
+            parts.append(LineString(np.column_stack([xs, ys])).buffer(w / 2.0, cap_style=cap, join_style="mitre"))
     # the path leaves the layer only before the run's first node and after its last (the
     # nodes between are the run's own): a via pad there, first before last
     for k, nb in ((0, int(run[0]) - 1), (len(run) - 1, int(run[-1]) + 1)):

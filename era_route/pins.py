@@ -21,7 +21,7 @@ from shapely.geometry import LineString, Point, box
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Pin
 from .raster import EOL_SHRINK, keepout_clearance, local_items, near, near_rects, rects_near, via_keepouts
-from .tech import Tech, edge_front, eol_fronts, rect_width, shifted
+from .tech import Tech, edge_front, eol_fronts, merge, rect_width, shifted, wide_part
 
 
 @dataclass
@@ -901,6 +901,39 @@ def _rect_copper(design: Design, site: PinSite) -> tuple[list[tuple[int, tuple]]
     return rects, list(site_copper(design, site)[len(rects):])
 
 
+WIDE_TOL = 0.001  # um: the checkers' tolerance on a width (`check.TOL`)
+
+
+def pin_wide_parts(design: Design, pin: Pin) -> list[tuple[int, object, float]]:
+    """(layer, polygon, row width) of the parts of a pin's merged shapes on each layer that
+    are as wide as a row of its spacing table asks more for (`tech.wide_part`), where no
+    one shape is: two 0.08 um bars side by side, 0.02 um apart in x, overlapping by 0.1 um
+    in y (a cell pin of ISPD 2018, net341's on ispd18_test1) are 0.1 um wide there, which
+    the checkers hold to 0.1 um from other nets' copper, though each bar alone needs only
+    0.06 um. `pin_reservations` keeps other nets' wires and vias that far from it."""
+    tech = Tech.of(design)
+    by_layer: dict[int, list] = {}
+    for ln, r in pin.shapes:
+        by_layer.setdefault(design.layer_index(ln), []).append(r)
+    out = []
+    for lay, rects in sorted(by_layer.items()):
+        t = tech.layers[lay].table
+        if len(rects) < 2 or t is None:
+            continue
+        widest = max(rect_width(r) for r in rects)
+        x0, y0 = min(r[0] for r in rects), min(r[1] for r in rects)
+        x1, y1 = max(r[2] for r in rects), max(r[3] for r in rects)
+        for wi, row in zip(t.widths, t.spacings):
+            if wi <= 0 or max(row) <= tech.layers[lay].spacing or widest >= wi - 2 * WIDE_TOL:
+                continue  # (a shape that wide is held to the row by itself)
+            if min(x1 - x0, y1 - y0) < wi - 2 * WIDE_TOL:
+                break  # nor any wider row
+            union = merge([box(*r) for r in rects])
+            parts = shapely.get_parts(wide_part(shapely.get_parts(union), wi, WIDE_TOL))
+            out += [(lay, gm, wi) for gm in parts if not gm.is_empty and gm.area > 0]
+    return out
+
+
 def pin_reservation(design: Design, grid: GridGeometry, sites: list[PinSite], fast: bool = True):
     """(flat node indices, flat move-start indices, move bits k) of everything too close to
     the copper of one net's pins (`sites`) for another net's wires or vias: nodes and
@@ -949,6 +982,10 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                 g = groups.setdefault((lay, tech.clear_centre(lay, width), tech.spacing(lay, width)), ([], []))
                 g[0].append(r)
                 g[1].append(n)
+            widths: dict[int, float] = {}  # index in `others` -> the width its copper is held to
+            for lay, gm, wi in pin_wide_parts(design, site.pin):
+                widths[len(others)] = wi
+                others.append((gm, False, lay))
             for lay, f in pin_fronts(design, site):
                 if fast and f[2] > f[0] and f[3] > f[1]:
                     g = front_groups.setdefault(lay, ([], []))
@@ -956,7 +993,7 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                     g[1].append(n)
                 else:
                     others.append((box(*f), None, lay))
-            for gm, cl, lay in others:
+            for k_other, (gm, cl, lay) in enumerate(others):
                 vias = metal_sites[lay]  # vias with metal on this layer
                 if cl is None:  # an end-of-line front of the pin: no foreign copper overlaps it
                     vias = [v for v in vias if not v[2]]  # (fronts of vias need no test against fronts)
@@ -964,8 +1001,8 @@ def pin_reservations(design: Design, grid: GridGeometry, nets: list[list[PinSite
                 else:
                     if cl:  # a centreline (stub, point pin): keeps a wire's clearances
                         clr, metal = tech.centre_to_centre(lay), tech.clear_centre(lay)
-                    else:  # copper (a pin shape) as wide as its shorter side
-                        width = rect_width(gm.bounds)
+                    else:  # copper (a pin shape) as wide as its shorter side, or a wide part
+                        width = widths.get(k_other) or rect_width(gm.bounds)
                         clr, metal = tech.clear_centre(lay, width), tech.spacing(lay, width)
                     # a via front against a centreline: its copper reaches half a width out
                     reach = tech.layers[lay].half if cl else 0.0

@@ -43,6 +43,23 @@ def design(gap: float = 0.09, a1: tuple[float, float] = (2.30, 3.6)) -> Design:
                   layers, (via,), (), nets)
 
 
+def tabbed(gap: float = 0.09, a1: tuple[float, float] = (3.06, 1.18)) -> Design:
+    """`design` with A's p0 as ispd18_test1's cell pins are drawn: a 0.08 um bar (x 2.29-2.37)
+    that no column of nodes crosses, and a tab at its top (to x 2.41) that holds its one
+    entry node (row 26, column 25, x 2.375, 0.005 um right of the bar): a wire that leaves
+    the pin down column 25 runs along the bar, 0.115 um of copper with it."""
+    import dataclasses
+
+    d = design(gap, a1)
+    bar, tab = (2.29, 2.0, 2.37, 2.5), (2.29, 2.42, 2.41, 2.5)
+    p0 = Pin(layer="M1", rect=bar, shapes=(("M1", bar), ("M1", tab)), path="A.p0")
+    bx = bar[0] - gap - 0.08
+    b0 = Pin(layer="M1", rect=(bx, 2.0, bx + 0.08, 2.5), path="B.p0")
+    a, b = d.nets
+    return dataclasses.replace(d, nets=(dataclasses.replace(a, pins=(p0, a.pins[1])),
+                                        dataclasses.replace(b, pins=(b0, b.pins[1]))))
+
+
 def _path(col: int) -> np.ndarray:
     """A's wire: up `col` from beside p0 to p1's row, then into p1 (column 25)."""
     cells = [(0, r, col) for r in range(21, 39)]
@@ -85,25 +102,52 @@ def test_constants_are_the_checkers():
     assert (merged.TOL, merged.AREA_TOL) == (check.TOL, check.AREA_TOL)
 
 
-def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch):
-    """A's p1 lies below and to the right of p0: its first tree leaves p0 down column 25,
-    one move along the pin before it turns (the octile path's straight step first, as on
-    ispd18_test1's Metal1), 0.09 um from B's pin: too wide there. The router grows it again
-    without those nodes: as short a tree, with no wide part next to B; without retries
-    (RULE_RETRIES 0) the first tree stays."""
+def _checked(tmp_path, d: Design, router: Router) -> list:
+    """Both checkers' reports on net A as `router` routed it (B not routed)."""
+    net = NetResult("A", "routed", 2)
+    fill_geometry(net, d, router.grid, router.sites[0], router.paths[0])
+    res = RoutingResult(d, [net, NetResult("B", "failed", 2, reason="not routed here")], "era", "given")
+    files = er.write_all(res, tmp_path, ["gds", "def"])
+    return [er.check_gds(d, files["gds"], ["B"]), er.check_def(d, files["def"], [files["lef"]], ["B"])]
+
+
+def test_a_net_beside_its_pin_is_routed_again_without_those_nodes(monkeypatch, tmp_path):
+    """A's p0 is entered at its tab only (`tabbed`): the first tree runs down column 25
+    along the bar, 0.115 um of copper with it, 0.09 um from B's pin: too wide there, for
+    the router and both checkers. The router grows it again without those nodes: as short
+    a tree, clean for all three; without retries (RULE_RETRIES 0) the first tree stays."""
     from era_route import router as R
 
-    d = design(0.09, a1=(3.06, 1.18))
+    d = tabbed(0.09)
     monkeypatch.setattr(R, "RULE_RETRIES", 0)
     first = Router(d)
     one = first.route_net(0)
     assert one.status == "routed"
+    assert [tuple(c) for c in first.paths[0][0][:3].tolist()] == [(0, 26, 25), (0, 25, 25), (0, 24, 25)]
     assert first.wide.check(0, first.sites[0], first.paths[0])[0] > 0
+    assert all(len(rep.spacing) == 1 and rep.spacing[0].layer == "M1" for rep in _checked(tmp_path / "1", d, first))
     monkeypatch.setattr(R, "RULE_RETRIES", 3)
     again = Router(d)
     two = again.route_net(0)
     assert two.status == "routed" and abs(two.length - one.length) < 1e-9
     assert again.wide.check(0, again.sites[0], again.paths[0])[0] == 0
+    assert all(rep.ok for rep in _checked(tmp_path / "2", d, again))
+
+
+def test_a_wire_leaving_its_pin_is_not_called_wide(tmp_path):
+    """A's first tree leaves p0 (entered anywhere along it) from its lowest node, one move
+    down column 25 and then at 45 degrees: its copper beside the pin is 0.09 um long, the
+    wire ending flat at the node in the pin as the files draw it, so nothing of it is 0.1 um
+    wide. The router reads it as the checkers do: no problem, no retry."""
+    d = design(0.09, a1=(3.06, 1.18))
+    router = Router(d)
+    grown = []
+    real = router._grow_tree
+    router._grow_tree = lambda *a, **k: grown.append(1) or real(*a, **k)
+    assert router.route_net(0).status == "routed"
+    assert [tuple(c) for c in router.paths[0][0][:3].tolist()] == [(0, 22, 25), (0, 21, 25), (0, 20, 26)]
+    assert router.wide.check(0, router.sites[0], router.paths[0])[0] == 0 and len(grown) == 1
+    assert all(rep.ok for rep in _checked(tmp_path, d, router))
 
 
 def _counting(monkeypatch, router) -> list:
@@ -166,9 +210,11 @@ def test_retries_are_bounded(monkeypatch):
         assert grown[k][1] <= max(spent, 1) + 1
 
 
-@pytest.mark.parametrize("gap, a1", [(0.09, (3.06, 1.18)), (0.075, (3.06, 1.18)), (0.09, (2.30, 3.6))])
-def test_routes_clean_by_merged_width_on_both_engines(tmp_path, gap, a1):
-    d = design(gap, a1)
+@pytest.mark.parametrize("make, gap, a1", [(design, 0.09, (3.06, 1.18)), (design, 0.075, (3.06, 1.18)),
+                                           (design, 0.09, (2.30, 3.6)), (tabbed, 0.09, (3.06, 1.18)),
+                                           (tabbed, 0.075, (2.06, 1.18))])
+def test_routes_clean_by_merged_width_on_both_engines(tmp_path, make, gap, a1):
+    d = make(gap, a1)
     result = er.route(d)
     assert not result.failed, [n.reason for n in result.failed]
     files = er.write_all(result, tmp_path, ["gds", "def"])
@@ -323,3 +369,102 @@ def test_copper_meeting_edge_to_edge_merges_into_one_wide_part():
     wide = wide_part(np.array([merge([wire, pad, diag])], dtype=object), 0.1, 0.001)[0]
     assert not wide.is_empty and wide.bounds[0] <= 12.8 + 1e-6 and wide.bounds[2] >= 12.9 - 1e-6
     assert wide_part(np.array([shapely.union_all([wire, pad, diag])], dtype=object), 0.1, 0.001)[0].is_empty
+
+
+def _jog_pin(bx: float, off: float) -> Pin:
+    """B's p0 as two 0.08 um bars, as ISPD 2018 draws some cell pins: x bx..bx+0.08 over
+    y 2.0-2.5, and `off` um to the right over y 2.38-2.9. Where they overlap (0.12 um of
+    height) their union is 0.08 + `off` wide."""
+    lo, hi = (bx, 2.0, bx + 0.08, 2.5), (bx + off, 2.38, bx + off + 0.08, 2.9)
+    return Pin(layer="M1", rect=lo, shapes=(("M1", lo), ("M1", hi)), path="B.p0")
+
+
+@pytest.mark.parametrize("off, wide", [(0.02, True), (0.04, True), (0.018, True), (0.017, False), (0.0, False)])
+def test_pin_wide_parts_of_a_jog(off, wide):
+    """Two 0.08 um bars that overlap by 0.12 um, offset by 0.02 um or more (less the
+    checkers' 1 nm each side), are 0.1 um wide where they overlap: `pin_wide_parts`
+    returns that part, at the table row of 0.1 um, within the pin; one bar gives nothing."""
+    from era_route.pins import pin_wide_parts
+
+    d = design(0.09)
+    got = pin_wide_parts(d, _jog_pin(1.0, off))
+    assert bool(got) == wide
+    for lay, gm, wi in got:
+        assert lay == 0 and wi == 0.1 and gm.area > 0
+        assert shapely.box(1.0, 2.38, 1.16, 2.5).buffer(1e-9).contains(gm)
+    assert not pin_wide_parts(d, Pin(layer="M1", rect=(1.0, 2.0, 1.08, 2.5), path="B.p0"))
+
+
+def test_other_nets_keep_the_table_spacing_from_a_wide_pin_part(monkeypatch, tmp_path):
+    """B's p0 is a jog of two bars, 0.1 um wide where they overlap (x 1.975-2.075, y
+    2.38-2.5). A's pins lie straight above and below it on column 23 (x 2.185), whose wire
+    edge is 0.08 um from the upper bar (enough for a 0.08 um shape) and from the overlap
+    (not enough for its 0.1 um). The router keeps A's copper 0.1 um from the wide part
+    (B's reservation holds it to the row's spacing) and both checkers find it clean.
+    Without the wide parts in the reservation A goes straight up the column, and both
+    checkers report A and B."""
+    import dataclasses
+
+    from era_route import pins
+
+    base = design(1.0)
+    a, b = base.nets
+    a0 = Pin(layer="M1", rect=(2.145, 1.0, 2.225, 1.1), path="A.p0")
+    a1 = Pin(layer="M1", rect=(2.145, 3.3, 2.225, 3.4), path="A.p1")
+    d = dataclasses.replace(base, nets=(dataclasses.replace(a, pins=(a0, a1)),
+                                        dataclasses.replace(b, pins=(_jog_pin(1.975, 0.02), b.pins[1]))))
+    assert abs(23 * P - W / 2 - 2.075 - 0.08) < 1e-9
+    wide = shapely.box(1.975, 2.38, 2.075, 2.5)
+    for keep in (True, False):
+        if not keep:
+            monkeypatch.setattr(pins, "pin_wide_parts", lambda design, pin: [])
+        router = Router(d)
+        assert router.route_net(0).status == "routed"
+        wires = [np.column_stack(router.grid.xy(p[:, 1], p[:, 2])) for p in router.paths[0]]
+        copper = shapely.union_all([shapely.LineString(xy).buffer(W / 2, cap_style="flat") for xy in wires])
+        reports = _checked(tmp_path / str(keep), d, router)
+        if keep:
+            assert copper.distance(wide) >= 0.1 - 1e-6
+            assert all(rep.ok for rep in reports), [rep.summary() for rep in reports]
+        else:
+            assert abs(copper.distance(wide) - 0.08) < 1e-6
+            assert all([(v.what_a, v.what_b) for v in rep.spacing] == [("A", "B")] for rep in reports), \
+                [rep.summary() for rep in reports]
+
+
+def test_wire_pieces_are_the_gds_copper():
+    """`minarea.wire_pieces` (the router's reading of a wire's copper) draws what the GDS
+    writer draws for the same points (`outputs.gds.wire_piece`, in nm): random octilinear
+    polylines, 90- and 45-degree bends among them, agree to the writer's nanometre rounding
+    (well below the checkers' 1 nm tolerance in any distance); the old square-ended model
+    holds more copper at every end."""
+    import klayout.db as db
+
+    from era_route.minarea import wire_pieces
+    from era_route.outputs.gds import wire_piece
+
+    rng = np.random.default_rng(5)
+    steps = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
+    for _ in range(60):
+        pts = [(0, 0)]
+        for _ in range(int(rng.integers(1, 7))):
+            dx, dy = steps[int(rng.integers(8))]
+            n = int(rng.integers(1, 4))
+            pts.append((pts[-1][0] + dx * n, pts[-1][1] + dy * n))
+        xy = np.array(pts, dtype=float) * P + 1.0
+        if len({tuple(p) for p in xy.tolist()}) < len(xy):
+            continue
+        mine = wire_pieces(xy[:, 0], xy[:, 1], W)
+        region = db.Region()
+        for a, b in zip(xy[:-1].tolist(), xy[1:].tolist()):
+            shape = wire_piece(tuple(a), tuple(b), W)
+            region.insert(shape.polygon() if isinstance(shape, db.Path) else shape)
+        region.merge()
+        theirs = shapely.union_all([shapely.Polygon([(p.x * 0.001, p.y * 0.001) for p in poly.each_point_hull()],
+                                                    [[(p.x * 0.001, p.y * 0.001) for p in poly.each_point_hole(k)]
+                                                     for k in range(poly.holes())])
+                                    for poly in region.each()])
+        assert mine.symmetric_difference(theirs).area < 0.001 * theirs.length, pts  # a nm along the outline
+        assert mine.hausdorff_distance(theirs) < 0.0015, pts
+        square = shapely.LineString(xy).buffer(W / 2, cap_style="square", join_style="mitre")
+        assert square.area > mine.area
