@@ -99,7 +99,9 @@ def test_too_wide_finds_what_the_checker_finds(tmp_path, col, gap, wide):
 
 
 def test_constants_are_the_checkers():
-    assert (merged.TOL, merged.AREA_TOL) == (check.TOL, check.AREA_TOL)
+    from era_route import pins
+
+    assert (merged.TOL, merged.AREA_TOL, pins.WIDE_TOL) == (check.TOL, check.AREA_TOL, check.TOL)
 
 
 def _checked(tmp_path, d: Design, router: Router) -> list:
