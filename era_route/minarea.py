@@ -26,7 +26,6 @@ from shapely.geometry import LineString, box
 
 from .grid import DIRS
 from .pins import MIN_AREA_MARGIN, PinSite, site_copper
-from .raster import OCT_UNIT
 from .tech import merge, shifted
 
 if TYPE_CHECKING:
@@ -37,26 +36,35 @@ SQRT2 = math.sqrt(2.0)
 
 
 def wire_pieces(xs: np.ndarray, ys: np.ndarray, w: float):
-    """The copper that the routed DEF and GDS draw for a wire of width `w` through the
-    points (xs, ys) (at least two, each step horizontal, vertical or at 45 degrees): each
-    step on its own, a horizontal or vertical one a rectangle ending flat at its points, a
-    45-degree one the hull of the octagons around its two points (`outputs.gds.wire_piece`,
-    `raster.end_octagons`): no outer corner square at a 90-degree bend, no half width
+    """The copper that the routed GDS draws (and the DEF, read by KLayout) for a wire of
+    width `w` through the points (xs, ys) (each step horizontal, vertical or at 45 degrees):
+    each step on its own, a horizontal or vertical one a rectangle ending flat at its
+    points, a 45-degree one the hull of the octagons around its two points, with the half
+    width and the octagon's corners rounded up to the nanometre as `outputs.gds.wire_piece`
+    rounds them; a step is straight, or nothing, as its ends round to the nanometre (the
+    writers' `to_dbu`). The points themselves are kept as they are (the writers round them
+    to the nanometre: for points on it, the same copper), in the frame of the via pads and
+    pins they are merged with. No outer corner square at a 90-degree bend, no half width
     beyond an end."""
+    xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+    px, py = np.round(xs / 0.001), np.round(ys / 0.001)  # nm, as `outputs.gds.to_dbu`
+    wn = round(w / 0.001)
+    h = math.ceil(wn / 2.0) * 0.001  # the half width rounded up (an odd width's path reaches no further)
+    c = math.ceil(wn / 2.0 * (SQRT2 - 1.0) - 1e-9) * 0.001  # the octagon's corner offset, as `wire_piece`
     x0, y0, x1, y1 = xs[:-1], ys[:-1], xs[1:], ys[1:]
-    h = w / 2.0
-    vertical, horizontal = np.abs(x1 - x0) < 1e-9, np.abs(y1 - y0) < 1e-9
-    s = np.flatnonzero(vertical | horizontal)
+    vertical, horizontal = px[1:] == px[:-1], py[1:] == py[:-1]
+    keep = ~(vertical & horizontal)
+    s = np.flatnonzero(keep & (vertical | horizontal))
     ex, ey = h * vertical[s], h * ~vertical[s]  # half widths across each straight step
     parts = list(shapely.box(np.minimum(x0[s], x1[s]) - ex, np.minimum(y0[s], y1[s]) - ey,
                              np.maximum(x0[s], x1[s]) + ex, np.maximum(y0[s], y1[s]) + ey))
-    d = np.flatnonzero(~(vertical | horizontal))
+    d = np.flatnonzero(keep & ~(vertical | horizontal))
     if len(d):
-        ends = np.concatenate([np.stack([x0[d], y0[d]], axis=-1)[:, None, :],
-                               np.stack([x1[d], y1[d]], axis=-1)[:, None, :]], axis=1)  # (n, 2, 2)
-        pts = (ends[:, :, None, :] + h * OCT_UNIT[None, None, :-1, :]).reshape(len(d), -1, 2)
+        octagon = np.array([(h, c), (c, h), (-c, h), (-h, c), (-h, -c), (-c, -h), (c, -h), (h, -c)])
+        ends = np.stack([np.stack([x0[d], y0[d]], axis=-1), np.stack([x1[d], y1[d]], axis=-1)], axis=1)  # (n, 2, 2)
+        pts = (ends[:, :, None, :] + octagon[None, None, :, :]).reshape(len(d), -1, 2)
         parts += list(shapely.convex_hull(shapely.multipoints(pts)))
-    return shapely.union_all(parts)
+    return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
 def run_copper(router: "Router", path: np.ndarray, run: np.ndarray, layer: int, cap: str = "flat"):

@@ -920,17 +920,25 @@ def pin_wide_parts(design: Design, pin: Pin) -> list[tuple[int, object, float]]:
         t = tech.layers[lay].table
         if len(rects) < 2 or t is None:
             continue
-        widest = max(rect_width(r) for r in rects)
         x0, y0 = min(r[0] for r in rects), min(r[1] for r in rects)
         x1, y1 = max(r[2] for r in rects), max(r[3] for r in rects)
+        union = None
         for wi, row in zip(t.widths, t.spacings):
-            if wi <= 0 or max(row) <= tech.layers[lay].spacing or widest >= wi - 2 * WIDE_TOL:
-                continue  # (a shape that wide is held to the row by itself)
+            if wi <= 0 or max(row) <= tech.layers[lay].spacing:
+                continue
             if min(x1 - x0, y1 - y0) < wi - 2 * WIDE_TOL:
-                break  # nor any wider row
-            union = merge([box(*r) for r in rects])
-            parts = shapely.get_parts(wide_part(shapely.get_parts(union), wi, WIDE_TOL))
-            out += [(lay, gm, wi) for gm in parts if not gm.is_empty and gm.area > 0]
+                break  # (nor any wider row)
+            if union is None:
+                union = shapely.get_parts(merge([box(*r) for r in rects]))
+            # a part inside one shape whose own width holds it to the row is kept by that shape
+            held = [r for r in rects if tech.spacing(lay, rect_width(r)) >= max(row)]
+            for gm in shapely.get_parts(wide_part(union, wi, WIDE_TOL)):
+                if gm.is_empty or gm.area <= 0:
+                    continue
+                b = gm.bounds
+                if not any(r[0] - 1e-9 <= b[0] and r[1] - 1e-9 <= b[1] and b[2] <= r[2] + 1e-9 and b[3] <= r[3] + 1e-9
+                           for r in held):
+                    out.append((lay, gm, wi))
     return out
 
 

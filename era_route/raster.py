@@ -128,9 +128,8 @@ def _both_directions(rows, cols, ks):
 
 
 _TAN22 = math.sqrt(2.0) - 1.0  # tan(22.5 deg)
-#: an end octagon's corners (closed ring) for a half width of 1 (`end_octagons`)
-OCT_UNIT = np.array([(1.0, _TAN22), (_TAN22, 1.0), (-_TAN22, 1.0), (-1.0, _TAN22), (-1.0, -_TAN22),
-                     (-_TAN22, -1.0), (_TAN22, -1.0), (1.0, -_TAN22), (1.0, _TAN22)])
+_OCT_UNIT = np.array([(1.0, _TAN22), (_TAN22, 1.0), (-_TAN22, 1.0), (-1.0, _TAN22), (-1.0, -_TAN22),
+                      (-_TAN22, -1.0), (_TAN22, -1.0), (1.0, -_TAN22), (1.0, _TAN22)])
 OCTAGON_GROWTH = 1.0 / math.cos(math.pi / 8.0)  # corner distance / half width of an end octagon
 
 
@@ -139,7 +138,7 @@ def end_octagons(x, y, half: float):
     the points (x, y): how a 45-degree DEF wire of width 2*half ends (see the module doc)."""
     x = np.atleast_1d(np.asarray(x, dtype=float))
     y = np.atleast_1d(np.asarray(y, dtype=float))
-    coords = np.stack([x, y], axis=-1)[:, None, :] + half * OCT_UNIT[None, :, :]
+    coords = np.stack([x, y], axis=-1)[:, None, :] + half * _OCT_UNIT[None, :, :]
     return shapely.polygons(coords)
 
 

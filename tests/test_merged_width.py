@@ -397,6 +397,27 @@ def test_pin_wide_parts_of_a_jog(off, wide):
     assert not pin_wide_parts(d, Pin(layer="M1", rect=(1.0, 2.0, 1.08, 2.5), path="B.p0"))
 
 
+def test_pin_wide_parts_beside_a_wide_shape_and_below_a_row():
+    """A shape of the pin that is wide by itself (a 0.12 um pad far off) hides nothing of
+    the jog's wide part; a shape 0.0995 um wide, which the checkers call 0.1 um wide (less
+    their 1 nm each side) but a table lookup by its width does not, gives its wide part
+    too; a 0.12 um pad alone (its own width reserves it at 0.1 um) gives none."""
+    import dataclasses
+
+    from era_route.pins import pin_wide_parts
+
+    d = design(0.09)
+    jog = _jog_pin(1.0, 0.02)
+    pad = ("M1", (3.0, 3.0, 3.12, 3.12))
+    got = pin_wide_parts(d, dataclasses.replace(jog, shapes=jog.shapes + (pad,)))
+    assert len(got) == 1 and shapely.box(1.0, 2.38, 1.1, 2.5).buffer(1e-9).contains(got[0][1])
+    near = (("M1", (1.0, 1.0, 1.0995, 1.5)), ("M1", (1.0, 1.6, 1.08, 1.8)))
+    got = pin_wide_parts(d, Pin(layer="M1", rect=near[0][1], shapes=near, path="B.p0"))
+    assert len(got) == 1 and got[0][2] == 0.1 and abs(got[0][1].area - 0.0995 * 0.5) < 1e-9
+    assert not pin_wide_parts(d, Pin(layer="M1", rect=pad[1], shapes=(pad, ("M1", (1.0, 1.6, 1.08, 1.8))),
+                                     path="B.p0"))
+
+
 def test_other_nets_keep_the_table_spacing_from_a_wide_pin_part(monkeypatch, tmp_path):
     """B's p0 is a jog of two bars, 0.1 um wide where they overlap (x 1.975-2.075, y
     2.38-2.5). A's pins lie straight above and below it on column 23 (x 2.185), whose wire
@@ -436,10 +457,13 @@ def test_other_nets_keep_the_table_spacing_from_a_wide_pin_part(monkeypatch, tmp
 
 def test_wire_pieces_are_the_gds_copper():
     """`minarea.wire_pieces` (the router's reading of a wire's copper) draws what the GDS
-    writer draws for the same points (`outputs.gds.wire_piece`, in nm): random octilinear
-    polylines, 90- and 45-degree bends among them, agree to the writer's nanometre rounding
-    (well below the checkers' 1 nm tolerance in any distance); the old square-ended model
-    holds more copper at every end."""
+    writer draws for the same points (`outputs.gds.wire_piece`, in nm), step by step and
+    in all (the steps' union taken the same way, by shapely): random octilinear
+    polylines that do not come back beside themselves (90-, 45- and 135-degree bends, long
+    runs), at origins from 0 to 1234.567 um, with even and odd widths, agree to 1e-6 um both
+    ways. (Points off the nanometre grid, which the writers round, are not: nodes are on it.)
+    (The square-ended, mitred model it replaces missed the octagon's corners outside a
+    45-degree bend, and held half a width too much at every end.)"""
     import klayout.db as db
 
     from era_route.minarea import wire_pieces
@@ -447,26 +471,29 @@ def test_wire_pieces_are_the_gds_copper():
 
     rng = np.random.default_rng(5)
     steps = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
-    for _ in range(60):
-        pts = [(0, 0)]
-        for _ in range(int(rng.integers(1, 7))):
-            dx, dy = steps[int(rng.integers(8))]
-            n = int(rng.integers(1, 4))
-            pts.append((pts[-1][0] + dx * n, pts[-1][1] + dy * n))
-        xy = np.array(pts, dtype=float) * P + 1.0
-        if len({tuple(p) for p in xy.tolist()}) < len(xy):
-            continue
-        mine = wire_pieces(xy[:, 0], xy[:, 1], W)
-        region = db.Region()
-        for a, b in zip(xy[:-1].tolist(), xy[1:].tolist()):
-            shape = wire_piece(tuple(a), tuple(b), W)
-            region.insert(shape.polygon() if isinstance(shape, db.Path) else shape)
-        region.merge()
-        theirs = shapely.union_all([shapely.Polygon([(p.x * 0.001, p.y * 0.001) for p in poly.each_point_hull()],
-                                                    [[(p.x * 0.001, p.y * 0.001) for p in poly.each_point_hole(k)]
-                                                     for k in range(poly.holes())])
-                                    for poly in region.each()])
-        assert mine.symmetric_difference(theirs).area < 0.001 * theirs.length, pts  # a nm along the outline
-        assert mine.hausdorff_distance(theirs) < 0.0015, pts
-        square = shapely.LineString(xy).buffer(W / 2, cap_style="square", join_style="mitre")
-        assert square.area > mine.area
+    tried = 0
+    for origin, w in [(1.0, W), (150.0, W), (1234.567, W), (0.047, 0.051), (7.3, 0.1)]:
+        for _ in range(40):
+            pts = [(0, 0)]
+            for _ in range(int(rng.integers(1, 12))):  # straight runs, none next to the path so far
+                n = int(rng.integers(1, 6))
+                for k in rng.permutation(8).tolist():
+                    dx, dy = steps[k]
+                    run = [(pts[-1][0] + dx * t, pts[-1][1] + dy * t) for t in range(1, n + 1)]
+                    if all(max(abs(a - x), abs(b - y)) > 1 for a, b in run for x, y in pts[:-1]):
+                        pts += run
+                        break
+            if len(pts) < 2:
+                continue
+            xy = np.array(pts, dtype=float) * P + origin
+            tried += 1
+            pieces = []
+            for a, b in zip(xy[:-1].tolist(), xy[1:].tolist()):
+                shape = wire_piece(tuple(a), tuple(b), w)
+                poly = shape.polygon() if isinstance(shape, db.Path) else shape
+                pieces.append(shapely.Polygon([(p.x * 0.001, p.y * 0.001) for p in poly.each_point_hull()]))
+                one = wire_pieces(np.array([a[0], b[0]]), np.array([a[1], b[1]]), w)
+                assert one.buffer(1e-6).contains(pieces[-1]) and pieces[-1].buffer(1e-6).contains(one), (a, b, w)
+            mine, theirs = wire_pieces(xy[:, 0], xy[:, 1], w), shapely.union_all(pieces)
+            assert mine.buffer(1e-6).contains(theirs) and theirs.buffer(1e-6).contains(mine), (origin, w, pts)
+    assert tried > 150
