@@ -21,7 +21,7 @@ from shapely.geometry import LineString, Point, box
 from .grid import DIRS, DOWN, UP, GridGeometry
 from .model import Design, Pin
 from .raster import EOL_SHRINK, keepout_clearance, local_items, near, near_rects, rects_near, via_keepouts
-from .tech import Tech, edge_front, eol_fronts, merge, rect_width, shifted, wide_part
+from .tech import Tech, edge_front, eol_fronts, line_ends, merge, rect_width, shifted, wide_part
 
 
 @dataclass
@@ -866,27 +866,20 @@ def _polygon_fronts(poly, rule, shrink: float) -> list[tuple[float, float, float
     return [edge_front(side, at, lo, hi, rule, shrink) for side, at, lo, hi in _line_ends(poly, rule)]
 
 
+LINE_END_TURN = 89.99  # degrees: the corners of a pin's line ends (axis-aligned copper) turn outward 90
+
+
 def _line_ends(poly, rule) -> list[tuple[str, float, float, float]]:
-    """(side, at, lo, hi) of each axis-aligned line end of a polygon (an edge shorter than
-    the rule's width whose two corners both turn outward), as `tech.edge_front` takes it."""
-    poly = shapely.geometry.polygon.orient(poly.simplify(1e-9), 1.0)  # counter-clockwise: interior on the left
+    """(side, at, lo, hi) of each axis-aligned line end of a polygon (`tech.line_ends`: an
+    edge shorter than the rule's width whose two corners both turn outward), as
+    `tech.edge_front` takes it."""
     out = []
-    for ring in [poly.exterior, *poly.interiors]:
-        pts = np.array(ring.coords)[:-1]
-        n = len(pts)
-        d = np.roll(pts, -1, axis=0) - pts
-        pts = pts.tolist()
-        prev = np.roll(d, 1, axis=0)
-        convex = prev[:, 0] * d[:, 1] - prev[:, 1] * d[:, 0] > 0  # the corner at the start of edge i
-        for i in range(n):
-            (ax, ay), (bx, by) = pts[i], pts[(i + 1) % n]
-            length = abs(bx - ax) + abs(by - ay)
-            if not (0 < length < rule.width and convex[i] and convex[(i + 1) % n]) or (ax != bx and ay != by):
-                continue
-            if ay == by:  # going +x the interior is above: a bottom line end
-                out.append(("bottom" if ax < bx else "top", ay, min(ax, bx), max(ax, bx)))
-            else:  # going +y the interior is to the left: a right line end
-                out.append(("right" if ay < by else "left", ax, min(ay, by), max(ay, by)))
+    for (ax, ay), (bx, by) in line_ends(poly, rule.width, LINE_END_TURN):
+        ax, ay, bx, by = float(ax), float(ay), float(bx), float(by)
+        if ay == by:  # going +x the interior is above: a bottom line end
+            out.append(("bottom" if ax < bx else "top", ay, min(ax, bx), max(ax, bx)))
+        elif ax == bx:  # going +y the interior is to the left: a right line end
+            out.append(("right" if ay < by else "left", ax, min(ay, by), max(ay, by)))
     return out
 
 
